@@ -1,0 +1,383 @@
+"""One typed configuration for the whole pipeline, validated on load.
+
+Every section is a frozen dataclass. ``Config.from_dict`` rejects unknown keys (a typo never
+silently becomes a default), checks types, and runs each section's ``validate``. The same
+dict (``Config.to_dict``) is embedded in checkpoints and exported models, so a model file
+describes itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, get_args, get_origin, get_type_hints
+
+from radar_diffusion_ros.errors import ConfigError
+
+__all__ = [
+    "BEVConfig",
+    "Config",
+    "GroundConfig",
+    "LossConfig",
+    "ModelConfig",
+    "SDEConfig",
+    "TrainConfig",
+    "load_config",
+]
+
+
+def _check(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class BEVConfig:
+    """Bird's-eye-view geometry (paper III-A), in the radar frame (x forward, y left, z up).
+
+    A pixel's grey value is ``[max z - gamma]_+ / range_z * 255`` with
+    ``range_z = z_range[1] - gamma``; occupied pixels are at least 1 so that 0 means blank.
+    """
+
+    x_range: tuple[float, float] = (0.0, 30.0)
+    y_range: tuple[float, float] = (-15.0, 15.0)
+    z_range: tuple[float, float] = (-0.8, 1.7)
+    resolution: float = 30.0 / 256.0
+    gamma: float = -0.8
+    fov_deg: float = 60.0
+    num_frames: int = 5
+
+    def validate(self, path: str = "bev") -> None:
+        for name in ("x_range", "y_range", "z_range"):
+            lo, hi = getattr(self, name)
+            _check(lo < hi, f"{path}.{name}: lower bound {lo} must be below upper bound {hi}")
+        _check(self.resolution > 0, f"{path}.resolution must be positive, got {self.resolution}")
+        for name in ("x_range", "y_range"):
+            lo, hi = getattr(self, name)
+            n = (hi - lo) / self.resolution
+            _check(
+                abs(n - round(n)) < 1e-6,
+                f"{path}.resolution {self.resolution} does not divide {name} extent {hi - lo}",
+            )
+        _check(
+            self.z_range[0] <= self.gamma < self.z_range[1],
+            f"{path}.gamma {self.gamma} must lie in [z_range[0], z_range[1])",
+        )
+        _check(0 < self.fov_deg <= 180, f"{path}.fov_deg must be in (0, 180], got {self.fov_deg}")
+        _check(self.num_frames >= 1, f"{path}.num_frames must be >= 1, got {self.num_frames}")
+
+    @property
+    def height(self) -> int:
+        """Rows: along x (forward); row 0 is the far edge."""
+        return round((self.x_range[1] - self.x_range[0]) / self.resolution)
+
+    @property
+    def width(self) -> int:
+        """Columns: along y (lateral); column 0 is the left (+y) edge."""
+        return round((self.y_range[1] - self.y_range[0]) / self.resolution)
+
+    @property
+    def range_z(self) -> float:
+        return self.z_range[1] - self.gamma
+
+
+@dataclass(frozen=True)
+class GroundConfig:
+    """LiDAR ground removal with Patchwork++ (run in the LiDAR frame)."""
+
+    enabled: bool = True
+    sensor_height: float = 1.73
+    max_range: float = 80.0
+    min_range: float = 2.0
+    th_dist: float = 0.125
+    num_iter: int = 3
+    uprightness_thr: float = 0.707
+
+    def validate(self, path: str = "ground") -> None:
+        _check(self.sensor_height > 0, f"{path}.sensor_height must be positive")
+        _check(0 <= self.min_range < self.max_range, f"{path}: need 0 <= min_range < max_range")
+        _check(self.th_dist > 0, f"{path}.th_dist must be positive")
+        _check(self.num_iter >= 1, f"{path}.num_iter must be >= 1")
+        _check(0 < self.uprightness_thr <= 1, f"{path}.uprightness_thr must be in (0, 1]")
+
+
+@dataclass(frozen=True)
+class SDEConfig:
+    """Mean-reverting SDE (IR-SDE). ``sigma`` is in grey levels: lambda = sigma / 255."""
+
+    T: int = 100
+    sigma: float = 50.0
+    schedule: Literal["cosine", "linear", "constant"] = "cosine"
+    eps: float = 0.005
+
+    def validate(self, path: str = "sde") -> None:
+        _check(self.T >= 1, f"{path}.T must be >= 1, got {self.T}")
+        _check(self.sigma > 0, f"{path}.sigma must be positive, got {self.sigma}")
+        _check(0 < self.eps < 1, f"{path}.eps must be in (0, 1), got {self.eps}")
+
+    @property
+    def lambda_(self) -> float:
+        return self.sigma / 255.0
+
+
+NETWORK_PRESETS: dict[str, dict[str, Any]] = {
+    # ~2-3M parameters: CPU real-time candidate.
+    "tiny": {"nf": 16, "ch_mult": (1, 2, 4, 4), "num_res_blocks": 1, "attention": False},
+    # Paper scale (tens of millions of parameters).
+    "base": {"nf": 64, "ch_mult": (1, 2, 4, 8), "num_res_blocks": 2, "attention": True},
+}
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Network and what it predicts.
+
+    ``kind``: ``diffusion`` (conditional U-Net inside the SDE) or ``radarhd`` (one-pass
+    baseline). ``prediction``: what the U-Net outputs (``noise`` as in the paper, ``x0``
+    or ``v``); each is converted exactly to the score the SDE needs.
+    Fields left as ``None`` take the preset's value.
+    """
+
+    kind: Literal["diffusion", "radarhd"] = "diffusion"
+    preset: Literal["tiny", "base", "custom"] = "tiny"
+    prediction: Literal["noise", "x0", "v"] = "x0"
+    nf: int | None = None
+    ch_mult: tuple[int, ...] | None = None
+    num_res_blocks: int | None = None
+    attention: bool | None = None
+    dropout: float = 0.0
+
+    def resolved(self) -> dict[str, Any]:
+        """Network hyper-parameters with preset defaults filled in."""
+        base = dict(NETWORK_PRESETS.get(self.preset, {}))
+        for key in ("nf", "ch_mult", "num_res_blocks", "attention"):
+            value = getattr(self, key)
+            if value is not None:
+                base[key] = value
+        return base
+
+    def validate(self, path: str = "model") -> None:
+        net = self.resolved()
+        missing = [k for k in ("nf", "ch_mult", "num_res_blocks", "attention") if k not in net]
+        _check(not missing, f"{path}: preset 'custom' needs {', '.join(missing)}")
+        _check(net["nf"] >= 4, f"{path}.nf must be >= 4")
+        _check(len(net["ch_mult"]) >= 1, f"{path}.ch_mult must not be empty")
+        _check(all(m >= 1 for m in net["ch_mult"]), f"{path}.ch_mult entries must be >= 1")
+        _check(net["num_res_blocks"] >= 1, f"{path}.num_res_blocks must be >= 1")
+        _check(0 <= self.dropout < 1, f"{path}.dropout must be in [0, 1)")
+
+    @property
+    def depth(self) -> int:
+        return len(self.resolved()["ch_mult"]) - 1
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """The paper's masked objective J = J_target + w * J_blank (or the unmasked original).
+
+    ``normalize``: ``pixels`` averages each masked part over all pixels (the plain reading of
+    the paper); ``mask`` averages each part over its own mask's pixel count.
+    """
+
+    objective: Literal["masked", "original"] = "masked"
+    w: float = 2.0
+    normalize: Literal["pixels", "mask"] = "mask"
+
+    def validate(self, path: str = "loss") -> None:
+        _check(self.w >= 0, f"{path}.w must be >= 0, got {self.w}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training run settings (data, optimiser, schedule, logging)."""
+
+    data: tuple[str, ...] = ()
+    val_data: tuple[str, ...] = ()
+    out_dir: str = "runs/default"
+    crop: int | None = 128
+    batch_size: int = 8
+    lr: float = 4e-5
+    weight_decay: float = 0.0
+    iterations: int = 20000
+    ema_decay: float = 0.999
+    bf16: bool = True
+    seed: int = 0
+    num_workers: int = 0
+    log_every: int = 50
+    ckpt_every: int = 500
+    val_every: int = 2000
+    grad_clip: float = 1.0
+    threads: int | None = None
+
+    def validate(self, path: str = "train") -> None:
+        _check(self.batch_size >= 1, f"{path}.batch_size must be >= 1")
+        _check(self.lr > 0, f"{path}.lr must be positive")
+        _check(self.iterations >= 1, f"{path}.iterations must be >= 1")
+        _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
+        _check(self.crop is None or self.crop >= 16, f"{path}.crop must be >= 16 or null")
+        for name in ("log_every", "ckpt_every", "val_every"):
+            _check(getattr(self, name) >= 1, f"{path}.{name} must be >= 1")
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration. Sections mirror the YAML files in ``config/``."""
+
+    bev: BEVConfig = field(default_factory=BEVConfig)
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    sde: SDEConfig = field(default_factory=SDEConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def validate(self) -> None:
+        for f in dataclasses.fields(self):
+            getattr(self, f.name).validate(f.name)
+        depth = self.model.depth
+        if self.train.crop is not None:
+            _check(
+                self.train.crop % (2**depth) == 0,
+                f"train.crop {self.train.crop} must be a multiple of 2**depth = {2**depth}",
+            )
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> Config:
+        cfg = _build(cls, data or {}, "")
+        cfg.validate()
+        return cfg
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_plain(dataclasses.asdict(self))
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> Config:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"embedded config is not valid JSON: {exc}") from exc
+        return cls.from_dict(data)
+
+    def replace(self, **sections: Any) -> Config:
+        cfg = dataclasses.replace(self, **sections)
+        cfg.validate()
+        return cfg
+
+
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
+    """Load a YAML config file (or the defaults), apply dotted ``overrides``, validate."""
+    import yaml
+
+    data: dict[str, Any] = {}
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"config file not found: {p}")
+        try:
+            loaded = yaml.safe_load(p.read_text())
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{p}: not valid YAML: {exc}") from exc
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(f"{p}: top level must be a mapping, got {type(loaded).__name__}")
+        data = loaded or {}
+    for dotted, value in (overrides or {}).items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for key in parents:
+            node = node.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {dotted}: {key} is not a section")
+        node[leaf] = value
+    try:
+        return Config.from_dict(data)
+    except ConfigError as exc:
+        where = f"{path}: " if path is not None else ""
+        raise ConfigError(f"{where}{exc}") from None
+
+
+# --- strict dict -> dataclass conversion -------------------------------------------------
+
+
+def _build(cls: type, data: Any, path: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path or 'config'}: expected a mapping, got {type(data).__name__}")
+    hints = get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        where = f"{path}." if path else ""
+        raise ConfigError(
+            f"unknown key(s) {', '.join(where + k for k in unknown)}; "
+            f"valid keys are: {', '.join(sorted(names))}"
+        )
+    kwargs = {}
+    for name, value in data.items():
+        kwargs[name] = _coerce(hints[name], value, f"{path}.{name}" if path else name)
+    return cls(**kwargs)
+
+
+def _coerce(tp: Any, value: Any, path: str) -> Any:
+    origin = get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, path)
+    if origin in (typing.Union, types.UnionType):
+        args = get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(arg, value, path)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if len(errors) == 1 else f"{path}: invalid value {value!r}")
+    if origin is Literal:
+        allowed = get_args(tp)
+        if value not in allowed:
+            raise ConfigError(f"{path}: {value!r} is not one of {', '.join(map(repr, allowed))}")
+        return value
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{path}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{path}: expected {len(args)} values, got {len(value)}")
+        return tuple(_coerce(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{path}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path}: expected a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: expected a string, got {value!r}")
+        return value
+    raise ConfigError(f"{path}: unsupported type {tp}")  # pragma: no cover - programming error
+
+
+def _to_plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_to_plain(v) for v in obj]
+    return obj

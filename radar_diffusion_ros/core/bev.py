@@ -1,0 +1,126 @@
+"""Bird's-eye-view height images (paper III-A): FOV crop, rasterise, decode, aggregate.
+
+Image layout: row 0 is the far edge (x = x_range[1]), column 0 the left edge
+(y = y_range[1]), so an image reads like a map with the sensor at the bottom centre.
+BEVs are uint8 grey levels; 0 means blank. Models work on ``bev / 255``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from radar_diffusion_ros.config import BEVConfig
+from radar_diffusion_ros.core.geometry import relative, transform_points
+from radar_diffusion_ros.errors import InputError
+
+__all__ = [
+    "aggregate",
+    "decode",
+    "fov_image_mask",
+    "fov_mask",
+    "heights_to_grey",
+    "grey_to_heights",
+    "pixel_indices",
+    "rasterise",
+]
+
+
+def fov_mask(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
+    """Boolean mask of points inside the shared horizontal FOV, |atan2(y, x)| <= fov_deg."""
+    yaw = np.degrees(np.arctan2(points[:, 1], points[:, 0]))
+    return np.abs(yaw) <= cfg.fov_deg
+
+
+def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
+    """(H, W) bool: pixels whose centre lies inside the FOV (outside it nothing is observed)."""
+    rows, cols = np.mgrid[0 : cfg.height, 0 : cfg.width]
+    x = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
+    y = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
+    return np.abs(np.degrees(np.arctan2(y, x))) <= cfg.fov_deg
+
+
+def heights_to_grey(z: np.ndarray, cfg: BEVConfig) -> np.ndarray:
+    """Grey level of heights: round([z - gamma]_+ / range_z * 255), occupied >= 1."""
+    g = np.rint((np.asarray(z, dtype=np.float64) - cfg.gamma) / cfg.range_z * 255.0)
+    return np.clip(g, 1, 255).astype(np.uint8)
+
+
+def grey_to_heights(grey: np.ndarray, cfg: BEVConfig) -> np.ndarray:
+    """Inverse of :func:`heights_to_grey` (float grey levels allowed)."""
+    return cfg.gamma + np.asarray(grey, dtype=np.float64) / 255.0 * cfg.range_z
+
+
+def pixel_indices(points: np.ndarray, cfg: BEVConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, cols, keep): pixel of each point and the mask of points inside the BEV box.
+
+    The box is x in (x_min, x_max], y in (y_min, y_max], z in [gamma, z_max].
+    """
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    rows = np.floor((cfg.x_range[1] - x) / cfg.resolution).astype(np.int64)
+    cols = np.floor((cfg.y_range[1] - y) / cfg.resolution).astype(np.int64)
+    keep = (
+        (rows >= 0)
+        & (rows < cfg.height)
+        & (cols >= 0)
+        & (cols < cfg.width)
+        & (z >= cfg.gamma)
+        & (z <= cfg.z_range[1])
+        & np.isfinite(z)
+    )
+    return rows, cols, keep
+
+
+def rasterise(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
+    """(H, W) uint8 BEV: each pixel holds the grey level of its highest point (0 = blank)."""
+    points = np.asarray(points)
+    if points.ndim != 2 or points.shape[1] < 3:
+        raise InputError(f"rasterise: expected an (N, >=3) array, got shape {points.shape}")
+    bev = np.zeros((cfg.height, cfg.width), dtype=np.uint8)
+    if len(points) == 0:
+        return bev
+    rows, cols, keep = pixel_indices(points, cfg)
+    grey = heights_to_grey(points[keep, 2], cfg)
+    np.maximum.at(bev.reshape(-1), rows[keep] * cfg.width + cols[keep], grey)
+    return bev
+
+
+def decode(bev: np.ndarray, cfg: BEVConfig, threshold: float = 0.5) -> np.ndarray:
+    """(N, 4) float32 points x, y, z, value from a BEV: one point per pixel >= threshold.
+
+    ``bev`` is uint8 grey levels or float in [0, 1]; ``threshold`` is in grey levels.
+    x, y are pixel centres, z comes from the grey value, value is grey / 255.
+    """
+    bev = np.asarray(bev)
+    if bev.shape != (cfg.height, cfg.width):
+        raise InputError(f"decode: BEV shape {bev.shape} != ({cfg.height}, {cfg.width})")
+    grey = bev.astype(np.float64) if bev.dtype == np.uint8 else bev.astype(np.float64) * 255.0
+    rows, cols = np.nonzero(grey >= threshold)
+    g = np.clip(grey[rows, cols], 0.0, 255.0)
+    out = np.empty((len(rows), 4), dtype=np.float32)
+    out[:, 0] = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
+    out[:, 1] = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
+    out[:, 2] = grey_to_heights(g, cfg)
+    out[:, 3] = g / 255.0
+    return out
+
+
+def aggregate(clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray]) -> np.ndarray:
+    """Move every cloud into the newest (last) frame with its world pose, and stack them.
+
+    ``poses[i]`` is T_world_sensor of ``clouds[i]``; extra columns (RCS, velocity...) are kept.
+    """
+    if len(clouds) != len(poses):
+        raise InputError(f"aggregate: {len(clouds)} clouds but {len(poses)} poses")
+    if not clouds:
+        raise InputError("aggregate: need at least one cloud")
+    T_newest = poses[-1]
+    moved = [
+        c if i == len(clouds) - 1 else transform_points(relative(T, T_newest), c)
+        for i, (c, T) in enumerate(zip(clouds, poses))
+    ]
+    cols = {c.shape[1] for c in moved}
+    if len(cols) != 1:
+        raise InputError(f"aggregate: clouds have different column counts {sorted(cols)}")
+    return np.concatenate(moved, axis=0).astype(moved[-1].dtype, copy=False)

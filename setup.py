@@ -1,0 +1,57 @@
+"""ament_python package radar_diffusion_ros (also pip-installable)."""
+
+from __future__ import annotations
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "radar_diffusion_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*")),
+        (f"share/{PACKAGE}/models", glob("models/*")),
+        (f"share/{PACKAGE}/launch", glob("launch/*")),
+    ],
+    package_data={PACKAGE: ["py.typed"]},
+    python_requires=">=3.10",
+    install_requires=[
+        "numpy>=1.26",
+        "scipy>=1.11",
+        "pyyaml>=6",
+        "torch>=2.2",
+        "rosbags>=0.10",
+        "opencv-python-headless>=4.8",
+        "pypatchworkpp>=1.0",
+        "lion-pytorch>=0.2",
+        "small-gicp>=1.0",
+        "tqdm>=4.60",
+        "matplotlib>=3.7",
+    ],
+    extras_require={
+        # ROS 2 Jazzy from PyPI, for machines without an apt ROS install.
+        "ros": [
+            "ros-jazzy-rclpy",
+            "ros-jazzy-common-interfaces",
+            "ros-jazzy-rmw-fastrtps-cpp",
+        ],
+        "dev": ["pytest>=7", "hypothesis>=6", "ruff>=0.4", "colcon-common-extensions"],
+    },
+    zip_safe=True,
+    maintainer="radar_diffusion_ros developers",
+    maintainer_email="dev@radar-diffusion-ros.invalid",
+    description="mmWave radar point-cloud super-resolution with a mean-reverting SDE.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            f"enhancer = {PACKAGE}.ros.node:main",
+            f"radar-diffusion = {PACKAGE}.cli:main",
+        ],
+    },
+)

@@ -1,0 +1,21 @@
+"""Shared fixtures. Every test that starts ROS 2 keeps DDS on loopback on its own domain."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(40 + os.getpid() % 50))
+
+SHARED_VOD = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "vod_example_set"
+
+
+@pytest.fixture
+def real_vod_root() -> Path:
+    """The real VoD example frames, when ../shared is present (skipped otherwise)."""
+    if not (SHARED_VOD / "radar" / "training" / "velodyne").is_dir():
+        pytest.skip("../shared/data/vod_example_set not present")
+    return SHARED_VOD
