@@ -20,8 +20,8 @@ __all__ = [
     "decode",
     "fov_image_mask",
     "fov_mask",
-    "heights_to_grey",
     "grey_to_heights",
+    "heights_to_grey",
     "pixel_indices",
     "rasterise",
 ]
@@ -118,7 +118,7 @@ def aggregate(clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray]) -> np.n
     T_newest = poses[-1]
     moved = [
         c if i == len(clouds) - 1 else transform_points(relative(T, T_newest), c)
-        for i, (c, T) in enumerate(zip(clouds, poses))
+        for i, (c, T) in enumerate(zip(clouds, poses, strict=True))
     ]
     cols = {c.shape[1] for c in moved}
     if len(cols) != 1:

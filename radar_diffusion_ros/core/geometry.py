@@ -26,7 +26,9 @@ def make_pose(rotation: np.ndarray | Rotation, translation: np.ndarray) -> np.nd
     return T
 
 
-def pose_from_xyzrpy(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
+def pose_from_xyzrpy(
+    x: float, y: float, z: float, roll: float, pitch: float, yaw: float
+) -> np.ndarray:
     """4x4 pose from translation and extrinsic roll-pitch-yaw in radians (REP-103)."""
     return make_pose(Rotation.from_euler("xyz", [roll, pitch, yaw]), [x, y, z])
 
