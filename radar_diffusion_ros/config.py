@@ -182,11 +182,15 @@ class LossConfig:
 
     ``normalize``: ``pixels`` averages each masked part over all pixels (the plain reading of
     the paper); ``mask`` averages each part over its own mask's pixel count.
+    ``space``: ``reverse_state`` is the paper's matching loss (L1 between the network's
+    one-step reversed state and the optimal x*_{t-1}); ``x0`` puts the same masked L1 on the
+    network's estimate of x0 directly (better conditioned for few-step sampling).
     """
 
     objective: Literal["masked", "original"] = "masked"
     w: float = 2.0
     normalize: Literal["pixels", "mask"] = "mask"
+    space: Literal["reverse_state", "x0"] = "reverse_state"
 
     def validate(self, path: str = "loss") -> None:
         _check(self.w >= 0, f"{path}.w must be >= 0, got {self.w}")
