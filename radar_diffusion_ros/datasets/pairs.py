@@ -1,0 +1,95 @@
+"""BEV training pairs (radar input mu, LiDAR target x0) built once per dataset and cached.
+
+The cache is one ``.npz`` per (dataset folder, BEV + ground config); its name carries a hash
+of both, so changing the geometry never reuses stale pairs. It is written under a temporary
+name and renamed, so an interrupted build leaves nothing that looks valid.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.datasets.base import Dataset
+from radar_diffusion_ros.errors import DatasetError
+from radar_diffusion_ros.pipeline import lidar_bev, radar_bev
+
+__all__ = ["BEVPairs", "build_pairs", "load_or_build_pairs"]
+
+
+class BEVPairs:
+    """Stacked uint8 pairs: ``mu`` (N, H, W) radar BEVs and ``x0`` (N, H, W) LiDAR BEVs."""
+
+    def __init__(self, mu: np.ndarray, x0: np.ndarray, frame_ids: list[str]) -> None:
+        if mu.shape != x0.shape or mu.ndim != 3 or len(frame_ids) != len(mu):
+            raise DatasetError(f"inconsistent BEV pairs: mu {mu.shape}, x0 {x0.shape}")
+        self.mu, self.x0, self.frame_ids = mu, x0, frame_ids
+
+    def __len__(self) -> int:
+        return len(self.mu)
+
+    @staticmethod
+    def concat(parts: list[BEVPairs]) -> BEVPairs:
+        return BEVPairs(
+            np.concatenate([p.mu for p in parts]),
+            np.concatenate([p.x0 for p in parts]),
+            [f for p in parts for f in p.frame_ids],
+        )
+
+
+def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPairs:
+    """Rasterise every frame that has a LiDAR scan and a pose into a (mu, x0) pair."""
+    from tqdm import tqdm
+
+    mus, x0s, ids = [], [], []
+    for i in tqdm(range(len(dataset)), desc="BEV pairs", unit="frame", disable=not progress):
+        hist = dataset.history(i, cfg.bev.num_frames)
+        frame = dataset[i]
+        if frame.lidar is None or frame.pose is None:
+            continue
+        frames = [dataset[j] for j in hist[:-1]] + [frame]
+        mus.append(radar_bev([f.radar for f in frames], [f.pose for f in frames], cfg.bev))
+        x0s.append(lidar_bev(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground))
+        ids.append(frame.frame_id)
+    if not mus:
+        raise DatasetError("no frame with both a LiDAR scan and a valid pose")
+    return BEVPairs(np.stack(mus), np.stack(x0s), ids)
+
+
+def _cache_key(root: Path, cfg: Config) -> str:
+    files = sorted((root / "radar" / "training" / "velodyne").glob("*.bin"))
+    meta = {
+        "bev": asdict(cfg.bev),
+        "ground": asdict(cfg.ground),
+        "n": len(files),
+        "last": files[-1].name if files else "",
+        "mtime": max((f.stat().st_mtime_ns for f in files), default=0),
+    }
+    return hashlib.sha1(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def load_or_build_pairs(
+    root: str | Path, cfg: Config, cache_dir: str | Path, split: str | None = None
+) -> BEVPairs:
+    """Pairs of a VoD-layout folder, from the cache when it matches, else built and cached."""
+    from radar_diffusion_ros.datasets.vod import VoDDataset
+
+    root = Path(root)
+    cache_dir = Path(cache_dir)
+    key = _cache_key(root, cfg)
+    path = cache_dir / f"{root.resolve().name}-{split or 'all'}-{key}.npz"
+    if path.is_file():
+        with np.load(path) as z:
+            return BEVPairs(z["mu"], z["x0"], [str(s) for s in z["frame_ids"]])
+    pairs = build_pairs(VoDDataset(root, split=split), cfg)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
+    np.savez_compressed(tmp, mu=pairs.mu, x0=pairs.x0, frame_ids=np.array(pairs.frame_ids))
+    os.replace(tmp, path)
+    return pairs

@@ -1,0 +1,102 @@
+"""TorchScript model files that describe themselves.
+
+An exported file is a frozen TorchScript network plus two extra files inside the archive:
+``radar_diffusion/config.json`` (the whole :class:`Config`) and ``radar_diffusion/meta.json``
+(format version, model kind, training step). Loading validates both, so a wrong, corrupt or
+mismatched file fails with one clear message instead of producing nonsense.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.errors import ConfigError, ModelError
+
+__all__ = ["FORMAT_VERSION", "LoadedModel", "export_model", "load_model"]
+
+FORMAT_VERSION = 1
+_CONFIG = "radar_diffusion/config.json"
+_META = "radar_diffusion/meta.json"
+
+
+@dataclass(frozen=True)
+class LoadedModel:
+    """A loaded network and the configuration it was trained with."""
+
+    module: torch.jit.ScriptModule
+    config: Config
+    meta: dict[str, Any]
+    path: Path
+
+
+def export_model(
+    net: torch.nn.Module,
+    config: Config,
+    path: str | Path,
+    meta: dict[str, Any] | None = None,
+    freeze: bool = True,
+) -> Path:
+    """Script (and freeze) ``net`` in eval mode and write it atomically with its config."""
+    path = Path(path)
+    net = net.eval()
+    try:
+        scripted = torch.jit.script(net)
+        if freeze:
+            scripted = torch.jit.freeze(scripted)
+    except Exception as exc:  # TorchScript raises many types; all mean the same here
+        raise ModelError(f"cannot export {type(net).__name__} to TorchScript: {exc}") from exc
+    info = {"format_version": FORMAT_VERSION, "kind": config.model.kind, **(meta or {})}
+    extra = {_CONFIG: config.to_json(), _META: json.dumps(info, sort_keys=True)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        torch.jit.save(scripted, str(tmp), _extra_files=extra)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def load_model(
+    path: str | Path,
+    device: str | torch.device = "cpu",
+    expect_kind: str | None = None,
+    expect_bev: BEVConfig | None = None,
+) -> LoadedModel:
+    """Load an exported model; raise :class:`ModelError` with the reason when it is unusable."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    extra = {_CONFIG: "", _META: ""}
+    try:
+        module = torch.jit.load(str(path), map_location=device, _extra_files=extra)
+    except Exception as exc:
+        raise ModelError(
+            f"{path}: not a readable TorchScript model ({exc.__class__.__name__})"
+        ) from exc
+    if not extra[_CONFIG] or not extra[_META]:
+        raise ModelError(f"{path}: TorchScript file without an embedded radar_diffusion config")
+    try:
+        meta = json.loads(extra[_META])
+        config = Config.from_json(extra[_CONFIG])
+    except (json.JSONDecodeError, ConfigError) as exc:
+        raise ModelError(f"{path}: embedded config is invalid: {exc}") from exc
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ModelError(
+            f"{path}: model format {meta.get('format_version')} is not supported "
+            f"(this version reads {FORMAT_VERSION})"
+        )
+    if expect_kind is not None and config.model.kind != expect_kind:
+        raise ModelError(f"{path}: a {config.model.kind!r} model, expected {expect_kind!r}")
+    if expect_bev is not None and config.bev != expect_bev:
+        raise ModelError(
+            f"{path}: model BEV geometry {config.bev} does not match the requested {expect_bev}"
+        )
+    return LoadedModel(module=module.eval(), config=config, meta=meta, path=path)

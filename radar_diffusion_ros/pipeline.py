@@ -1,0 +1,62 @@
+"""Paper section III-A as a few pure functions: sensor clouds -> BEV images, and back.
+
+These are the stages shared by training (BEV pairs), the Enhancer, and evaluation, so that
+all of them see exactly the same geometry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from radar_diffusion_ros.config import BEVConfig, GroundConfig
+from radar_diffusion_ros.core.bev import aggregate, fov_mask, pixel_indices, rasterise
+from radar_diffusion_ros.core.geometry import transform_points
+
+__all__ = ["in_bev_box", "lidar_bev", "lidar_reference", "radar_bev", "radar_input_points"]
+
+
+def in_bev_box(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
+    """Points inside the FOV wedge and the BEV box (what a BEV can represent)."""
+    _, _, keep = pixel_indices(points, cfg)
+    return keep & fov_mask(points, cfg)
+
+
+def radar_input_points(
+    clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray], cfg: BEVConfig
+) -> np.ndarray:
+    """The last ``cfg.num_frames`` radar clouds moved into the newest frame, FOV-cropped."""
+    clouds, poses = list(clouds)[-cfg.num_frames :], list(poses)[-cfg.num_frames :]
+    xyz = [np.asarray(c, dtype=np.float32)[:, :3] for c in clouds]
+    pts = aggregate(xyz, poses)
+    return pts[fov_mask(pts, cfg)]
+
+
+def radar_bev(
+    clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray], cfg: BEVConfig
+) -> np.ndarray:
+    """Network input mu: the multi-frame radar BEV (uint8)."""
+    return rasterise(radar_input_points(clouds, poses, cfg), cfg)
+
+
+def lidar_reference(
+    lidar: np.ndarray, T_radar_lidar: np.ndarray, bev: BEVConfig, ground: GroundConfig
+) -> np.ndarray:
+    """Ground-removed LiDAR in the radar frame, cropped to the FOV and the BEV box.
+
+    Ground removal runs in the LiDAR frame, where Patchwork++ knows the sensor height.
+    """
+    from radar_diffusion_ros.core.ground import remove_ground
+
+    lidar = np.asarray(lidar, dtype=np.float32)
+    nonground = lidar[remove_ground(lidar, ground)] if ground.enabled else lidar
+    pts = transform_points(T_radar_lidar, nonground[:, :3])
+    return pts[in_bev_box(pts, bev)]
+
+
+def lidar_bev(
+    lidar: np.ndarray, T_radar_lidar: np.ndarray, bev: BEVConfig, ground: GroundConfig
+) -> np.ndarray:
+    """Training target x0: the ground-removed LiDAR BEV (uint8)."""
+    return rasterise(lidar_reference(lidar, T_radar_lidar, bev, ground), bev)

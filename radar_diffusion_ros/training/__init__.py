@@ -1,0 +1,1 @@
+"""Training, validation and objectives (torch; reads datasets through the pairs cache)."""

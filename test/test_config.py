@@ -1,0 +1,56 @@
+from __future__ import annotations
+
+import pytest
+
+from radar_diffusion_ros.config import Config, load_config
+from radar_diffusion_ros.errors import ConfigError
+
+
+def test_defaults_are_the_paper_geometry():
+    cfg = Config.from_dict({})
+    assert (cfg.bev.height, cfg.bev.width) == (256, 256)
+    assert cfg.bev.range_z == pytest.approx(2.5)
+    assert cfg.sde.lambda_ == pytest.approx(50 / 255)
+    assert cfg.loss.w == 2.0
+
+
+def test_json_round_trip_is_exact():
+    cfg = Config.from_dict({"loss": {"w": 4}, "model": {"preset": "base", "prediction": "noise"}})
+    assert Config.from_json(cfg.to_json()) == cfg
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"loss": {"w8": 4}}, "unknown key(s) loss.w8"),
+        ({"bogus": {}}, "unknown key(s) bogus"),
+        ({"bev": {"x_range": [30, 0]}}, "bev.x_range: lower bound 30.0 must be below"),
+        ({"bev": {"resolution": 0.13}}, "does not divide"),
+        ({"bev": {"gamma": 5.0}}, "bev.gamma"),
+        ({"sde": {"T": "100"}}, "sde.T: expected an integer"),
+        ({"sde": {"T": True}}, "sde.T: expected an integer"),
+        ({"model": {"prediction": "score"}}, "model.prediction: 'score' is not one of"),
+        ({"bev": {"x_range": [0, 30, 60]}}, "expected 2 values"),
+        ({"loss": {"w": float("nan")}}, "finite"),
+        ({"train": {"crop": 100}}, "multiple of 2**depth"),
+        ({"model": {"preset": "custom"}}, "preset 'custom' needs"),
+    ],
+)
+def test_invalid_configs_are_rejected_with_the_key(data, message):
+    with pytest.raises(ConfigError) as exc:
+        Config.from_dict(data)
+    assert message in str(exc.value)
+
+
+def test_yaml_file_and_overrides(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("loss:\n  w: 5\ntrain:\n  data: [a, b]\n")
+    cfg = load_config(p, overrides={"train.batch_size": 2})
+    assert cfg.loss.w == 5.0
+    assert cfg.train.data == ("a", "b")
+    assert cfg.train.batch_size == 2
+    p.write_text("loss: [1, 2]\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml: loss: expected a mapping"):
+        load_config(p)
+    with pytest.raises(ConfigError, match="config file not found"):
+        load_config(tmp_path / "missing.yaml")
