@@ -203,6 +203,10 @@ class TrainConfig:
     data: tuple[str, ...] = ()
     val_data: tuple[str, ...] = ()
     out_dir: str = "runs/default"
+    cache_dir: str = "cache"
+    flip: bool = True
+    val_frames: int = 16
+    val_steps: int = 5
     crop: int | None = 128
     batch_size: int = 8
     lr: float = 4e-5

@@ -21,3 +21,7 @@ class ModelError(RadarDiffusionError):
 
 class InputError(RadarDiffusionError, ValueError):
     """Runtime input (a point cloud, a pose) cannot be used; the message says why."""
+
+
+class MetricUnavailable(RadarDiffusionError):
+    """A metric cannot be computed here (missing optional package or weights); says which."""
