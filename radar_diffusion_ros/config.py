@@ -23,6 +23,7 @@ __all__ = [
     "BEVConfig",
     "Config",
     "GroundConfig",
+    "InferenceConfig",
     "LossConfig",
     "ModelConfig",
     "SDEConfig",
@@ -233,6 +234,27 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
+class InferenceConfig:
+    """How a model is sampled at run time (the Enhancer's, the node's and the CLI's defaults).
+
+    ``threshold`` is in grey levels: output pixels at or above it become points. The exported
+    model carries the defaults chosen by measurement (``radar-diffusion export --steps``).
+    """
+
+    sampler: Literal["fewstep_posterior", "fewstep_deterministic", "posterior", "sde", "ode"] = (
+        "fewstep_posterior"
+    )
+    steps: int = 5
+    threshold: float = 20.0
+    bf16: bool = True
+    fov_mask: bool = True
+
+    def validate(self, path: str = "inference") -> None:
+        _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
+        _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration. Sections mirror the YAML files in ``config/``."""
 
@@ -242,10 +264,15 @@ class Config:
     model: ModelConfig = field(default_factory=ModelConfig)
     loss: LossConfig = field(default_factory=LossConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    inference: InferenceConfig = field(default_factory=InferenceConfig)
 
     def validate(self) -> None:
         for f in dataclasses.fields(self):
             getattr(self, f.name).validate(f.name)
+        _check(
+            self.inference.steps <= self.sde.T,
+            f"inference.steps {self.inference.steps} exceeds sde.T = {self.sde.T}",
+        )
         depth = self.model.depth
         if self.train.crop is not None:
             _check(
