@@ -1,0 +1,450 @@
+"""View-of-Delft (VoD) reader: radar + LiDAR frames, KITTI calib and JSON-lines poses.
+
+Layout (the simulator writes the same)::
+
+    root/radar/training/{velodyne,calib,pose}/NNNNN.{bin,txt,json}
+    root/lidar/training/{velodyne,calib,pose}/NNNNN.{bin,txt,json}
+    root/radar_3frames/training/velodyne/...   (optional; calib/pose fall back to radar/)
+    root/{lidar,radar}/ImageSets/<split>.txt   (optional frame lists)
+
+Sequences: VoD concatenates clips with consecutive frame numbers, so a new sequence starts at
+a frame-number gap, at a pose jump (translation or rotation between consecutive camera poses
+above the limits) and, by default, around every frame without a valid pose: such a frame is a
+sequence of its own and the next frame starts a new one, because a missing pose cannot prove
+that its neighbours belong to the same clip. With ``break_on_missing_pose=False`` the frames
+around a pose-less frame stay together when the pose change across the hole is within the
+limits scaled by the number of frame steps (the pose-less frame still never enters a history).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import operator
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from radar_diffusion_ros.core.geometry import invert, is_valid_pose
+from radar_diffusion_ros.datasets.base import Frame
+from radar_diffusion_ros.errors import DatasetError
+
+__all__ = [
+    "LIDAR_COLUMNS",
+    "RADAR_COLUMNS",
+    "VoDDataset",
+    "load_lidar_bin",
+    "load_radar_bin",
+    "read_calib",
+    "read_extrinsic",
+    "read_pose",
+]
+
+logger = logging.getLogger("radar_diffusion_ros.vod")
+
+RADAR_COLUMNS = 7  # x, y, z, RCS, v_r, v_r_compensated, time
+LIDAR_COLUMNS = 4  # x, y, z, reflectance
+POSE_KEYS = ("odomToCamera", "mapToCamera", "UTMToCamera")
+# KITTI calib keys with a fixed count of numbers; an empty value (as VoD's Tr_imu_to_velo) is
+# allowed for all of them except the extrinsic actually read (see read_extrinsic).
+_CALIB_SIZES = {"P0": 12, "P1": 12, "P2": 12, "P3": 12, "R0_rect": 9}
+
+
+# --- small readers (reused by the VoD-to-rosbag2 converter) --------------------------------
+
+
+def _load_bin(path: str | Path, columns: int) -> np.ndarray:
+    path = Path(path)
+    row = 4 * columns
+    try:
+        size = path.stat().st_size
+        if size % row:
+            raise DatasetError(
+                f"{path}: truncated point file: {size} bytes is not a multiple of "
+                f"{row} ({columns} float32 per point)"
+            )
+        data = np.fromfile(path, dtype="<f4")
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read point file: {exc.strerror or exc}") from exc
+    if data.size * 4 != size:  # file changed under us
+        raise DatasetError(f"{path}: short read ({data.size * 4} of {size} bytes)")
+    return data.astype(np.float32, copy=False).reshape(-1, columns)
+
+
+def load_radar_bin(path: str | Path) -> np.ndarray:
+    """(N, 7) float32 radar points: x, y, z, RCS, v_r, v_r_compensated, time."""
+    return _load_bin(path, RADAR_COLUMNS)
+
+
+def load_lidar_bin(path: str | Path) -> np.ndarray:
+    """(N, 4) float32 LiDAR points: x, y, z, reflectance."""
+    return _load_bin(path, LIDAR_COLUMNS)
+
+
+def _read_text(path: Path, what: str) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"{path}: cannot read {what} file: {exc}") from exc
+
+
+def read_calib(path: str | Path) -> dict[str, np.ndarray]:
+    """KITTI calib text as ``{key: float64 vector}``; empty values give empty vectors.
+
+    Raises DatasetError naming the file on a line without ``key:``, a non-number, or a
+    known key (P0..P3, R0_rect, Tr_*) with the wrong count of numbers.
+    """
+    path = Path(path)
+    out: dict[str, np.ndarray] = {}
+    for lineno, line in enumerate(_read_text(path, "calib").splitlines(), 1):
+        if not line.strip():
+            continue
+        key, sep, rest = line.partition(":")
+        key = key.strip()
+        if not sep or not key:
+            raise DatasetError(f"{path}:{lineno}: malformed calib line (expected 'KEY: numbers')")
+        try:
+            values = np.array([float(v) for v in rest.split()], dtype=np.float64)
+        except ValueError as exc:
+            raise DatasetError(f"{path}:{lineno}: non-numeric value in calib key {key}") from exc
+        expected = _CALIB_SIZES.get(key, 12 if key.startswith("Tr_") else None)
+        if values.size and expected is not None and values.size != expected:
+            raise DatasetError(
+                f"{path}:{lineno}: calib key {key} has {values.size} numbers, expected {expected}"
+            )
+        if not np.all(np.isfinite(values)):
+            raise DatasetError(f"{path}:{lineno}: non-finite value in calib key {key}")
+        out[key] = values
+    return out
+
+
+def read_extrinsic(path: str | Path, key: str = "Tr_velo_to_cam") -> np.ndarray:
+    """4x4 sensor-to-camera transform T_cam_sensor from a KITTI calib file.
+
+    In VoD, ``Tr_velo_to_cam`` of ``radar/`` calib files is T_cam_radar and that of
+    ``lidar/`` ones is T_cam_lidar. A missing key, a wrong count or a non-rigid matrix
+    raises DatasetError naming the file.
+    """
+    calib = read_calib(path)
+    if key not in calib:
+        raise DatasetError(f"{path}: calib key {key} missing")
+    values = calib[key]
+    if values.size != 12:
+        raise DatasetError(f"{path}: calib key {key} has {values.size} numbers, expected 12")
+    T = np.eye(4)
+    T[:3] = values.reshape(3, 4)
+    if not is_valid_pose(T):
+        raise DatasetError(f"{path}: calib key {key} is not a rigid transform")
+    return T
+
+
+def _parse_pose(path: Path, key: str) -> tuple[np.ndarray | None, str]:
+    """(T, "") or (None, reason); never raises for bad content."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None, "missing"
+    except (OSError, UnicodeDecodeError) as exc:
+        return None, f"unreadable ({exc})"
+    if not text.strip():
+        return None, "empty"
+    entries: dict[str, object] = {}
+    try:  # VoD: one JSON object per line, so a plain json.load of the file fails
+        for line in text.splitlines():
+            if line.strip():
+                obj = json.loads(line)
+                if not isinstance(obj, dict):
+                    return None, "a line is not a JSON object"
+                entries.update(obj)
+    except json.JSONDecodeError:
+        try:  # tolerate one (pretty-printed) JSON object holding all keys
+            obj = json.loads(text)
+        except json.JSONDecodeError as exc:
+            return None, f"invalid JSON ({exc.msg}, line {exc.lineno})"
+        if not isinstance(obj, dict):
+            return None, "not a JSON object"
+        entries = obj
+    if key not in entries:
+        return None, f"no {key!r} entry"
+    try:
+        T = np.asarray(entries[key], dtype=np.float64).reshape(4, 4)
+    except (TypeError, ValueError):
+        return None, f"{key!r} is not 16 numbers"
+    if not is_valid_pose(T):
+        return None, f"{key!r} is not a rigid transform"
+    return T, ""
+
+
+def read_pose(path: str | Path, key: str = "odomToCamera") -> np.ndarray | None:
+    """4x4 world-from-camera pose (``key`` maps camera points INTO odom/map/UTM), or None.
+
+    A missing, empty, broken or non-rigid file gives None and one logged warning; never raises.
+    """
+    path = Path(path)
+    T, reason = _parse_pose(path, key)
+    if T is None:
+        logger.warning("%s: pose %s; frame has no pose", path, reason)
+    return T
+
+
+def _rotation_angle_deg(R: np.ndarray) -> float:
+    c = (np.trace(R) - 1.0) / 2.0
+    return math.degrees(math.acos(float(np.clip(c, -1.0, 1.0))))
+
+
+# --- dataset -----------------------------------------------------------------------------------
+
+
+class VoDDataset:
+    """Indexed VoD frames (radar, LiDAR, T_radar_lidar, T_odom_radar, sequence id).
+
+    Nothing is loaded up front but the file listing: point clouds are read per frame,
+    poses (tiny) on the first call that needs sequences or poses.
+
+    - ``radar_folder``: ``radar``, ``radar_3frames`` or ``radar_5frames`` (same layout; calib
+      and pose files missing there are taken from ``radar/``).
+    - ``split``: name of an ImageSets list (``lidar/ImageSets/<split>.txt``, else
+      ``radar/ImageSets/<split>.txt``) or a path to such a file; missing -> DatasetError.
+    - ``with_lidar``: keep only frames with a LiDAR scan, and load it; else ``lidar`` is None.
+    - ``max_pose_jump_m`` / ``max_pose_jump_deg``: pose change between consecutive frames
+      above which a new sequence starts (VoD is 10 Hz: ~3 m is over 100 km/h).
+    - ``pose_key``: ``odomToCamera`` (default), ``mapToCamera`` or ``UTMToCamera``.
+    """
+
+    def __init__(
+        self,
+        root: str | Path,
+        split: str | Path | None = None,
+        radar_folder: str = "radar",
+        with_lidar: bool = True,
+        max_pose_jump_m: float = 3.0,
+        max_pose_jump_deg: float = 20.0,
+        break_on_missing_pose: bool = True,
+        pose_key: str = "odomToCamera",
+        subset: str = "training",
+    ) -> None:
+        self.root = Path(root)
+        self.radar_folder = radar_folder
+        self.with_lidar = with_lidar
+        self.max_pose_jump_m = float(max_pose_jump_m)
+        self.max_pose_jump_deg = float(max_pose_jump_deg)
+        self.break_on_missing_pose = break_on_missing_pose
+        if pose_key not in POSE_KEYS:
+            raise DatasetError(f"unknown pose key {pose_key!r}; expected one of {POSE_KEYS}")
+        self.pose_key = pose_key
+        if self.max_pose_jump_m <= 0 or self.max_pose_jump_deg <= 0:
+            raise DatasetError("max_pose_jump_m and max_pose_jump_deg must be positive")
+
+        self._radar_dir = self.root / radar_folder / subset
+        self._base_radar_dir = self.root / "radar" / subset
+        self._lidar_dir = self.root / "lidar" / subset
+        ids = self._list_bins(self._radar_dir / "velodyne")
+        if with_lidar:
+            lidar_ids = set(self._list_bins(self._lidar_dir / "velodyne"))
+            ids = [i for i in ids if i in lidar_ids]
+        if split is not None:
+            wanted = self._read_split(split)
+            ids = [i for i in ids if i in wanted]
+        if not ids:
+            raise DatasetError(
+                f"{self.root}: no frames (radar folder {radar_folder!r}"
+                f"{', with LiDAR' if with_lidar else ''}{f', split {split!r}' if split else ''})"
+            )
+        self._ids: list[str] = ids
+        self._numbers = np.array([int(i) for i in ids], dtype=np.int64)
+        self._index = {fid: k for k, fid in enumerate(ids)}
+        self._cam_poses: list[np.ndarray | None] | None = None
+        self._sequences: np.ndarray | None = None
+        self._T_cam_radar: dict[int, np.ndarray] = {}
+
+    # -- listing -------------------------------------------------------------------------------
+
+    @staticmethod
+    def _list_bins(folder: Path) -> list[str]:
+        if not folder.is_dir():
+            raise DatasetError(f"{folder}: point folder missing")
+        stems = [p.stem for p in folder.glob("*.bin") if p.stem.isdigit()]
+        return sorted(stems, key=int)
+
+    def _read_split(self, split: str | Path) -> set[str]:
+        path = Path(split)
+        if not path.is_file():
+            candidates = [self.root / d / "ImageSets" / f"{split}.txt" for d in ("lidar", "radar")]
+            found = [c for c in candidates if c.is_file()]
+            if not found:
+                raise DatasetError(
+                    f"split {str(split)!r}: no split file ({' or '.join(map(str, candidates))})"
+                )
+            path = found[0]
+        wanted = {line.strip() for line in _read_text(path, "split").splitlines() if line.strip()}
+        # normalise "549" and "00549" alike to the 5-digit VoD ids
+        return {w.zfill(5) if w.isdigit() else w for w in wanted}
+
+    def _path(self, index: int, kind: str, ext: str, lidar: bool = False) -> Path:
+        fid = self._ids[index]
+        if lidar:
+            return self._lidar_dir / kind / f"{fid}.{ext}"
+        p = self._radar_dir / kind / f"{fid}.{ext}"
+        if kind != "velodyne" and not p.exists():
+            p = self._base_radar_dir / kind / f"{fid}.{ext}"
+        return p
+
+    # -- protocol ------------------------------------------------------------------------------
+
+    def __len__(self) -> int:
+        return len(self._ids)
+
+    def _check(self, index: int) -> int:
+        index = operator.index(index)
+        n = len(self._ids)
+        if not -n <= index < n:
+            raise IndexError(f"frame index {index} out of range (dataset of {n})")
+        return index % n
+
+    def __getitem__(self, index: int) -> Frame:
+        index = self._check(index)
+        return Frame(
+            frame_id=self._ids[index],
+            radar=self.radar(index),
+            lidar=self.lidar(index) if self.with_lidar else None,
+            T_radar_lidar=self.T_radar_lidar(index),
+            pose=self.pose(index),
+            sequence=self.sequence(index),
+        )
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i in range(len(self)):
+            yield self[i]
+
+    @property
+    def frame_ids(self) -> list[str]:
+        return list(self._ids)
+
+    def index_of(self, frame_id: str | int) -> int:
+        """Index of a frame id ("00549", or the number 549)."""
+        key = f"{frame_id:05d}" if isinstance(frame_id, int) else str(frame_id)
+        if key not in self._index:
+            raise DatasetError(f"frame {key} not in dataset {self.root}")
+        return self._index[key]
+
+    # -- per-frame parts (cheap accessors; history frames need no LiDAR) ---------------------
+
+    def radar(self, index: int) -> np.ndarray:
+        """(N, 7) float32 radar points of frame ``index``."""
+        return load_radar_bin(self._path(self._check(index), "velodyne", "bin"))
+
+    def lidar(self, index: int) -> np.ndarray:
+        """(M, 4) float32 LiDAR points of frame ``index`` (read even when with_lidar=False)."""
+        return load_lidar_bin(self._path(self._check(index), "velodyne", "bin", lidar=True))
+
+    def T_cam_radar(self, index: int) -> np.ndarray:
+        index = self._check(index)
+        if index not in self._T_cam_radar:
+            self._T_cam_radar[index] = read_extrinsic(self._path(index, "calib", "txt"))
+        return self._T_cam_radar[index].copy()
+
+    def T_radar_lidar(self, index: int) -> np.ndarray:
+        """4x4 mapping LiDAR points into the radar frame: inv(T_cam_radar) @ T_cam_lidar.
+
+        Without a LiDAR calib file (only allowed when with_lidar=False) it is the identity.
+        """
+        index = self._check(index)
+        lidar_calib = self._path(index, "calib", "txt", lidar=True)
+        if not self.with_lidar and not lidar_calib.exists():
+            return np.eye(4)
+        return invert(self.T_cam_radar(index)) @ read_extrinsic(lidar_calib)
+
+    def camera_pose(self, index: int) -> np.ndarray | None:
+        """T_odom_cam (``pose_key``) of frame ``index``, or None."""
+        T = self._load_poses()[self._check(index)]
+        return None if T is None else T.copy()
+
+    def pose(self, index: int) -> np.ndarray | None:
+        """T_odom_radar = T_odom_cam @ T_cam_radar of frame ``index``, or None."""
+        T = self._load_poses()[self._check(index)]
+        return None if T is None else T @ self.T_cam_radar(index)
+
+    def sequence(self, index: int) -> int:
+        return int(self.sequences[self._check(index)])
+
+    # -- poses and sequences -------------------------------------------------------------------
+
+    def _load_poses(self) -> list[np.ndarray | None]:
+        """Camera poses of all frames, read once; one warning per unusable pose file."""
+        if self._cam_poses is None:
+            poses: list[np.ndarray | None] = []
+            for i in range(len(self._ids)):
+                T = None
+                problems = []
+                for path in (self._path(i, "pose", "json"), self._path(i, "pose", "json", True)):
+                    T, reason = _parse_pose(path, self.pose_key)
+                    if T is not None:
+                        break
+                    if reason != "missing":
+                        logger.warning("%s: pose %s", path, reason)
+                    problems.append(f"{path}: {reason}")
+                if T is None and all(p.endswith(": missing") for p in problems):
+                    logger.warning("frame %s: no pose file (%s)", self._ids[i], "; ".join(problems))
+                poses.append(T)
+            self._cam_poses = poses
+        return self._cam_poses
+
+    @property
+    def sequences(self) -> np.ndarray:
+        """(N,) int sequence id per frame, 0.. in frame order (see the module docstring)."""
+        if self._sequences is None:
+            self._sequences = self._compute_sequences()
+        return self._sequences
+
+    def _pose_jump(self, T0: np.ndarray, T1: np.ndarray, steps: int) -> bool:
+        dt = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
+        dr = _rotation_angle_deg(T0[:3, :3].T @ T1[:3, :3])
+        return dt > self.max_pose_jump_m * steps or dr > self.max_pose_jump_deg * steps
+
+    def _compute_sequences(self) -> np.ndarray:
+        poses = self._load_poses()
+        seq = np.zeros(len(poses), dtype=np.int64)
+        current = 0
+        last_valid = 0 if poses and poses[0] is not None else None  # in the current sequence
+        for i in range(1, len(poses)):
+            new = bool(self._numbers[i] - self._numbers[i - 1] != 1)
+            if not new and self.break_on_missing_pose:
+                new = (
+                    poses[i] is None
+                    or poses[i - 1] is None
+                    or self._pose_jump(poses[i - 1], poses[i], 1)
+                )
+            elif not new and poses[i] is not None and last_valid is not None:
+                steps = int(self._numbers[i] - self._numbers[last_valid])
+                new = self._pose_jump(poses[last_valid], poses[i], steps)
+            if new:
+                current += 1
+                last_valid = None
+            seq[i] = current
+            if poses[i] is not None:
+                last_valid = i
+        return seq
+
+    def history(self, index: int, num_frames: int) -> list[int]:
+        """Up to ``num_frames`` indices ending at ``index`` (oldest first): same sequence,
+        valid poses; always includes ``index`` itself (even when its own pose is missing)."""
+        index = self._check(index)
+        if num_frames < 1:
+            raise DatasetError(f"history: num_frames must be >= 1, got {num_frames}")
+        seqs = self.sequences
+        poses = self._load_poses()
+        out = [index]
+        j = index - 1
+        while j >= 0 and len(out) < num_frames and seqs[j] == seqs[index]:
+            if poses[j] is not None:
+                out.append(j)
+            j -= 1
+        return out[::-1]
+
+    def __repr__(self) -> str:
+        return (
+            f"VoDDataset({str(self.root)!r}, frames={len(self)}, radar_folder="
+            f"{self.radar_folder!r}, with_lidar={self.with_lidar})"
+        )
