@@ -226,7 +226,7 @@ def train(
         noise = torch.randn(mu.shape, generator=gen).to(device)
         x_t = sde.q_sample(x0, mu, t, noise)
         with amp:
-            output = model(x_t, mu, t)
+            output = model(mu) if cfg.model.kind == "radarhd" else model(x_t, mu, t)
         loss, stats = training_loss(cfg, sde, output.float(), x_t, x0, mu, t, noise)
         if not torch.isfinite(loss):
             raise TrainingError(

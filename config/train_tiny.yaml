@@ -1,0 +1,42 @@
+# The shipped CPU model: tiny U-Net, x0 prediction, masked objective, 128 x 128 crops, bf16.
+# Data: make the simulated sets first (commands in models/README.md).
+bev:
+  num_frames: 5
+sde:
+  T: 100
+  sigma: 50.0
+  schedule: cosine
+  eps: 0.005
+model:
+  kind: diffusion
+  preset: tiny
+  prediction: x0
+loss:
+  objective: masked
+  # Each part averaged over its own mask, then blank weighted by w: a pixel is predicted
+  # occupied when its chance of holding a LiDAR point exceeds about w*r/(1+w*r), r being the
+  # target/blank pixel ratio (~1/20 here), so w = 8 keeps pixels above ~30 % (see models/README.md).
+  normalize: mask
+  w: 8.0
+  space: x0
+train:
+  data: [data/sim/train]
+  val_data: [data/sim/val]
+  out_dir: runs/tiny
+  cache_dir: cache
+  crop: 128
+  batch_size: 8
+  lr: 1.5e-4
+  iterations: 40000
+  ema_decay: 0.999
+  bf16: true
+  seed: 0
+  log_every: 50
+  ckpt_every: 250
+  val_every: 1000
+  val_frames: 16
+  val_steps: 5
+inference:
+  sampler: fewstep_posterior
+  steps: 5
+  threshold: 20.0

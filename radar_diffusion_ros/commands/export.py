@@ -1,0 +1,26 @@
+"""`radar-diffusion export CKPT OUT.ts`: frozen TorchScript of the EMA weights + config."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "export",
+        help="export a training checkpoint to a self-describing TorchScript model",
+        description="Writes the EMA weights (or the raw weights with --raw) as frozen "
+        "TorchScript with the whole config embedded.",
+    )
+    p.add_argument("checkpoint", help="training checkpoint (out_dir/last.pt)")
+    p.add_argument("output", help="output model file (.ts)")
+    p.add_argument("--raw", action="store_true", help="export the raw weights, not the EMA")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+
+    path, meta = export_checkpoint(args.checkpoint, args.output, ema=not args.raw)
+    print(f"wrote {path} ({meta['kind']}, step {meta['step']}, {meta['parameters']:,} parameters)")
+    return 0

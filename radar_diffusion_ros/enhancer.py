@@ -1,0 +1,173 @@
+"""The Enhancer: the whole method as one facade, free of ROS and file formats.
+
+``enhance`` reads like the paper's inference path: move the last frames into the newest radar
+frame, rasterise them into the BEV ``mu``, run the reverse SDE from ``mu + lambda z`` with the
+chosen number of steps, and turn the generated BEV back into 3D points. The node, the bag
+tools and the CLI all call this class as it is.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
+from radar_diffusion_ros.core.generate import generate_bev
+from radar_diffusion_ros.core.sde import MeanRevertingSDE
+from radar_diffusion_ros.errors import InputError, ModelError
+from radar_diffusion_ros.export import LoadedModel, load_model
+from radar_diffusion_ros.pipeline import radar_input_points
+
+__all__ = ["DEFAULT_MODEL_NAME", "EnhancedFrame", "Enhancer", "default_model_path"]
+
+DEFAULT_MODEL_NAME = "radar_diffusion_tiny.ts"
+
+
+def default_model_path() -> Path:
+    """The shipped model: the installed share folder when ROS knows the package, else the
+    source tree's ``models/``."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        share = Path(get_package_share_directory("radar_diffusion_ros")) / "models"
+        if (share / DEFAULT_MODEL_NAME).is_file():
+            return share / DEFAULT_MODEL_NAME
+    except Exception:  # not installed as a ROS package, or no ament_index: use the tree
+        pass
+    return Path(__file__).resolve().parents[1] / "models" / DEFAULT_MODEL_NAME
+
+
+def resolve_device(device: str) -> torch.device:
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ModelError(f"device {device!r} requested but CUDA is not available here")
+    try:
+        return torch.device(device)
+    except RuntimeError as exc:
+        raise ModelError(f"unknown device {device!r}: use auto, cpu or cuda[:N]") from exc
+
+
+@dataclass
+class EnhancedFrame:
+    """Result of one enhancement, everything in the newest radar frame."""
+
+    points: np.ndarray  # (K, 4) float32 x, y, z, value
+    radar_bev: np.ndarray  # (H, W) uint8 input
+    bev: np.ndarray  # (H, W) uint8 output
+    timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
+
+
+class Enhancer:
+    """Radar frames with poses -> dense LiDAR-like 3D points."""
+
+    def __init__(
+        self,
+        model: LoadedModel,
+        device: str = "cpu",
+        steps: int | None = None,
+        seed: int = 0,
+        threshold: float | None = None,
+        sampler: str | None = None,
+    ) -> None:
+        self.model = model
+        self.config: Config = model.config
+        self.device = resolve_device(device)
+        self.net = model.module.to(self.device)
+        self.sde = (
+            MeanRevertingSDE(self.config.sde).to(self.device)
+            if self.config.model.kind == "diffusion"
+            else None
+        )
+        inf = self.config.inference
+        self.sampler = sampler or inf.sampler
+        self._fov = (
+            torch.from_numpy(fov_image_mask(self.config.bev)).float().to(self.device)[None, None]
+            if inf.fov_mask
+            else None
+        )
+        self.steps = inf.steps if steps is None else steps
+        self.threshold = inf.threshold if threshold is None else threshold
+        self.seed = seed
+
+    @classmethod
+    def from_file(cls, path: str | Path | None = None, device: str = "cpu", **kwargs) -> Enhancer:
+        """Load an exported model (default: the shipped one) and build an Enhancer."""
+        dev = resolve_device(device)
+        return cls(load_model(path or default_model_path(), device=dev), device=str(dev), **kwargs)
+
+    @property
+    def max_steps(self) -> int:
+        """Largest valid ``steps`` (T); a one-pass baseline has exactly one step."""
+        return self.config.sde.T if self.sde is not None else 1
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    @steps.setter
+    def steps(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            raise InputError(f"sampling steps must be an integer, got {value!r}")
+        if not 1 <= value <= self.max_steps:
+            raise InputError(f"sampling steps must be in 1..{self.max_steps}, got {value}")
+        if self.sampler in ("posterior", "sde", "ode") and self.max_steps % value:
+            raise InputError(f"sampler {self.sampler!r} needs steps dividing {self.max_steps}")
+        self._steps = int(value)
+
+    @property
+    def threshold(self) -> float:
+        return self._threshold
+
+    @threshold.setter
+    def threshold(self, value: float) -> None:
+        if not 0 < float(value) <= 255:
+            raise InputError(f"threshold is in grey levels and must be in (0, 255], got {value}")
+        self._threshold = float(value)
+
+    @property
+    def num_frames(self) -> int:
+        return self.config.bev.num_frames
+
+    def enhance_bev(self, mu: np.ndarray) -> np.ndarray:
+        """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1]."""
+        x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
+        gen = torch.Generator(device=self.device).manual_seed(int(self.seed))
+        out = generate_bev(
+            self.net,
+            self.sde,
+            self.config,
+            x.to(self.device),
+            self.steps,
+            gen,
+            self.sampler,
+            self._fov,
+        )
+        return out[0, 0].cpu().numpy()
+
+    def enhance(self, clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray]) -> EnhancedFrame:
+        """Enhance the newest frame of ``clouds`` (each (N, >=3) in its own radar frame, oldest
+        first) given their world poses; only the last ``num_frames`` are used."""
+        if len(clouds) == 0:
+            raise InputError("enhance: no radar frame given")
+        for i, c in enumerate(clouds):
+            if c.ndim != 2 or c.shape[1] < 3:
+                raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
+        t0 = time.perf_counter()
+        pts = radar_input_points(clouds, poses, self.config.bev)
+        t1 = time.perf_counter()
+        mu = rasterise(pts, self.config.bev)
+        t2 = time.perf_counter()
+        out = self.enhance_bev(mu)
+        t3 = time.perf_counter()
+        points = decode(out, self.config.bev, threshold=self.threshold)
+        bev = np.rint(out * 255.0).astype(np.uint8)
+        t4 = time.perf_counter()
+        timings = {"aggregate": t1 - t0, "rasterise": t2 - t1, "sample": t3 - t2, "decode": t4 - t3}
+        return EnhancedFrame(points=points, radar_bev=mu, bev=bev, timings=timings)

@@ -1,0 +1,56 @@
+"""Training checkpoints -> networks and exported models."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.errors import ModelError
+
+__all__ = ["export_checkpoint", "load_checkpoint_network"]
+
+
+def load_checkpoint_network(
+    path: str | Path, ema: bool = True
+) -> tuple[torch.nn.Module, Config, dict[str, Any]]:
+    """The network of a training checkpoint (EMA weights by default), its config and state."""
+    from radar_diffusion_ros.core.networks import build_network
+
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"checkpoint not found: {path}")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        cfg = Config.from_dict(state["config"])
+    except Exception as exc:
+        raise ModelError(f"{path}: not a radar_diffusion training checkpoint ({exc})") from exc
+    net = build_network(cfg.model)
+    if ema:
+        # AveragedModel keeps the averaged network under "module." plus a counter.
+        weights = {
+            k.removeprefix("module."): v for k, v in state["ema"].items() if k.startswith("module.")
+        }
+    else:
+        weights = state["net"]
+    net.load_state_dict(weights)
+    return net.eval(), cfg, state
+
+
+def export_checkpoint(
+    checkpoint: str | Path, output: str | Path, ema: bool = True
+) -> tuple[Path, dict[str, Any]]:
+    from radar_diffusion_ros.core.networks import count_parameters
+    from radar_diffusion_ros.export import export_model
+
+    net, cfg, state = load_checkpoint_network(checkpoint, ema=ema)
+    meta = {
+        "kind": cfg.model.kind,
+        "step": int(state["step"]),
+        "weights": "ema" if ema else "raw",
+        "parameters": count_parameters(net),
+        "val": state.get("val", {}),
+    }
+    return export_model(net, cfg, output, meta=meta), meta
