@@ -1,0 +1,43 @@
+"""`radar-diffusion enhance DATASET_DIR OUT_DIR`: enhance every frame of a VoD-layout folder."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "enhance",
+        help="enhance the radar of a VoD-layout folder into dense clouds (OUT/NNNNN.bin)",
+        description="For each frame: aggregate the last num_frames radar scans of its "
+        "sequence, sample the model, and write OUT_DIR/NNNNN.bin (float32 N x 4: x, y, z, "
+        "value, radar frame), plus BEV comparison PNGs (radar | enhanced | LiDAR).",
+    )
+    p.add_argument("dataset", help="VoD-layout folder (radar/training/..., lidar/training/...)")
+    p.add_argument("out", help="output folder")
+    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
+    p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same output)")
+    p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
+    p.add_argument("--split", default=None, help="ImageSets split to use (default: all)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument("--pngs", type=int, default=4, help="number of BEV comparison PNGs")
+    p.add_argument("--limit", type=int, default=None, help="only the first N frames")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from radar_diffusion_ros.datasets.vod import VoDDataset
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.offline import enhance_dataset
+
+    enh = Enhancer.from_file(
+        args.model, device=args.device, steps=args.steps, seed=args.seed, threshold=args.threshold
+    )
+    ds = VoDDataset(args.dataset, split=args.split)
+    summary = enhance_dataset(enh, ds, args.out, pngs=args.pngs, limit=args.limit)
+    print(
+        f"enhanced {summary['frames']} frames ({summary['skipped']} skipped) with "
+        f"{enh.steps} steps at {summary['fps']:.2f} frames/s -> {args.out}"
+    )
+    return 0
