@@ -26,8 +26,8 @@ __all__ = ["METRICS", "evaluate_dataset", "summary_table", "write_cdf_plot", "wr
 
 METRICS = ("cd", "mhd", "ucd", "umhd")
 
-# A method maps (frame history clouds, poses) -> (points, seconds).
-Method = Callable[[list[np.ndarray], list[np.ndarray]], np.ndarray]
+# A method maps (frame id, history clouds, poses), oldest first, to points in the radar frame.
+Method = Callable[[str, list[np.ndarray], list[np.ndarray]], np.ndarray]
 
 
 def evaluate_dataset(
@@ -54,7 +54,7 @@ def evaluate_dataset(
         outputs = {"radar": (raw[in_bev_box(raw, cfg.bev)], 0.0)}
         for name, method in methods.items():
             t0 = time.perf_counter()
-            pts = method(clouds, poses)
+            pts = method(frame.frame_id, clouds, poses)
             outputs[name] = (pts, time.perf_counter() - t0)
         for name, (pts, seconds) in outputs.items():
             row: dict[str, Any] = {"frame": frame.frame_id, "method": name, "points": len(pts)}
