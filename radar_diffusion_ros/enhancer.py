@@ -117,7 +117,9 @@ class Enhancer:
             raise InputError(f"sampling steps must be an integer, got {value!r}")
         if not 1 <= value <= self.max_steps:
             raise InputError(f"sampling steps must be in 1..{self.max_steps}, got {value}")
-        if self.sampler in ("posterior", "sde", "ode") and self.max_steps % value:
+        if self.sampler == "posterior" and value != self.max_steps:
+            raise InputError(f"sampler 'posterior' needs steps = {self.max_steps}, got {value}")
+        if self.sampler in ("sde", "ode") and self.max_steps % value:
             raise InputError(f"sampler {self.sampler!r} needs steps dividing {self.max_steps}")
         self._steps = int(value)
 

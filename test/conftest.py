@@ -10,6 +10,15 @@ import pytest
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(40 + os.getpid() % 50))
 
+# Tests share 2 cores with each other's subprocesses: one intra-op thread avoids torch's
+# threads fighting (a 40k-element op took 46 ms with 2 threads under load, 0.3 ms with 1).
+try:
+    import torch
+
+    torch.set_num_threads(1)
+except ImportError:  # pragma: no cover
+    pass
+
 SHARED_VOD = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "vod_example_set"
 
 

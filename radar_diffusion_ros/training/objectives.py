@@ -41,6 +41,11 @@ def training_loss(
     """Loss and logged statistics (j_target, j_blank, occupancy_ratio) of one batch."""
     if cfg.model.kind == "radarhd":
         return radarhd_loss(output, x0)
-    from radar_diffusion_ros.core.losses import masked_objective
+    from radar_diffusion_ros.core.losses import masked_objective, occupancy_ratio
 
-    return masked_objective(sde, output, x_t, x0, mu, t, cfg.model.prediction, cfg.loss)
+    loss, stats = masked_objective(sde, output, x_t, x0, mu, t, cfg.model.prediction, cfg.loss)
+    # Count occupancy at the threshold inference decodes with, so the logged ratio is the
+    # density the user will get (the loss module's default counts any non-zero grey level).
+    x0_hat = sde.x0_from_output(output.detach(), x_t, mu, t, cfg.model.prediction)
+    stats["occupancy_ratio"] = occupancy_ratio(x0_hat, x0, cfg.inference.threshold / 255.0)
+    return loss, stats

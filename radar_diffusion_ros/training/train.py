@@ -24,7 +24,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
 
-__all__ = ["PairBatcher", "TrainResult", "TrainingError", "train"]
+__all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]
 
 LOG_FIELDS = ("step", "loss", "j_target", "j_blank", "occupancy_ratio", "lr", "sec_per_it")
 
@@ -138,11 +138,27 @@ def train(
     progress: bool = True,
     stop_after: int | None = None,
 ) -> TrainResult:
-    """Train (or resume) the model of ``cfg`` into ``cfg.train.out_dir``.
+    """Train (or resume) the model of ``cfg`` on its ``train.data`` folders.
 
     ``stop_after`` ends this call after that many iterations (a time-boxed session) with a
     checkpoint, without changing the run's target ``cfg.train.iterations``.
     """
+    if not cfg.train.data:
+        raise TrainingError("train.data is empty: give at least one VoD-layout folder")
+    pairs = _load_pairs(cfg.train.data, cfg, split=None)
+    val_pairs = _load_pairs(cfg.train.val_data, cfg, split=None) if cfg.train.val_data else None
+    return fit(cfg, pairs, val_pairs, resume=resume, progress=progress, stop_after=stop_after)
+
+
+def fit(
+    cfg: Config,
+    pairs: BEVPairs,
+    val_pairs: BEVPairs | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    stop_after: int | None = None,
+) -> TrainResult:
+    """Train (or resume) on BEV pairs into ``cfg.train.out_dir``."""
     from lion_pytorch import Lion
     from torch.nn.parallel import DistributedDataParallel
     from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
@@ -154,8 +170,6 @@ def train(
     from radar_diffusion_ros.training.validate import validate
 
     tc = cfg.train
-    if not tc.data:
-        raise TrainingError("train.data is empty: give at least one VoD-layout folder")
     _setup_distributed()
     rank, world = _dist_info()
     if tc.threads:
@@ -168,8 +182,6 @@ def train(
     ckpt_path, log_path = out / "last.pt", out / "log.csv"
 
     torch.manual_seed(tc.seed + rank)
-    pairs = _load_pairs(tc.data, cfg, split=None)
-    val_pairs = _load_pairs(tc.val_data, cfg, split=None) if tc.val_data else None
     batcher = PairBatcher(pairs, tc.batch_size, tc.crop, tc.flip, seed=tc.seed * 1000 + rank)
 
     net = build_network(cfg.model).to(device)
