@@ -1,0 +1,105 @@
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from _synthetic import small_config, synthetic_pairs
+
+from radar_diffusion_ros.training.train import PairBatcher, TrainingError, fit
+
+
+def _losses(log: Path) -> list[float]:
+    with open(log) as f:
+        return [float(r["loss"]) for r in csv.DictReader(f)]
+
+
+def test_loss_falls_on_a_tiny_overfit_set(tmp_path):
+    cfg = small_config(str(tmp_path / "run"), iterations=150, log_every=25, ckpt_every=150)
+    result = fit(cfg, synthetic_pairs(8), progress=False)
+    losses = _losses(result.log_path)
+    assert len(losses) == 6
+    assert losses[-1] < 0.7 * losses[0], losses
+    assert (tmp_path / "run" / "loss.png").is_file()
+
+
+def test_resume_continues_and_rejects_other_maths(tmp_path):
+    out = str(tmp_path / "run")
+    pairs = synthetic_pairs(8)
+    first = fit(small_config(out, iterations=40), pairs, progress=False, stop_after=20)
+    assert first.step == 20
+    with pytest.raises(TrainingError, match="--resume"):
+        fit(small_config(out, iterations=40), pairs, progress=False)
+    second = fit(small_config(out, iterations=40), pairs, resume=True, progress=False)
+    assert second.step == 40
+    assert torch.load(second.last_checkpoint, weights_only=False)["step"] == 40
+    other = small_config(out, iterations=60)
+    other = dataclasses.replace(other, loss=dataclasses.replace(other.loss, w=5.0))
+    with pytest.raises(TrainingError, match="different config"):
+        fit(other, pairs, resume=True, progress=False)
+
+
+def test_resumed_run_draws_the_same_batches(tmp_path):
+    pairs = synthetic_pairs(8)
+    a = PairBatcher(pairs, 4, 32, True, seed=3)
+    [a() for _ in range(3)]
+    state = a.rng.bit_generator.state
+    want = a()
+    b = PairBatcher(pairs, 4, 32, True, seed=99)
+    b.rng.bit_generator.state = state
+    got = b()
+    assert all(torch.equal(x, y) for x, y in zip(want, got, strict=True))
+    assert want[0].shape == (4, 1, 32, 32)
+
+
+def test_nan_guard_stops_with_a_clear_message(tmp_path, monkeypatch):
+    def bad_loss(*args, **kwargs):
+        return torch.tensor(float("nan"), requires_grad=True), {}
+
+    monkeypatch.setattr("radar_diffusion_ros.training.objectives.training_loss", bad_loss)
+    with pytest.raises(TrainingError, match="loss became nan at iteration 1"):
+        fit(small_config(str(tmp_path / "run")), synthetic_pairs(4), progress=False)
+
+
+def test_validation_reports_model_and_radar(tmp_path):
+    cfg = small_config(str(tmp_path / "run"), iterations=10, val_every=10)
+    result = fit(cfg, synthetic_pairs(4), synthetic_pairs(2, seed=1), progress=False)
+    assert {"model_cd", "radar_cd", "occupancy_ratio", "step"} <= set(result.val)
+    assert np.isfinite(result.val["radar_cd"])
+
+
+DDP_SCRIPT = """
+import sys, torch
+sys.path.insert(0, {test_dir!r})
+torch.set_num_threads(1)
+from _synthetic import small_config, synthetic_pairs
+from radar_diffusion_ros.training.train import fit
+import torch.distributed as dist
+r = fit(small_config({out!r}, iterations=6, log_every=3, ckpt_every=6), synthetic_pairs(8),
+        progress=False)
+if dist.get_rank() == 0:
+    print("WORLD", dist.get_world_size(), "STEP", r.step)
+dist.destroy_process_group()
+"""
+
+
+@pytest.mark.slow
+def test_two_process_ddp_smoke(tmp_path):
+    script = tmp_path / "ddp.py"
+    script.write_text(
+        DDP_SCRIPT.format(test_dir=str(Path(__file__).parent), out=str(tmp_path / "run"))
+    )
+    # --standalone rendezvous on localhost; gloo pinned to loopback: nothing leaves the host.
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "GLOO_SOCKET_IFNAME": "lo"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+           str(script)]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "WORLD 2 STEP 6" in proc.stdout
+    assert (tmp_path / "run" / "last.pt").is_file()
