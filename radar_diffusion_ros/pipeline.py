@@ -47,10 +47,12 @@ def lidar_reference(
 
     Ground removal runs in the LiDAR frame, where Patchwork++ knows the sensor height.
     """
-    from radar_diffusion_ros.core.ground import remove_ground
-
     lidar = np.asarray(lidar, dtype=np.float32)
-    nonground = lidar[remove_ground(lidar, ground)] if ground.enabled else lidar
+    if ground.enabled:
+        from radar_diffusion_ros.core.ground import remove_ground
+
+        lidar = lidar[remove_ground(lidar, ground)]
+    nonground = lidar
     pts = transform_points(T_radar_lidar, nonground[:, :3])
     return pts[in_bev_box(pts, bev)]
 
