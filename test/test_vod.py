@@ -389,3 +389,31 @@ def test_real_frames(real_vod_root: Path) -> None:
         wrong = transform_points(invert(f.T_radar_lidar), f.lidar)
         d_wrong, _ = cKDTree(wrong[:, :3]).query(f.radar[:, :3].astype(np.float64))
         assert np.median(d) < 0.5 * np.median(d_wrong)
+
+
+# --- the simulator's output (same layout) -----------------------------------------------------
+
+
+def test_reads_simulator_output(tmp_path: Path) -> None:
+    pytest.importorskip("radar_diffusion_ros.commands.simulate")
+    from radar_diffusion_ros.cli import main
+
+    out = tmp_path / "sim"
+    assert main(["simulate", "--out", str(out), "--frames", "8", "--clips", "2", "--quiet"]) == 0
+    ds = VoDDataset(out)
+    assert ds.frame_ids == [f"{i:05d}" for i in range(8)]
+    # clips have consecutive frame numbers: the break comes from the pose jump alone
+    seqs = ds.sequences.tolist()
+    assert seqs == sorted(seqs) and len(set(seqs)) == 2
+    for i, f in enumerate(ds):
+        assert f.radar.shape[1] == 7 and len(f.radar) > 0
+        assert f.lidar is not None and f.lidar.shape[1] == 4 and len(f.lidar) > 10_000
+        assert f.pose is not None and is_valid_pose(f.pose) and is_valid_pose(f.T_radar_lidar)
+        h = ds.history(i, 5)
+        assert h[-1] == i and {ds.sequence(j) for j in h} == {f.sequence}
+        lidar_in_radar = transform_points(f.T_radar_lidar, f.lidar)
+        d, _ = cKDTree(lidar_in_radar[:, :3]).query(f.radar[:, :3].astype(np.float64))
+        assert np.mean(d < 2.0) > 0.6
+    splits = {s: set(VoDDataset(out, split=s).frame_ids) for s in ("train", "test", "full")}
+    assert not splits["train"] & splits["test"]
+    assert splits["full"] == set(ds.frame_ids)
