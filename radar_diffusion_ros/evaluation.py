@@ -47,8 +47,8 @@ def evaluate_dataset(
         frame = dataset[i]
         if frame.pose is None or frame.lidar is None:
             continue
-        frames = [dataset[j] for j in dataset.history(i, cfg.bev.num_frames)]
-        clouds, poses = [f.radar for f in frames], [f.pose for f in frames]
+        hist = dataset.history(i, cfg.bev.num_frames)
+        clouds, poses = [dataset.radar(j) for j in hist], [dataset.pose(j) for j in hist]
         ref = lidar_reference(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground)
         raw = radar_input_points(clouds, poses, cfg.bev)
         outputs = {"radar": (raw[in_bev_box(raw, cfg.bev)], 0.0)}

@@ -51,8 +51,8 @@ def enhance_dataset(
             log.warning("frame %s has no valid pose: skipped", frame.frame_id)
             skipped += 1
             continue
-        frames = [dataset[j] for j in dataset.history(i, enhancer.num_frames)]
-        res = enhancer.enhance([f.radar for f in frames], [f.pose for f in frames])
+        hist = dataset.history(i, enhancer.num_frames)
+        res = enhancer.enhance([dataset.radar(j) for j in hist], [dataset.pose(j) for j in hist])
         write_cloud_bin(out / f"{frame.frame_id}.bin", res.points)
         done += 1
         if i in png_at:

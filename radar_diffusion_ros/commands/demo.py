@@ -69,8 +69,8 @@ def run(args: argparse.Namespace) -> int:
     pictures = []
     for i in sorted({len(ds) // 4, len(ds) // 2, (3 * len(ds)) // 4, len(ds) - 1}):
         frame = ds[i]
-        frames = [ds[j] for j in ds.history(i, cfg.bev.num_frames)]
-        clouds, poses = [f.radar for f in frames], [f.pose for f in frames]
+        hist = ds.history(i, cfg.bev.num_frames)
+        clouds, poses = [ds.radar(j) for j in hist], [ds.pose(j) for j in hist]
         panels = [("radar, 5 frames", radar_bev(clouds, poses, cfg.bev))]
         renders = [("radar, 5 frames", radar_input_points(clouds, poses, cfg.bev))]
         if enh is not None:

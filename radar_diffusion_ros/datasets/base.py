@@ -37,6 +37,14 @@ class Dataset(Protocol):
 
     def __iter__(self) -> Iterator[Frame]: ...
 
+    def radar(self, index: int) -> np.ndarray:
+        """Radar cloud of frame ``index`` alone (cheap: no LiDAR read)."""
+        ...
+
+    def pose(self, index: int) -> np.ndarray | None:
+        """T_odom_radar of frame ``index`` alone, or None."""
+        ...
+
     def history(self, index: int, num_frames: int) -> list[int]:
         """Indices of up to ``num_frames`` frames ending at ``index`` (oldest first), all of
         the same sequence and with valid poses; always includes ``index`` itself."""

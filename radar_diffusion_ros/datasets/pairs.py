@@ -53,8 +53,9 @@ def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPair
         frame = dataset[i]
         if frame.lidar is None or frame.pose is None:
             continue
-        frames = [dataset[j] for j in hist[:-1]] + [frame]
-        mus.append(radar_bev([f.radar for f in frames], [f.pose for f in frames], cfg.bev))
+        clouds = [dataset.radar(j) for j in hist[:-1]] + [frame.radar]
+        poses = [dataset.pose(j) for j in hist[:-1]] + [frame.pose]
+        mus.append(radar_bev(clouds, poses, cfg.bev))
         x0s.append(lidar_bev(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground))
         ids.append(frame.frame_id)
     if not mus:
