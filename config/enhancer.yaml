@@ -1,0 +1,41 @@
+# Parameters of the radar_enhancer node (ros2 run radar_diffusion_ros enhancer
+#   --ros-args --params-file config/enhancer.yaml). Topics are remapped as usual:
+#   radar/points (in), odom (in), radar/enhanced_points (out), radar/enhanced_bev (out),
+#   /diagnostics (out).
+/**:
+  ros__parameters:
+    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_tiny.ts.
+    model_path: ""
+    device: auto            # auto | cpu | cuda
+    torch_threads: 0        # 0: torch's default
+    warmup_runs: 2          # start-up inferences so the first real frame is not slow
+
+    # Sampling; these three can be changed at runtime with `ros2 param set`.
+    sampling_steps: 0       # 1..T of the model; 0: the model's default
+    seed: 0
+    threshold: 0.0          # output grey level (1..255) that becomes a point; 0: the model's
+
+    # Multi-frame input (paper III-A: 5 frames moved into the newest radar frame).
+    num_frames: 5
+    use_odometry: true      # false: a static radar, frames aggregated without motion
+    odom_tolerance: 0.1     # s to wait for odometry past a radar stamp (and to extrapolate)
+    max_frame_age: 1.0      # s; older frames are not aggregated
+    max_points: 200000      # larger radar clouds are skipped (and counted)
+
+    # Frames. radar_to_base: the radar's pose in the base frame, x y z [m] roll pitch yaw [rad];
+    # odometry gives T_odom_base, so T_odom_radar = T_odom_base * T_base_radar.
+    radar_frame: ""         # output frame_id; empty: the input cloud's frame_id
+    odom_frame: ""          # expected odometry header.frame_id; empty: accept any
+    base_frame: ""          # expected odometry child_frame_id; empty: accept any
+    radar_to_base: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+    # QoS: sensor_data | best_effort | reliable (a best-effort subscriber matches any publisher).
+    radar_qos: sensor_data
+    radar_qos_depth: 5
+    odom_qos: sensor_data
+    odom_qos_depth: 50
+    output_qos: reliable
+    output_qos_depth: 5
+
+    publish_bev: false      # debug image radar/enhanced_bev: mono8, input | output side by side
+    diagnostics_period: 1.0 # s between /diagnostics messages
