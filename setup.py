@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = "radar_diffusion_ros"
+
+
+def files(pattern: str) -> list[str]:
+    """Plain files only: a stray folder (e.g. __pycache__) would make the install fail."""
+    return [p for p in glob(pattern) if os.path.isfile(p)]
+
 
 setup(
     name=PACKAGE,
@@ -15,9 +22,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*")),
-        (f"share/{PACKAGE}/models", glob("models/*")),
-        (f"share/{PACKAGE}/launch", glob("launch/*")),
+        (f"share/{PACKAGE}/config", files("config/*")),
+        (f"share/{PACKAGE}/models", files("models/*")),
+        (f"share/{PACKAGE}/launch", files("launch/*")),
     ],
     package_data={PACKAGE: ["py.typed"]},
     python_requires=">=3.10",
