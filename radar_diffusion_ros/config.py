@@ -98,6 +98,11 @@ class GroundConfig:
     th_dist: float = 0.125
     num_iter: int = 3
     uprightness_thr: float = 0.707
+    # Object-contact guard: a ground point with a non-ground point guard_band[0]..[1] m
+    # above it in the same guard_cell (m) xy cell is an object's base, not ground.
+    contact_guard: bool = True
+    guard_cell: float = 0.1
+    guard_band: tuple[float, float] = (0.1, 0.5)
 
     def validate(self, path: str = "ground") -> None:
         _check(self.sensor_height > 0, f"{path}.sensor_height must be positive")
@@ -105,6 +110,11 @@ class GroundConfig:
         _check(self.th_dist > 0, f"{path}.th_dist must be positive")
         _check(self.num_iter >= 1, f"{path}.num_iter must be >= 1")
         _check(0 < self.uprightness_thr <= 1, f"{path}.uprightness_thr must be in (0, 1]")
+        _check(self.guard_cell > 0, f"{path}.guard_cell must be positive")
+        _check(
+            0 <= self.guard_band[0] < self.guard_band[1],
+            f"{path}.guard_band must be increasing and >= 0, got {self.guard_band}",
+        )
 
 
 @dataclass(frozen=True)
@@ -152,6 +162,13 @@ class ModelConfig:
     num_res_blocks: int | None = None
     attention: bool | None = None
     dropout: float = 0.0
+
+    def __post_init__(self) -> None:
+        # Fill the preset's values in, so a saved config stays valid if a preset changes later.
+        preset = NETWORK_PRESETS.get(self.preset, {})
+        for key in ("nf", "ch_mult", "num_res_blocks", "attention"):
+            if getattr(self, key) is None and key in preset:
+                object.__setattr__(self, key, preset[key])
 
     def resolved(self) -> dict[str, Any]:
         """Network hyper-parameters with preset defaults filled in."""
