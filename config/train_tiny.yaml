@@ -13,11 +13,13 @@ model:
   prediction: x0
 loss:
   objective: masked
-  # Each part averaged over its own mask, then blank weighted by w: a pixel is predicted
-  # occupied when its chance of holding a LiDAR point exceeds about w*r/(1+w*r), r being the
-  # target/blank pixel ratio (~1/20 here), so w = 8 keeps pixels above ~30 % (see models/README.md).
-  normalize: mask
-  w: 8.0
+  # Both parts averaged over all pixels. With an L1 loss on x0 a pixel is then predicted
+  # occupied when its chance of holding a LiDAR point exceeds w / (1 + w): w = 0.5 keeps pixels
+  # above 1/3. (Averaging each part over its own mask multiplies w by the target/blank ratio,
+  # ~1/60 in these BEVs, and fills the image; the paper's w = 2 here would keep only pixels
+  # above 2/3.) See models/README.md.
+  normalize: pixels
+  w: 0.5
   space: x0
 train:
   data: [data/sim/train]
