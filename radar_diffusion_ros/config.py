@@ -103,6 +103,12 @@ class GroundConfig:
     contact_guard: bool = True
     guard_cell: float = 0.1
     guard_band: tuple[float, float] = (0.1, 0.5)
+    # Near rings: a plane whose mean is more than these heights above -sensor_height is not
+    # ground (Patchwork++ elevation_thr; it starts at 0 and only adapts over a sequence).
+    elevation_margins: tuple[float, float, float, float] = (0.5, 0.6, 0.8, 1.0)
+    # Patchwork++'s temporal ground revert turns rejected flat patches (car roofs) back to
+    # ground; off by default.
+    temporal_revert: bool = False
 
     def validate(self, path: str = "ground") -> None:
         _check(self.sensor_height > 0, f"{path}.sensor_height must be positive")
@@ -114,6 +120,10 @@ class GroundConfig:
         _check(
             0 <= self.guard_band[0] < self.guard_band[1],
             f"{path}.guard_band must be increasing and >= 0, got {self.guard_band}",
+        )
+        _check(
+            all(m > 0 for m in self.elevation_margins),
+            f"{path}.elevation_margins must be positive, got {self.elevation_margins}",
         )
 
 

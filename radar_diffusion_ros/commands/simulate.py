@@ -1,0 +1,64 @@
+"""`radar-diffusion simulate`: write a VoD-layout dataset of simulated urban drives."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "simulate",
+        help="write a simulated paired radar/LiDAR dataset (View-of-Delft layout)",
+        description=(
+            "Procedural urban drives with an HDL-64-like LiDAR and an FRGen21-like radar, "
+            "written as DIR/{radar,lidar}/training/{velodyne,calib,pose} plus ImageSets. "
+            "Deterministic per seed; the folder appears only once complete."
+        ),
+    )
+    p.add_argument("--out", required=True, help="output dataset folder (must be empty or absent)")
+    p.add_argument("--frames", type=int, default=100, help="total number of frames (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--clips",
+        type=int,
+        default=1,
+        help="split the frames into this many clips, each a new scene (default 1)",
+    )
+    p.add_argument(
+        "--terrain",
+        choices=("random", "flat", "hilly"),
+        default="random",
+        help="ground shape per clip (default: random mix)",
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty folder")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from radar_diffusion_ros.datasets.simulator import SceneConfig, SimConfig, simulate
+
+    cfg = SimConfig(scene=SceneConfig(terrain=args.terrain))
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and (done == total or done % 25 == 0):
+            print(f"\rsimulated {done}/{total} frames", end="", file=sys.stderr, flush=True)
+
+    summary = simulate(
+        args.out,
+        frames=args.frames,
+        seed=args.seed,
+        clips=args.clips,
+        config=cfg,
+        overwrite=args.overwrite,
+        progress=progress,
+    )
+    if not args.quiet:
+        print(file=sys.stderr)
+    rate = summary.frames / max(summary.seconds, 1e-9)
+    print(
+        f"wrote {summary.frames} frames in {summary.clips} clip(s) to {summary.out_dir} "
+        f"({summary.seconds:.1f} s, {rate:.1f} frames/s)"
+    )
+    return 0

@@ -1,0 +1,121 @@
+"""Ground removal (Patchwork++ + contact guard) on simulated scans whose truth is known."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from radar_diffusion_ros.config import Config, GroundConfig
+from radar_diffusion_ros.core.ground import ground_mask, remove_ground
+from radar_diffusion_ros.datasets import simulator as sim
+from radar_diffusion_ros.datasets.simulator import labels as L
+from radar_diffusion_ros.errors import ConfigError, InputError
+
+CFG = GroundConfig()
+
+
+def _scans(terrain: str, seed: int) -> list[sim.SimulatedFrame]:
+    cfg = sim.SimConfig(scene=sim.SceneConfig(terrain=terrain))
+    # Two clips (two scenes), two frames each.
+    return list(sim.iter_frames(4, seed, clips=2, config=cfg))
+
+
+@pytest.fixture(scope="module")
+def flat() -> list[sim.SimulatedFrame]:
+    return _scans("flat", 101)
+
+
+@pytest.fixture(scope="module")
+def hilly() -> list[sim.SimulatedFrame]:
+    frames = _scans("hilly", 202)
+    assert all(f.hilly for f in frames)
+    return frames
+
+
+def _rates(f: sim.SimulatedFrame, cfg: GroundConfig = CFG) -> tuple[float, float]:
+    """(fraction of ground removed, fraction of object points removed).
+
+    Ground counts within Patchwork++'s working range (min_range..max_range); curbs are
+    neither (a 10-15 cm step).
+    """
+    keep = remove_ground(f.lidar, cfg)
+    r = np.linalg.norm(f.lidar[:, :2], axis=1)
+    in_range = (r >= cfg.min_range) & (r <= cfg.max_range)
+    ground = f.ground_mask & in_range
+    objects = f.object_mask
+    assert ground.sum() > 20_000 and objects.sum() > 5_000
+    return float(np.mean(~keep[ground])), float(np.mean(~keep[objects]))
+
+
+@pytest.mark.parametrize("scene", ["flat", "hilly"])
+def test_removes_ground_keeps_objects(scene: str, request) -> None:
+    for f in request.getfixturevalue(scene):
+        ground_removed, objects_removed = _rates(f)
+        assert ground_removed >= 0.95, (scene, f.index, ground_removed)
+        assert objects_removed <= 0.05, (scene, f.index, objects_removed)
+
+
+def _far_residual(f: sim.SimulatedFrame) -> float:
+    """75th percentile of |far ground - plane fitted to the near ground| (m)."""
+    g = f.lidar[f.lidar_label == L.GROUND]
+    r = np.linalg.norm(g[:, :2], axis=1)
+    near, far = r < 10, (r > 30) & (r < 70)
+    A = np.column_stack([g[near, :2], np.ones(near.sum())])
+    coef, *_ = np.linalg.lstsq(A, g[near, 2], rcond=None)
+    resid = g[far, 2] - np.column_stack([g[far, :2], np.ones(far.sum())]) @ coef
+    return float(np.percentile(np.abs(resid), 75))
+
+
+def test_hilly_ground_is_really_sloped_in_the_sensor_frame(flat, hilly) -> None:
+    """The sloped scene must not be one plane, or it would not test anything."""
+    assert max(_far_residual(f) for f in hilly) > 0.3
+    assert max(_far_residual(f) for f in flat) < 0.05
+
+
+def test_contact_guard_gives_object_bases_back(flat) -> None:
+    f = flat[0]
+    off = dataclasses.replace(CFG, contact_guard=False)
+    _, with_guard = _rates(f, CFG)
+    _, without = _rates(f, off)
+    assert with_guard < without
+    # The bases of standing things are what the guard restores.
+    base = f.object_mask & (f.lidar[:, 2] < -1.73 + 0.3)
+    assert np.mean(remove_ground(f.lidar, CFG)[base]) > np.mean(remove_ground(f.lidar, off)[base])
+
+
+def test_disabled_keeps_everything_and_empty_input(flat) -> None:
+    f = flat[0]
+    off = dataclasses.replace(CFG, enabled=False)
+    assert remove_ground(f.lidar, off).all()
+    assert remove_ground(np.zeros((0, 4), np.float32), CFG).shape == (0,)
+    assert ground_mask(np.zeros((0, 4), np.float32), CFG).shape == (0,)
+
+
+def test_xyz_only_input_and_non_finite_rows(flat) -> None:
+    f = flat[1]
+    xyz = f.lidar[:, :3].copy()
+    keep3 = remove_ground(xyz, CFG)
+    keep4 = remove_ground(f.lidar, CFG)
+    assert np.mean(keep3 == keep4) > 0.99  # intensity barely matters
+    xyz[:10] = np.nan
+    keep = remove_ground(xyz, CFG)
+    assert not keep[:10].any() and keep.shape == (len(xyz),)
+
+
+def test_results_do_not_depend_on_earlier_calls(flat, hilly) -> None:
+    first = remove_ground(flat[0].lidar, CFG)
+    remove_ground(hilly[0].lidar, CFG)
+    np.testing.assert_array_equal(remove_ground(flat[0].lidar, CFG), first)
+
+
+def test_bad_input_and_config() -> None:
+    with pytest.raises(InputError, match="N, >=3"):
+        remove_ground(np.zeros((5, 2)), CFG)
+    with pytest.raises(ConfigError, match="guard_band"):
+        Config.from_dict({"ground": {"guard_band": [0.5, 0.1]}})
+
+
+def test_sensor_height_matches_the_simulated_lidar() -> None:
+    assert sim.SensorRig().lidar_xyz[2] == pytest.approx(GroundConfig().sensor_height)
