@@ -147,8 +147,9 @@ class SDEConfig:
 
 
 NETWORK_PRESETS: dict[str, dict[str, Any]] = {
-    # ~2-3M parameters: CPU real-time candidate.
-    "tiny": {"nf": 16, "ch_mult": (1, 2, 4, 4), "num_res_blocks": 1, "attention": False},
+    # ~2M parameters, CPU real-time: ~40-50 ms per 256 x 256 step in bf16 on 2 cores
+    # (benchmarks/bench_network.py); attention gives global context at 64^2 and 32^2.
+    "tiny": {"nf": 16, "ch_mult": (1, 2, 4, 8), "num_res_blocks": 1, "attention": True},
     # Paper scale (tens of millions of parameters).
     "base": {"nf": 64, "ch_mult": (1, 2, 4, 8), "num_res_blocks": 2, "attention": True},
 }
