@@ -26,17 +26,6 @@ from radar_diffusion_ros.config import ModelConfig
 from radar_diffusion_ros.core.networks import build_network, count_parameters
 
 
-def _median_ms(fn: Callable[[], object], iters: int, warmup: int) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(iters):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
-
-
 def _interleaved_median_ms(
     variants: dict[str, Callable[[], object]], iters: int, rounds: int = 5
 ) -> dict[str, float]:
@@ -52,7 +41,10 @@ def _interleaved_median_ms(
                 t0 = time.perf_counter()
                 fn()
                 samples[name].append((time.perf_counter() - t0) * 1e3)
-    return {name: statistics.median(v) for name, v in samples.items()}
+    out = {name: round(statistics.median(v), 2) for name, v in samples.items()}
+    # The minimum approximates an unloaded machine: other jobs only ever add time.
+    out.update({f"{name[:-3]}_min_ms": round(min(v), 2) for name, v in samples.items()})
+    return out
 
 
 def _inputs(kind: str, batch: int, size: int, channels_last: bool) -> tuple[torch.Tensor, ...]:
@@ -133,8 +125,19 @@ def bench_train(args: argparse.Namespace) -> dict[str, float]:
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
         opt.step()
 
-    ms = _median_ms(step, args.train_iters, 2)
-    return {"train_iter_s": ms / 1e3, "train_batch": args.batch, "train_crop": args.crop}
+    for _ in range(2):
+        step()
+    times = []
+    for _ in range(args.train_iters):
+        t0 = time.perf_counter()
+        step()
+        times.append(time.perf_counter() - t0)
+    return {
+        "train_iter_s": round(statistics.median(times), 3),
+        "train_iter_min_s": round(min(times), 3),
+        "train_batch": args.batch,
+        "train_crop": args.crop,
+    }
 
 
 def main() -> None:

@@ -188,7 +188,9 @@ class UNetBackbone(nn.Module):
     """The shared encoder-decoder: (B, in_ch, H, W) [+ embedding] -> (B, out_ch, H, W).
 
     Level ``i`` has width ``nf * ch_mult[i]`` at resolution ``H / 2**i``; ``H`` and ``W``
-    must already be multiples of ``2**depth`` (the wrapping networks pad).
+    must already be multiples of ``2**depth`` (the wrapping networks pad). In eval mode on
+    CPU the activations run NHWC (``channels_last_inference``; results are identical, about
+    1.3x faster with oneDNN); set it to False to keep the caller's layout.
     """
 
     def __init__(
