@@ -1,0 +1,72 @@
+"""The CLI chain on a few simulated frames: simulate -> enhance -> evaluate, and demo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _synthetic import small_config, synthetic_pairs
+
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.training.checkpoint import export_checkpoint
+from radar_diffusion_ros.training.train import fit
+
+
+@pytest.fixture(scope="module")
+def model_and_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    cfg = small_config(str(root / "run"), iterations=4, ckpt_every=4)
+    result = fit(cfg, synthetic_pairs(4), progress=False)
+    model, _ = export_checkpoint(result.last_checkpoint, root / "model.ts")
+    assert main(["simulate", "--out", str(root / "sim"), "--frames", "6", "--seed", "3",
+                 "--quiet"]) == 0  # fmt: skip
+    return root, model
+
+
+def test_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("simulate", "train", "export", "enhance", "evaluate", "demo"):
+        assert command in out
+
+
+def test_enhance_then_evaluate(model_and_data, capsys):
+    root, model = model_and_data
+    out = root / "enhanced"
+    assert main(["enhance", str(root / "sim"), str(out), "--model", str(model), "--steps", "2",
+                 "--pngs", "1"]) == 0  # fmt: skip
+    bins = sorted(out.glob("*.bin"))
+    assert len(bins) == 6
+    assert all(b.stat().st_size % 16 == 0 for b in bins)
+    assert len(list(out.glob("bev_*.png"))) == 1
+    assert not list(out.glob(".*tmp*"))
+    ev = root / "eval"
+    assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
+                 "--steps", "1", "2", "--enhanced", str(out), "--out", str(ev)]) == 0  # fmt: skip
+    summary = (ev / "summary.md").read_text()
+    for label in ("radar", "model 1 steps", "model 2 steps", "enhanced (folder)"):
+        assert f"| {label} |" in summary
+    rows = (ev / "per_frame.csv").read_text().splitlines()
+    assert len(rows) == 1 + 6 * 4
+    assert (ev / "cdf_2d.png").stat().st_size > 1000
+    # The folder written by `enhance` (seed 0, 2 steps) and the in-process run agree.
+    table = {line.split("|")[1].strip(): line for line in summary.splitlines() if "|" in line}
+    assert table["model 2 steps"].split("|")[2] == table["enhanced (folder)"].split("|")[2]
+
+
+def test_errors_are_one_line_and_exit_2(tmp_path, capsys):
+    assert main(["enhance", str(tmp_path / "missing"), str(tmp_path / "o"),
+                 "--model", str(tmp_path / "nope.ts")]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "error: model file not found" in err and len(err.strip().splitlines()) == 1
+
+
+def test_demo_runs_end_to_end(model_and_data, tmp_path):
+    _, model = model_and_data
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--frames", "6", "--model", str(model)]) == 0
+    report = (out / "report.md").read_text()
+    assert "| radar |" in report and "| enhanced (" in report
+    assert len(list(out.glob("bev_*.png"))) >= 1 and len(list(out.glob("topdown_*.png"))) >= 1
+    assert np.isfinite(float(report.split("| radar |")[1].split("|")[0]))
