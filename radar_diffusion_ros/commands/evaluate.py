@@ -17,6 +17,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dataset", required=True, help="VoD-layout folder with LiDAR")
     p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--steps", type=int, nargs="*", default=None, help="step counts to evaluate")
+    p.add_argument(
+        "--thresholds",
+        type=float,
+        nargs="*",
+        default=None,
+        help="output grey thresholds to evaluate (default: the model's); tune on validation data",
+    )
     p.add_argument("--enhanced", default=None, help="folder of NNNNN.bin from `enhance`")
     p.add_argument("--no-model", action="store_true", help="only raw radar (and --enhanced)")
     p.add_argument("--seed", type=int, default=0)
@@ -51,14 +58,18 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_model:
         enh = Enhancer.from_file(args.model, seed=args.seed)
         cfg = enh.config
+        thresholds = args.thresholds or [enh.threshold]
         for steps in args.steps or [enh.steps]:
+            for thr in thresholds:
 
-            def run_model(_fid, clouds, poses, steps=steps):
-                enh.steps = steps
-                return enh.enhance(clouds, poses).points
+                def run_model(_fid, clouds, poses, steps=steps, thr=thr):
+                    enh.steps, enh.threshold = steps, thr
+                    return enh.enhance(clouds, poses).points
 
-            label = "model" if cfg.model.kind == "radarhd" else f"model {steps} steps"
-            methods[label] = run_model
+                label = "model" if cfg.model.kind == "radarhd" else f"model {steps} steps"
+                if len(thresholds) > 1:
+                    label += f" thr {thr:g}"
+                methods[label] = run_model
     if args.enhanced:
         folder = Path(args.enhanced)
 
