@@ -135,3 +135,13 @@ def test_replace_keeps_validation():
     cfg = small_config("/tmp/x")
     with pytest.raises(Exception, match=r"inference\.steps"):
         cfg.replace(inference=dataclasses.replace(cfg.inference, steps=1000))
+
+
+def test_export_embeds_chosen_inference_defaults(tmp_path, trained):
+    _, ckpt, _, _ = trained
+    path, _ = export_checkpoint(ckpt, tmp_path / "m.ts", inference={"steps": 3, "threshold": 30.0})
+    enh = Enhancer.from_file(path)
+    assert (enh.steps, enh.threshold) == (3, 30.0)
+    with pytest.raises(Exception, match=r"exceeds sde\.T"):
+        export_checkpoint(ckpt, tmp_path / "bad.ts", inference={"steps": 1000})
+    assert not (tmp_path / "bad.ts").exists()

@@ -15,12 +15,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("checkpoint", help="training checkpoint (out_dir/last.pt)")
     p.add_argument("output", help="output model file (.ts)")
     p.add_argument("--raw", action="store_true", help="export the raw weights, not the EMA")
+    p.add_argument("--steps", type=int, default=None, help="default sampling steps to embed")
+    p.add_argument("--threshold", type=float, default=None, help="default output threshold")
+    p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.training.checkpoint import export_checkpoint
 
-    path, meta = export_checkpoint(args.checkpoint, args.output, ema=not args.raw)
+    inference = {
+        k: v
+        for k, v in (
+            ("steps", args.steps),
+            ("threshold", args.threshold),
+            ("sampler", args.sampler),
+        )
+        if v is not None
+    }
+    path, meta = export_checkpoint(
+        args.checkpoint, args.output, ema=not args.raw, inference=inference
+    )
     print(f"wrote {path} ({meta['kind']}, step {meta['step']}, {meta['parameters']:,} parameters)")
     return 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -40,12 +41,21 @@ def load_checkpoint_network(
 
 
 def export_checkpoint(
-    checkpoint: str | Path, output: str | Path, ema: bool = True
+    checkpoint: str | Path,
+    output: str | Path,
+    ema: bool = True,
+    inference: dict[str, Any] | None = None,
 ) -> tuple[Path, dict[str, Any]]:
+    """Export a checkpoint; ``inference`` overrides the embedded run-time defaults (the
+    steps, threshold and sampler chosen by measurement after training)."""
     from radar_diffusion_ros.core.networks import count_parameters
     from radar_diffusion_ros.export import export_model
 
     net, cfg, state = load_checkpoint_network(checkpoint, ema=ema)
+    if inference:
+        cfg = Config.from_dict(
+            {**cfg.to_dict(), "inference": {**asdict(cfg.inference), **inference}}
+        )
     meta = {
         "kind": cfg.model.kind,
         "step": int(state["step"]),
