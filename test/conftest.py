@@ -28,3 +28,12 @@ def real_vod_root() -> Path:
     if not (SHARED_VOD / "radar" / "training" / "velodyne").is_dir():
         pytest.skip("../shared/data/vod_example_set not present")
     return SHARED_VOD
+
+
+@pytest.fixture(scope="module")
+def sde():
+    """The default mean-reverting SDE (paper settings: T = 100, sigma = 50, cosine)."""
+    from radar_diffusion_ros.config import SDEConfig
+    from radar_diffusion_ros.core.sde import MeanRevertingSDE
+
+    return MeanRevertingSDE(SDEConfig())

@@ -7,29 +7,13 @@ import math
 import pytest
 import torch
 
-from radar_diffusion_ros.config import LossConfig, SDEConfig
+from radar_diffusion_ros.config import LossConfig
 from radar_diffusion_ros.core.losses import (
     OCCUPANCY_THRESHOLD,
     masked_objective,
     masks,
     occupancy_ratio,
 )
-from radar_diffusion_ros.core.sde import MeanRevertingSDE
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Small tensors: intra-op threads only contend on the shared 2-core machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
-@pytest.fixture(scope="module")
-def sde() -> MeanRevertingSDE:
-    return MeanRevertingSDE(SDEConfig())
-
 
 # one 2x2 image: two target pixels (0.5, 1.0), two blank pixels
 X0 = torch.tensor([[[[0.0, 0.5], [0.0, 1.0]]]])

@@ -7,7 +7,6 @@ import itertools
 import pytest
 import torch
 
-from radar_diffusion_ros.config import SDEConfig
 from radar_diffusion_ros.core.samplers import (
     SAMPLERS,
     get_sampler,
@@ -18,24 +17,9 @@ from radar_diffusion_ros.core.samplers import (
     sample_sde,
     timesteps,
 )
-from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError
 
 SHAPE = (2, 1, 16, 16)
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Small tensors: intra-op threads only contend on the shared 2-core machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
-@pytest.fixture(scope="module")
-def sde() -> MeanRevertingSDE:
-    return MeanRevertingSDE(SDEConfig())
 
 
 @pytest.fixture(scope="module")

@@ -14,20 +14,6 @@ from radar_diffusion_ros.errors import ConfigError
 LAM = 50.0 / 255.0
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Small tensors: intra-op threads only contend on the shared 2-core machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
-@pytest.fixture(scope="module")
-def sde() -> MeanRevertingSDE:
-    return MeanRevertingSDE(SDEConfig())
-
-
 def _images(seed: int, shape=(4, 1, 6, 5), dtype=torch.float64):
     g = torch.Generator().manual_seed(seed)
     x0 = torch.rand(shape, generator=g, dtype=dtype)
