@@ -20,6 +20,7 @@ COMMANDS = (
     "enhance",
     "evaluate",
     "demo",
+    "vod2bag",
 )
 
 

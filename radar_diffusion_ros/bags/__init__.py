@@ -1,0 +1,3 @@
+"""rosbag2 workflows (pure-Python bag I/O through rosbags): VoD conversion and friends."""
+
+from __future__ import annotations

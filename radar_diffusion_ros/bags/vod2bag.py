@@ -1,0 +1,250 @@
+"""View-of-Delft (or simulator output) to rosbag2, with rosbags and the Jazzy typestore.
+
+VoD has no per-sensor timestamps, so frames are stamped at 10 Hz from their index in the
+selection; each sequence break (``dataset.sequence`` changes) adds a gap of ``SEQUENCE_GAP_S``
+so that a consumer differencing poses over time never sees invented motion across clips.
+The bag is written under a hidden temporary name beside OUT and renamed only on success.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from radar_diffusion_ros.errors import DatasetError, InputError
+
+__all__ = [
+    "BASE_STAMP_NS",
+    "FRAME_PERIOD_NS",
+    "LIDAR_FIELDS",
+    "RADAR_FIELDS",
+    "SEQUENCE_GAP_NS",
+    "ConversionSummary",
+    "convert_vod_to_bag",
+    "frame_stamps",
+    "parse_frames",
+]
+
+RADAR_FIELDS = ("x", "y", "z", "RCS", "v_r", "v_r_compensated", "time")
+LIDAR_FIELDS = ("x", "y", "z", "reflectance")
+FRAME_PERIOD_NS = 100_000_000  # 10 Hz
+SEQUENCE_GAP_NS = 5_000_000_000  # added at each sequence break
+BASE_STAMP_NS = 1_600_000_000 * 1_000_000_000  # fixed, so conversions are reproducible
+STORAGES = ("mcap", "sqlite3")
+TOPICS = {
+    "radar": ("/radar/points", "sensor_msgs/msg/PointCloud2"),
+    "lidar": ("/lidar/points", "sensor_msgs/msg/PointCloud2"),
+    "odom": ("/odom", "nav_msgs/msg/Odometry"),
+    "tf_static": ("/tf_static", "tf2_msgs/msg/TFMessage"),
+}
+
+
+@dataclass
+class ConversionSummary:
+    """What a conversion wrote (messages per topic) and which frames it skipped and why."""
+
+    out: Path
+    frames: int
+    messages: dict[str, int] = field(default_factory=dict)
+    skipped: list[str] = field(default_factory=list)
+    missing_pose: int = 0
+    sequences: int = 0
+
+
+def parse_frames(spec: str | None, n: int) -> range:
+    """``A:B`` (Python slice semantics, either end optional) -> range of indices into n frames."""
+    if spec is None:
+        return range(n)
+    a, sep, b = spec.partition(":")
+    if not sep:
+        raise InputError(f"--frames {spec!r}: expected A:B")
+    try:
+        start = int(a) if a.strip() else None
+        stop = int(b) if b.strip() else None
+    except ValueError as exc:
+        raise InputError(f"--frames {spec!r}: A and B must be integers") from exc
+    r = range(n)[slice(start, stop)]
+    if not len(r):
+        raise InputError(f"--frames {spec!r}: selects no frame of {n}")
+    return r
+
+
+def frame_stamps(sequences: np.ndarray) -> np.ndarray:
+    """int64 ns stamps: 10 Hz by position, plus SEQUENCE_GAP_NS at each sequence change."""
+    seq = np.asarray(sequences)
+    breaks = np.concatenate([[0], np.cumsum(seq[1:] != seq[:-1])]).astype(np.int64)
+    return (
+        BASE_STAMP_NS
+        + np.arange(seq.size, dtype=np.int64) * FRAME_PERIOD_NS
+        + breaks * (SEQUENCE_GAP_NS)
+    )
+
+
+def _cloud(ts: Any, header: Any, points: np.ndarray, names: tuple[str, ...]) -> Any:
+    """PointCloud2 of float32 fields from an (N, len(names)) array, via a structured array."""
+    T = ts.types
+    points = np.asarray(points, dtype=np.float32)
+    dtype = np.dtype([(n, "<f4") for n in names])
+    rec = np.empty(points.shape[0], dtype=dtype)
+    for k, n in enumerate(names):
+        rec[n] = points[:, k]
+    PointField = T["sensor_msgs/msg/PointField"]
+    fields = [
+        PointField(name=n, offset=4 * k, datatype=PointField.FLOAT32, count=1)
+        for k, n in enumerate(names)
+    ]
+    return T["sensor_msgs/msg/PointCloud2"](
+        header=header,
+        height=1,
+        width=int(rec.size),
+        fields=fields,
+        is_bigendian=False,
+        point_step=dtype.itemsize,
+        row_step=dtype.itemsize * int(rec.size),
+        data=np.frombuffer(rec.tobytes(), dtype=np.uint8),
+        is_dense=bool(np.isfinite(points).all()),
+    )
+
+
+def _header(ts: Any, stamp_ns: int, frame_id: str) -> Any:
+    T = ts.types
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+    return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
+
+
+def _pose_parts(ts: Any, M: np.ndarray) -> tuple[Any, Any]:
+    """(Vector3/Point-like translation fields, Quaternion) of a 4x4 rigid transform."""
+    T = ts.types
+    x, y, z, w = Rotation.from_matrix(M[:3, :3]).as_quat()
+    q = T["geometry_msgs/msg/Quaternion"](x=float(x), y=float(y), z=float(z), w=float(w))
+    return M[:3, 3].astype(float), q
+
+
+def _odometry(ts: Any, stamp_ns: int, T_odom_radar: np.ndarray) -> Any:
+    T = ts.types
+    p, q = _pose_parts(ts, T_odom_radar)
+    pose = T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]), orientation=q
+    )
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    return T["nav_msgs/msg/Odometry"](
+        header=_header(ts, stamp_ns, "odom"),
+        child_frame_id="radar",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=pose, covariance=np.zeros(36, dtype=np.float64)
+        ),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero),
+            covariance=np.zeros(36, dtype=np.float64),
+        ),
+    )
+
+
+def _tf_static(ts: Any, stamp_ns: int, T_radar_lidar: np.ndarray) -> Any:
+    T = ts.types
+    p, q = _pose_parts(ts, T_radar_lidar)
+    tr = T["geometry_msgs/msg/Transform"](
+        translation=T["geometry_msgs/msg/Vector3"](x=p[0], y=p[1], z=p[2]), rotation=q
+    )
+    stamped = T["geometry_msgs/msg/TransformStamped"](
+        header=_header(ts, stamp_ns, "radar"), child_frame_id="lidar", transform=tr
+    )
+    return T["tf2_msgs/msg/TFMessage"](transforms=[stamped])
+
+
+def _storage_plugin(storage: str) -> Any:
+    from rosbags.rosbag2 import StoragePlugin
+
+    if storage not in STORAGES:
+        raise InputError(f"storage {storage!r}: expected one of {STORAGES}")
+    return StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+
+
+def convert_vod_to_bag(
+    dataset: Any,
+    out: str | Path,
+    storage: str = "mcap",
+    frames: range | None = None,
+    skip_bad: bool = False,
+    progress: bool = False,
+    on_skip: Callable[[str], None] | None = None,
+) -> ConversionSummary:
+    """Write ``dataset`` (a VoDDataset) frames ``frames`` to a rosbag2 at ``out``.
+
+    A frame whose files cannot be read raises the DatasetError naming the file, leaving no
+    ``out``; with ``skip_bad`` it is left out (its stamp slot stays empty) and listed in the
+    summary. ``out`` must not exist.
+    """
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+    from tqdm import tqdm
+
+    out = Path(out)
+    if out.exists():
+        raise InputError(f"{out}: output already exists")
+    plugin = _storage_plugin(storage)
+    idx = range(len(dataset)) if frames is None else frames
+    if not len(idx):
+        raise InputError("no frames selected")
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    seqs = np.array([dataset.sequence(i) for i in idx], dtype=np.int64)
+    stamps = frame_stamps(seqs)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    summary = ConversionSummary(out=out, frames=0, messages={t: 0 for t, _ in TOPICS.values()})
+    summary.sequences = int(np.unique(seqs).size)
+    try:
+        with Writer(tmp, version=9, storage_plugin=plugin) as writer:
+            conns = {
+                key: writer.add_connection(topic, msgtype, typestore=ts)
+                for key, (topic, msgtype) in TOPICS.items()
+            }
+
+            def put(key: str, stamp: int, msg: Any) -> None:
+                writer.write(conns[key], int(stamp), ts.serialize_cdr(msg, TOPICS[key][1]))
+                summary.messages[TOPICS[key][0]] += 1
+
+            tf_written = False
+            bar = tqdm(idx, desc="vod2bag", unit="frame", disable=not progress)
+            for k, i in enumerate(bar):
+                try:
+                    radar = dataset.radar(i)
+                    lidar = dataset.lidar(i)
+                    T_radar_lidar = dataset.T_radar_lidar(i)
+                    pose = dataset.pose(i)
+                except DatasetError as exc:
+                    if not skip_bad:
+                        raise
+                    summary.skipped.append(str(exc))
+                    if on_skip is not None:
+                        on_skip(str(exc))
+                    continue
+                stamp = int(stamps[k])
+                if not tf_written:  # once, at the start: the extrinsic is static
+                    put("tf_static", stamps[0], _tf_static(ts, int(stamps[0]), T_radar_lidar))
+                    tf_written = True
+                put("radar", stamp, _cloud(ts, _header(ts, stamp, "radar"), radar, RADAR_FIELDS))
+                put("lidar", stamp, _cloud(ts, _header(ts, stamp, "lidar"), lidar, LIDAR_FIELDS))
+                if pose is None:
+                    summary.missing_pose += 1
+                else:
+                    put("odom", stamp, _odometry(ts, stamp, pose))
+                summary.frames += 1
+            bar.close()
+        if summary.frames == 0:
+            raise DatasetError(f"{dataset.root}: every selected frame was bad; no bag written")
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return summary
