@@ -52,8 +52,7 @@ def lidar_reference(
         from radar_diffusion_ros.core.ground import remove_ground
 
         lidar = lidar[remove_ground(lidar, ground)]
-    nonground = lidar
-    pts = transform_points(T_radar_lidar, nonground[:, :3])
+    pts = transform_points(T_radar_lidar, lidar[:, :3])
     return pts[in_bev_box(pts, bev)]
 
 

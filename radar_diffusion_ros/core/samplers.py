@@ -83,6 +83,28 @@ def _strided(T: int, steps: int, name: str) -> list[int]:
     return timesteps(T, steps)
 
 
+def _score_loop(
+    denoiser: Denoiser,
+    sde: MeanRevertingSDE,
+    mu: Tensor,
+    ts: list[int],
+    step: Callable[[Tensor, Tensor, Tensor, int], Tensor],
+    generator: torch.Generator | None,
+    callback: Callback | None,
+    x_T: Tensor | None,
+) -> Tensor:
+    """Visit ``ts``; at each step turn x0_hat into the score and hand it to ``step``."""
+    x = _start(sde, mu, generator, x_T)
+    n = len(ts) - 1
+    for i in range(n):
+        t = _step_tensor(ts[i], x)
+        score = sde.score_from_output(denoiser(x, mu, t), x, mu, t, "x0")
+        x = step(x, score, t, ts[i + 1])
+        if callback is not None:
+            callback(i, n, x)
+    return x
+
+
 def sample_sde(
     denoiser: Denoiser,
     sde: MeanRevertingSDE,
@@ -101,16 +123,11 @@ def sample_sde(
     output keeps noise of about ``sigmabar`` of the last interval (~0.004 for steps = T).
     """
     ts = _strided(sde.T, steps, "sample_sde")
-    x = _start(sde, mu, generator, x_T)
-    n = len(ts) - 1
-    for i in range(n):
-        t = _step_tensor(ts[i], x)
-        x0_hat = denoiser(x, mu, t)
-        score = sde.score_from_output(x0_hat, x, mu, t, "x0")
-        x = sde.reverse_sde_step(x, score, mu, t, noise=randn_like(x, generator), s=ts[i + 1])
-        if callback is not None:
-            callback(i, n, x)
-    return x
+
+    def step(x: Tensor, score: Tensor, t: Tensor, s: int) -> Tensor:
+        return sde.reverse_sde_step(x, score, mu, t, noise=randn_like(x, generator), s=s)
+
+    return _score_loop(denoiser, sde, mu, ts, step, generator, callback, x_T)
 
 
 def sample_ode(
@@ -126,16 +143,11 @@ def sample_ode(
     """Probability-flow ODE, Euler: ``x_{t-1} = x_t - [theta_t (mu - x_t) - lambda^2 theta_t
     score] dt`` (deterministic given x_T; ``steps`` must divide T)."""
     ts = _strided(sde.T, steps, "sample_ode")
-    x = _start(sde, mu, generator, x_T)
-    n = len(ts) - 1
-    for i in range(n):
-        t = _step_tensor(ts[i], x)
-        x0_hat = denoiser(x, mu, t)
-        score = sde.score_from_output(x0_hat, x, mu, t, "x0")
-        x = sde.reverse_ode_step(x, score, mu, t, s=ts[i + 1])
-        if callback is not None:
-            callback(i, n, x)
-    return x
+
+    def step(x: Tensor, score: Tensor, t: Tensor, s: int) -> Tensor:
+        return sde.reverse_ode_step(x, score, mu, t, s=s)
+
+    return _score_loop(denoiser, sde, mu, ts, step, generator, callback, x_T)
 
 
 def _bridge_loop(
