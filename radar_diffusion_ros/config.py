@@ -250,6 +250,9 @@ class TrainConfig:
     val_every: int = 2000
     grad_clip: float = 1.0
     threads: int | None = None
+    # A checkpoint whose EMA weights start this run (fine-tuning, e.g. with another loss
+    # weight); its network section must equal this config's. Optimiser and step start fresh.
+    init_from: str | None = None
 
     def validate(self, path: str = "train") -> None:
         _check(self.batch_size >= 1, f"{path}.batch_size must be >= 1")

@@ -45,6 +45,26 @@ def test_resume_continues_and_rejects_other_maths(tmp_path):
         fit(other, pairs, resume=True, progress=False)
 
 
+def test_init_from_fine_tunes_from_ema_weights_and_checks_the_network(tmp_path):
+    pairs = synthetic_pairs(8)
+    base = fit(small_config(str(tmp_path / "a"), iterations=10), pairs, progress=False)
+    ema = torch.load(base.last_checkpoint, weights_only=False)["ema"]
+    ft = small_config(str(tmp_path / "b"), iterations=1, init_from=str(base.last_checkpoint))
+    ft = dataclasses.replace(ft, loss=dataclasses.replace(ft.loss, w=0.2))
+    state = torch.load(fit(ft, pairs, progress=False).last_checkpoint, weights_only=False)
+    assert state["step"] == 1  # a fresh run: its own step count and optimiser
+    # one Lion step moves every weight by at most lr (1e-3) from the EMA it started from
+    start = {k.removeprefix("module."): v for k, v in ema.items() if k.startswith("module.")}
+    for k, v in state["net"].items():
+        assert torch.allclose(v, start[k], atol=1.1e-3), k
+    wider = small_config(str(tmp_path / "c"), init_from=str(base.last_checkpoint))
+    wider = dataclasses.replace(wider, model=dataclasses.replace(wider.model, nf=16))
+    with pytest.raises(TrainingError, match="another model"):
+        fit(wider, pairs, progress=False)
+    with pytest.raises(TrainingError, match="no checkpoint"):
+        fit(small_config(str(tmp_path / "d"), init_from=str(tmp_path / "nope.pt")), pairs)
+
+
 def test_resumed_run_draws_the_same_batches(tmp_path):
     pairs = synthetic_pairs(8)
     a = PairBatcher(pairs, 4, 32, True, seed=3)

@@ -103,6 +103,23 @@ def _check_resumable(saved: Config, cfg: Config) -> None:
         )
 
 
+def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: Any) -> None:
+    """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``."""
+    if not path.is_file():
+        raise TrainingError(f"train.init_from: no checkpoint at {path}")
+    state = torch.load(path, map_location=device, weights_only=False)
+    if not isinstance(state, dict) or "ema" not in state or "config" not in state:
+        raise TrainingError(f"train.init_from: {path} is not a training checkpoint")
+    saved = Config.from_dict(state["config"])
+    if saved.model != cfg.model or saved.bev != cfg.bev or saved.sde != cfg.sde:
+        raise TrainingError(
+            f"train.init_from: {path} has another model, bev or sde section; only the loss and "
+            "training settings may differ when fine-tuning"
+        )
+    ema.load_state_dict(state["ema"])
+    net.load_state_dict(ema.module.state_dict())
+
+
 def plot_log(log_path: Path, png_path: Path) -> None:
     """Loss curve and occupancy ratio from the CSV log (so a collapse is visible at a glance)."""
     import matplotlib
@@ -202,6 +219,8 @@ def fit(
         raise TrainingError(
             f"{ckpt_path} exists: pass --resume to continue it, or use a new out_dir"
         )
+    elif tc.init_from:
+        _init_from(net, ema, cfg, Path(tc.init_from), device)
     model = DistributedDataParallel(net) if world > 1 else net
     gen = torch.Generator(device="cpu").manual_seed(tc.seed * 7919 + rank + step)
 
