@@ -123,3 +123,23 @@ def test_two_process_ddp_smoke(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "WORLD 2 STEP 6" in proc.stdout
     assert (tmp_path / "run" / "last.pt").is_file()
+
+
+def test_radarhd_baseline_trains_exports_and_enhances(tmp_path):
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+
+    cfg = small_config(
+        str(tmp_path / "hd"), iterations=200, log_every=20, ckpt_every=200, ema_decay=0.9
+    )
+    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, kind="radarhd"))
+    result = fit(cfg, synthetic_pairs(8), progress=False)
+    losses = _losses(result.log_path)
+    assert losses[-1] < 0.8 * losses[0], losses
+    path, _ = export_checkpoint(result.last_checkpoint, tmp_path / "hd.ts")
+    enh = Enhancer.from_file(path)
+    assert enh.max_steps == 1 and enh.config.model.kind == "radarhd"
+    mu = synthetic_pairs(1).mu[0]
+    out = enh.enhance_bev(mu)
+    assert out.shape == mu.shape and out.dtype == np.float32
+    assert 0 <= out.min() and out.max() <= 1 and (out > 0).any()

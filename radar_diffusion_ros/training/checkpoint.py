@@ -52,6 +52,8 @@ def export_checkpoint(
     from radar_diffusion_ros.export import export_model
 
     net, cfg, state = load_checkpoint_network(checkpoint, ema=ema)
+    if cfg.model.kind == "radarhd":  # one pass: its only valid step count
+        inference = {**(inference or {}), "steps": 1}
     if inference:
         cfg = Config.from_dict(
             {**cfg.to_dict(), "inference": {**asdict(cfg.inference), **inference}}
