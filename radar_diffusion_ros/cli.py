@@ -21,6 +21,8 @@ COMMANDS = (
     "evaluate",
     "demo",
     "vod2bag",
+    "play",
+    "record",
 )
 
 
