@@ -1,0 +1,64 @@
+"""The paper suite on a short simulated drive: every table, the pair rule, the GT convention."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.networks import build_network
+from radar_diffusion_ros.datasets.simulator import simulate
+from radar_diffusion_ros.datasets.vod import VoDDataset
+from radar_diffusion_ros.enhancer import Enhancer, default_model_path
+from radar_diffusion_ros.export import export_model
+from radar_diffusion_ros.paper_suite import registration_pairs, run_paper_suite, write_results
+
+
+@pytest.fixture(scope="module")
+def drive(tmp_path_factory):
+    root = tmp_path_factory.mktemp("suite")
+    simulate(root / "sim", frames=14, seed=7)
+    return root, VoDDataset(root / "sim")
+
+
+def test_pairs_are_more_than_min_distance_apart_in_one_sequence(drive):
+    _, ds = drive
+    pairs = registration_pairs(ds, range(len(ds)), min_distance=1.0)
+    assert pairs
+    for i, j in pairs:
+        assert j > i and ds.sequence(i) == ds.sequence(j)
+        d = np.linalg.norm(ds.pose(j)[:3, 3] - ds.pose(i)[:3, 3])
+        d_prev = np.linalg.norm(ds.pose(j - 1)[:3, 3] - ds.pose(i)[:3, 3])
+        assert d > 1.0 and (j - 1 == i or d_prev <= 1.0)  # the first frame past 1 m
+
+
+def test_suite_tables_and_results_file(drive):
+    root, ds = drive
+    ours = Enhancer.from_file(default_model_path())
+    hd = {"model": {"kind": "radarhd", "preset": "tiny"}, "inference": {"steps": 1}}
+    hd_cfg = Config.from_dict({**ours.config.to_dict(), **hd})
+    hd_path = export_model(build_network(hd_cfg.model).eval(), hd_cfg, root / "hd.ts")
+    baseline = Enhancer.from_file(hd_path)
+    result = run_paper_suite(
+        ds, ours, baseline, ablations={"same model again": ours}, steps=(1, 2), every=3,
+        progress=False, log=lambda _m: None,
+    )  # fmt: skip
+    assert result.frames == 5 and result.pairs >= 3
+    for name in ("radar", "RadarHD baseline", "ours (1 steps)"):
+        assert f"| {name} |" in result.table1
+    assert "unavailable" in result.table1  # no Inception weights here: said, not made up
+    # LiDAR registered with the ground-truth convention must mostly succeed
+    assert result.registration["lidar"]["recall"] >= 0.6, result.registration["lidar"]
+    assert math.isfinite(result.registration["radar"]["rte_all"])
+    # The frontier at the default steps reproduces Table I (same seed, same frames)
+    row1 = next(r for r in result.frontier_rows if r["steps"] == 1)
+    t1 = next(line for line in result.table1.splitlines() if "ours" in line).split("|")
+    assert f"{row1['cd_2d']:.3f}" == t1[3].strip()
+    assert "| **1** (default)" in result.frontier and "same model again" in result.table3
+    path = write_results(result, root / "docs", "sim", "radar-diffusion evaluate --suite paper",
+                         {"ours": "models/x.ts"})  # fmt: skip
+    text = path.read_text()
+    assert "Table II" in text and "--suite paper" in text
+    assert (root / "docs" / "frontier.png").stat().st_size > 1000
