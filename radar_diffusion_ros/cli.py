@@ -23,6 +23,7 @@ COMMANDS = (
     "vod2bag",
     "play",
     "record",
+    "enhance_bag",
 )
 
 

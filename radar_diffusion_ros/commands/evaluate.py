@@ -3,18 +3,29 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
+
+DEFAULT_ENHANCED_TOPIC = "/radar/enhanced_points"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "evaluate",
-        help="CD/MHD/UCD/UMHD (2D, 3D) of raw radar and enhanced clouds on a VoD-layout folder",
+        help="CD/MHD/UCD/UMHD (2D, 3D) of raw radar and enhanced clouds on a VoD-layout folder "
+        "or a rosbag2",
         description="Reference: LiDAR with ground removed, in the radar frame, cropped to the "
         "FOV and BEV box. Compares raw num_frames radar with a model run here at one or more "
         "step counts (--model/--steps) and/or with an `enhance` output folder (--enhanced). "
+        "With --bag instead of --dataset: the radar frames the node would enhance, their "
+        "history as the node's frame buffer builds it, the LiDAR scan of the same stamp moved "
+        "into the radar frame with /tf_static, and the clouds of --enhanced-topic (e.g. from "
+        "`enhance-bag` or a recording of the node) matched by stamp; frames without an "
+        "enhanced cloud are left out; the model runs here only with --model or --steps. "
         "Writes per_frame.csv, summary.md and cdf_2d.png into --out.",
     )
-    p.add_argument("--dataset", required=True, help="VoD-layout folder with LiDAR")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--dataset", help="VoD-layout folder with LiDAR")
+    src.add_argument("--bag", help="rosbag2 with radar, LiDAR, odometry and /tf_static")
     p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--steps", type=int, nargs="*", default=None, help="step counts to evaluate")
     p.add_argument(
@@ -32,10 +43,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--every", type=int, default=1, help="use every k-th frame")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
     p.add_argument("--out", default="eval_output", help="output folder")
+    bag = p.add_argument_group("with --bag")
+    bag.add_argument("--radar-topic", default="/radar/points")
+    bag.add_argument(
+        "--enhanced-topic",
+        default=None,
+        help=f"enhanced PointCloud2 topic (default {DEFAULT_ENHANCED_TOPIC}, used if present; "
+        "'' for none)",
+    )
+    bag.add_argument("--lidar-topic", default="/lidar/points")
+    bag.add_argument("--odom-topic", default="/odom", help="'' for none (static radar)")
+    bag.add_argument(
+        "--lidar-tolerance", type=float, default=0.05, help="s between LiDAR and radar stamps"
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
     from pathlib import Path
 
     import numpy as np
@@ -44,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.config import Config
     from radar_diffusion_ros.datasets.vod import VoDDataset, load_lidar_bin
     from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.evaluation import (
         evaluate_dataset,
         summary_table,
@@ -51,42 +77,118 @@ def run(args: argparse.Namespace) -> int:
         write_csv,
     )
 
+    if args.bag and (args.enhanced or args.split):
+        raise InputError("--enhanced and --split are for --dataset; a bag uses --enhanced-topic")
     if args.threads:
         torch.set_num_threads(args.threads)
     methods = {}
     cfg = Config()
-    if not args.no_model:
+    run_model = not args.no_model and (
+        args.dataset is not None or args.model is not None or args.steps is not None
+    )
+    if run_model:
         enh = Enhancer.from_file(args.model, seed=args.seed)
         cfg = enh.config
         thresholds = args.thresholds or [enh.threshold]
         for steps in args.steps or [enh.steps]:
             for thr in thresholds:
 
-                def run_model(_fid, clouds, poses, steps=steps, thr=thr):
+                def model(_fid, clouds, poses, steps=steps, thr=thr):
                     enh.steps, enh.threshold = steps, thr
                     return enh.enhance(clouds, poses).points
 
                 label = "model" if cfg.model.kind == "radarhd" else f"model {steps} steps"
                 if len(thresholds) > 1:
                     label += f" thr {thr:g}"
-                methods[label] = run_model
+                methods[label] = model
+    empty = np.zeros((0, 4), np.float32)
     if args.enhanced:
         folder = Path(args.enhanced)
 
         def read_enhanced(fid, _clouds, _poses):
             path = folder / f"{fid}.bin"
-            return load_lidar_bin(path) if path.is_file() else np.zeros((0, 4), np.float32)
+            return load_lidar_bin(path) if path.is_file() else empty
 
         methods["enhanced (folder)"] = read_enhanced
-    ds = VoDDataset(args.dataset, split=args.split)
-    rows = evaluate_dataset(ds, cfg, methods, limit=args.limit, every=args.every)
+
+    if args.bag:
+        rows, source = _evaluate_bag(args, cfg, methods, empty)
+    else:
+        ds = VoDDataset(args.dataset, split=args.split)
+        rows = evaluate_dataset(ds, cfg, methods, limit=args.limit, every=args.every)
+        source = args.dataset
     out = Path(args.out)
     write_csv(rows, out / "per_frame.csv")
     table = summary_table(rows)
-    (out / "summary.md").write_text(
-        f"# Evaluation of {args.dataset}\n\nMeans over frames; distances in metres.\n\n{table}\n"
+    tmp = out / f".summary.md.tmp{os.getpid()}"
+    tmp.write_text(
+        f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n"
     )
+    os.replace(tmp, out / "summary.md")
     write_cdf_plot(rows, out / "cdf_2d.png")
     print(table)
     print(f"wrote {out}/per_frame.csv, summary.md, cdf_2d.png")
     return 0
+
+
+def _evaluate_bag(
+    args: argparse.Namespace, cfg: Any, methods: dict[str, Any], empty: Any
+) -> tuple[list[dict[str, Any]], str]:
+    """Rows of the bag evaluation, and the source named in the summary."""
+    import sys
+
+    from radar_diffusion_ros.bags.dataset import BagDataset
+    from radar_diffusion_ros.bags.reader import ReplayOptions, open_bag
+    from radar_diffusion_ros.errors import DatasetError
+    from radar_diffusion_ros.evaluation import evaluate_dataset
+
+    topic = args.enhanced_topic
+    if topic is None:  # the default topic, only if the bag has it
+        reader = open_bag(args.bag)
+        try:
+            present = any(c.topic == DEFAULT_ENHANCED_TOPIC for c in reader.connections)
+        finally:
+            reader.close()
+        topic = DEFAULT_ENHANCED_TOPIC if present else ""
+    odom = args.odom_topic or None
+    options = ReplayOptions(num_frames=cfg.bev.num_frames, use_odometry=odom is not None)
+    with BagDataset(
+        args.bag,
+        radar_topic=args.radar_topic,
+        lidar_topic=args.lidar_topic,
+        odom_topic=odom,
+        enhanced_topic=topic or None,
+        options=options,
+        lidar_tolerance=args.lidar_tolerance,
+        progress=True,
+    ) as ds:
+        index = {fid: i for i, fid in enumerate(ds.frame_ids)}
+        if topic:
+
+            def read_enhanced(fid, _clouds, _poses):
+                pts = ds.enhanced(index[fid])
+                return empty if pts is None else pts
+
+            methods[f"enhanced ({topic})"] = read_enhanced
+        rows = evaluate_dataset(ds, cfg, methods, limit=args.limit, every=args.every)
+        if topic:
+            keep = {fid for fid, i in index.items() if ds.enhanced(i) is not None}
+            left_out = len({r["frame"] for r in rows} - keep)
+            rows = [r for r in rows if r["frame"] in keep]
+            if left_out:
+                print(
+                    f"{left_out} radar frame(s) without a cloud on {topic}: left out",
+                    file=sys.stderr,
+                )
+        if not rows:
+            raise DatasetError(
+                f"{args.bag}: no frame to evaluate (radar frames with a pose, a LiDAR scan "
+                f"within {args.lidar_tolerance} s{' and an enhanced cloud' if topic else ''})"
+            )
+        if ds.pose_conflicts:
+            print(
+                f"note: {ds.pose_conflicts} history pose(s) differed between frames (late "
+                "odometry); the raw radar uses each frame's first pose",
+                file=sys.stderr,
+            )
+    return rows, args.bag

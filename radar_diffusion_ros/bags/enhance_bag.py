@@ -1,0 +1,200 @@
+"""Offline enhancement of a rosbag2: the input copied unchanged plus the node's output topic.
+
+Each radar frame goes through ``RadarReplay`` (the node's FrameBuffer on the bag clock) and
+the same ``Enhancer.enhance`` call the node makes; the result has the layout of the
+``make_cloud`` message the node publishes, so a bag enhanced here and one recorded from the
+node hold the same clouds for the frames both enhanced. The Enhancer re-seeds its sampler
+with its ``seed`` on every call, so each frame's output depends only on its 5 frames and the
+seed, not on what was enhanced before. The output bag is written inside a hidden temporary
+folder beside OUT and renamed into place only when complete.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radar_diffusion_ros.bags.reader import (
+    CLOUD_TYPE,
+    ODOM_TYPE,
+    RadarReplay,
+    ReplayOptions,
+    deserialize,
+    iter_messages,
+    open_bag,
+    topic_connections,
+    typestore,
+)
+from radar_diffusion_ros.bags.vod2bag import _cloud, _header, _storage_plugin
+from radar_diffusion_ros.core.frame_buffer import Batch
+from radar_diffusion_ros.errors import DatasetError, InputError
+
+__all__ = ["ENHANCED_TOPIC", "EnhanceBagSummary", "enhance_bag", "enhanced_message", "warm_up"]
+
+ENHANCED_TOPIC = "/radar/enhanced_points"
+ENHANCED_FIELDS = ("x", "y", "z", "value")  # ros.pointcloud2.make_cloud's default
+
+
+@dataclass
+class EnhanceBagSummary:
+    """What was written: messages copied and enhanced, frames left out and why."""
+
+    out: Path
+    copied: int = 0
+    radar_messages: int = 0
+    enhanced: int = 0
+    without_pose: int = 0  # newest frame had no odometry within the tolerance: not enhanced
+    rejected: int = 0  # the Enhancer refused the input (InputError)
+    superseded: int = 0  # replaced by a newer frame before odometry arrived
+    skipped: dict[str, int] = field(default_factory=dict)  # radar messages, by reason
+    odom_skipped: dict[str, int] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    @property
+    def fps(self) -> float:
+        return self.enhanced / max(self.seconds, 1e-9)
+
+
+def warm_up(enhancer: Any, runs: int = 2) -> None:
+    """The node's start-up inferences (``EnhancerNode._warm_up``), so that timings match and
+    the TorchScript graph is optimised before the first real frame."""
+    cfg = enhancer.config.bev
+    x = np.linspace(cfg.x_range[0] + 1.0, cfg.x_range[1] - 1.0, 64, dtype=np.float32)
+    cloud = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+    for _ in range(max(runs, 0)):
+        enhancer.enhance([cloud], [np.eye(4)])
+
+
+def enhanced_message(ts: Any, points: np.ndarray, batch: Batch) -> bytes:
+    """CDR bytes of what the node publishes for ``batch``: the ``make_cloud`` layout (float32
+    x, y, z, value; unorganised, little-endian) under the newest radar frame's stamp and the
+    frame id the node uses. Serialised by rosbags, which zeroes CDR padding (rclpy leaves
+    it uninitialised), so the same seed gives the same bytes."""
+    info = batch.newest.token
+    header = _header(ts, info.stamp_ns, batch.newest.frame_id)
+    return bytes(ts.serialize_cdr(_cloud(ts, header, points, ENHANCED_FIELDS), CLOUD_TYPE))
+
+
+def enhance_bag(
+    enhancer: Any,
+    bag: str | Path,
+    out: str | Path,
+    radar_topic: str = "/radar/points",
+    odom_topic: str | None = "/odom",
+    enhanced_topic: str = ENHANCED_TOPIC,
+    storage: str = "mcap",
+    options: ReplayOptions | None = None,
+    warmup_runs: int = 2,
+    progress: bool = False,
+) -> EnhanceBagSummary:
+    """Copy ``bag`` to ``out`` and add ``enhanced_topic``: one PointCloud2 per radar frame
+    that has a pose, received at the bag time the node would have had the frame ready.
+
+    ``odom_topic`` None runs without odometry (static radar, like ``use_odometry: false``).
+    Raises DatasetError naming the bag/topic for a bad input; ``out`` must not exist and is
+    never left half-written.
+    """
+    from rosbags.rosbag2 import Writer
+    from tqdm import tqdm
+
+    bag, out = Path(bag), Path(out)
+    if out.exists():
+        raise InputError(f"{out}: output already exists")
+    plugin = _storage_plugin(storage)
+    options = options or ReplayOptions(
+        num_frames=int(enhancer.num_frames), use_odometry=odom_topic is not None
+    )
+    ts = typestore()
+    summary = EnhanceBagSummary(out=out)
+    reader = open_bag(bag)
+    try:
+        radar_conns = topic_connections(reader, radar_topic, CLOUD_TYPE, bag)
+        odom_conns = topic_connections(reader, odom_topic, ODOM_TYPE, bag) if odom_topic else []
+        if any(c.topic == enhanced_topic for c in reader.connections):
+            raise DatasetError(f"{bag}: already has {enhanced_topic}; enhance the original bag")
+        radar_ids = {c.id for c in radar_conns}
+        odom_ids = {c.id for c in odom_conns}
+        replay = RadarReplay(options)
+        warm_up(enhancer, warmup_runs)
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        try:
+            with Writer(tmp / out.name, version=9, storage_plugin=plugin) as writer:
+                conns = {c.id: _copy_connection(writer, c, ts) for c in reader.connections}
+                enhanced_conn = writer.add_connection(enhanced_topic, CLOUD_TYPE, typestore=ts)
+                total = sum(c.msgcount for c in radar_conns)
+                bar = tqdm(total=total, desc="enhance-bag", unit="frame", disable=not progress)
+                t_start = time.perf_counter()
+
+                def emit(ready: list[tuple[int, Batch]]) -> None:
+                    for when, batch in ready:
+                        if not batch.newest_has_pose:
+                            summary.without_pose += 1
+                            continue
+                        try:
+                            res = enhancer.enhance(batch.clouds, batch.poses)
+                        except InputError:
+                            summary.rejected += 1
+                            continue
+                        writer.write(enhanced_conn, when, enhanced_message(ts, res.points, batch))
+                        summary.enhanced += 1
+                        fps = summary.enhanced / max(time.perf_counter() - t_start, 1e-9)
+                        bar.set_postfix(fps=f"{fps:.2f}")
+
+                for conn, t, raw in iter_messages(reader, reader.connections, bag):
+                    emit(replay.advance(t))
+                    writer.write(conns[conn.id], t, raw)
+                    summary.copied += 1
+                    if conn.id in radar_ids:
+                        summary.radar_messages += 1
+                        emit(replay.radar(t, deserialize(ts, raw, conn, t, bag)))
+                        bar.update(1)
+                    elif conn.id in odom_ids:
+                        emit(replay.odometry(t, deserialize(ts, raw, conn, t, bag)))
+                emit(replay.finish())
+                bar.close()
+                summary.seconds = time.perf_counter() - t_start
+            if summary.radar_messages == 0:
+                raise DatasetError(f"{bag}: topic {radar_topic} has no messages")
+            os.replace(tmp / out.name, out)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    finally:
+        reader.close()
+    summary.superseded = replay.buffer.superseded
+    summary.skipped = dict(replay.skipped)
+    summary.odom_skipped = dict(replay.odom_skipped)
+    return summary
+
+
+def _copy_connection(writer: Any, conn: Any, ts: Any) -> Any:
+    """The same topic, type, definition, hash, format and offered QoS in the new bag (a
+    bag without stored definitions gets them from the typestore)."""
+    ext = conn.ext
+    msgdef = conn.msgdef.data if conn.msgdef and conn.msgdef.data else None
+    rihs01 = conn.digest if conn.digest and conn.digest.startswith("RIHS01_") else None
+    if msgdef is None or rihs01 is None:
+        if conn.msgtype not in ts.types:
+            raise DatasetError(
+                f"topic {conn.topic}: type {conn.msgtype} has no stored definition and is not "
+                "a ROS 2 Jazzy type; cannot copy it"
+            )
+        msgdef = rihs01 = None
+    return writer.add_connection(
+        conn.topic,
+        conn.msgtype,
+        typestore=ts,
+        msgdef=msgdef,
+        rihs01=rihs01,
+        serialization_format=getattr(ext, "serialization_format", "cdr"),
+        offered_qos_profiles=getattr(ext, "offered_qos_profiles", ()),
+    )

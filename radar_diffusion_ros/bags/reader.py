@@ -1,0 +1,309 @@
+"""Reading rosbag2 files for the offline tools, and the node's input side replayed on a bag.
+
+``RadarReplay`` does what ``EnhancerNode._on_radar``, ``_on_odom`` and the worker's
+``FrameBuffer.take`` do, with the same functions (``read_points``, ``pose_to_matrix``,
+``stamp_to_sec``) and the same FrameBuffer, but on the bag's clock instead of wall time, so
+``enhance-bag`` and ``evaluate --bag`` aggregate exactly the frames and poses the node would:
+
+- a radar message's "arrival" is its bag receive time; it is taken as soon as odometry covers
+  its stamp (or at once when it already does), as the node's worker does when notified;
+- if no odometry covers it within ``odom_tolerance`` seconds of bag time, it is taken at
+  that moment with the pose the buffer extrapolates (or alone, flagged, without one);
+- the node never falls behind here (no frame is dropped for being slow): offline there is
+  no deadline, so every radar frame is taken unless a newer one replaces it first.
+
+Message conversions reuse the node's helpers on rosbags' messages (same field names), which
+needs the ROS 2 Jazzy Python messages (the ``ros`` extra or an apt install).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from radar_diffusion_ros.core.frame_buffer import Batch, FrameBuffer
+from radar_diffusion_ros.core.geometry import invert, pose_from_xyzrpy
+from radar_diffusion_ros.errors import DatasetError, InputError
+
+try:
+    from radar_diffusion_ros.ros.messages import MessageError, pose_to_matrix, stamp_to_sec
+    from radar_diffusion_ros.ros.pointcloud2 import read_points
+except ImportError as exc:  # pragma: no cover - depends on the installation
+    raise InputError(
+        f"the bag tools need the ROS 2 Jazzy Python messages (pip install '.[ros]' or source "
+        f"/opt/ros/jazzy/setup.bash): {exc}"
+    ) from exc
+
+__all__ = [
+    "CLOUD_TYPE",
+    "ODOM_TYPE",
+    "TF_TYPE",
+    "FrameInfo",
+    "RadarReplay",
+    "ReplayOptions",
+    "cloud_points",
+    "deserialize",
+    "iter_messages",
+    "open_bag",
+    "static_transform",
+    "topic_connections",
+    "typestore",
+]
+
+CLOUD_TYPE = "sensor_msgs/msg/PointCloud2"
+ODOM_TYPE = "nav_msgs/msg/Odometry"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+
+
+def typestore() -> Any:
+    """The Jazzy typestore (the one vod2bag writes with)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def open_bag(path: str | Path) -> Any:
+    """An open rosbags rosbag2 Reader; DatasetError naming ``path`` when it is not a bag."""
+    from rosbags.rosbag2 import Reader
+
+    path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"{path}: no such bag")
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:  # rosbags raises ReaderError, yaml and sqlite errors
+        raise DatasetError(f"{path}: not a readable rosbag2: {exc}") from exc
+    return reader
+
+
+def topic_connections(reader: Any, topic: str, msgtype: str, path: str | Path) -> list[Any]:
+    """Connections of ``topic``; DatasetError when it is absent or of another type."""
+    conns = [c for c in reader.connections if c.topic == topic]
+    if not conns:
+        have = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+        raise DatasetError(f"{path}: topic {topic} not in the bag (topics: {have})")
+    wrong = sorted({c.msgtype for c in conns if c.msgtype != msgtype})
+    if wrong:
+        raise DatasetError(f"{path}: topic {topic} has type {', '.join(wrong)}, expected {msgtype}")
+    return conns
+
+
+def iter_messages(
+    reader: Any,
+    connections: Sequence[Any],
+    path: str | Path,
+    start: int | None = None,
+    stop: int | None = None,
+) -> Iterator[tuple[Any, int, bytes]]:
+    """(connection, receive time ns, raw CDR) in time order; storage failures become a
+    DatasetError naming the bag (errors of the caller's own code pass through)."""
+    it = reader.messages(connections=list(connections), start=start, stop=stop)
+    while True:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        except Exception as exc:  # corrupt mcap chunk, broken sqlite page, ...
+            raise DatasetError(f"{path}: cannot read messages: {exc}") from exc
+        yield item
+
+
+def deserialize(ts: Any, raw: bytes, conn: Any, t_ns: int, path: str | Path) -> Any:
+    """CDR -> rosbags message; DatasetError naming the topic and time of a corrupt one."""
+    try:
+        return ts.deserialize_cdr(raw, conn.msgtype)
+    except Exception as exc:
+        raise DatasetError(
+            f"{path}: corrupt {conn.msgtype} message on {conn.topic} at t={t_ns} ns: "
+            f"{type(exc).__name__}: {exc}"
+        ) from exc
+
+
+def cloud_points(msg: Any, fields: Sequence[str]) -> np.ndarray:
+    """(N, len(fields)) float32 of a PointCloud2; fields the cloud lacks are zero-filled
+    (e.g. a LiDAR without reflectance), x, y, z are required; invalid points are dropped."""
+    have = {f.name for f in msg.fields}
+    present = [f for f in fields if f in have or f in ("x", "y", "z")]
+    pts = read_points(msg, fields=present)
+    if len(present) == len(fields):
+        return pts
+    out = np.zeros((pts.shape[0], len(fields)), dtype=np.float32)
+    for k, name in enumerate(present):
+        out[:, list(fields).index(name)] = pts[:, k]
+    return out
+
+
+def _transform_matrix(transform: Any) -> np.ndarray:
+    """geometry_msgs/Transform -> 4x4, through the node's pose conversion (same checks)."""
+    pose = SimpleNamespace(position=transform.translation, orientation=transform.rotation)
+    return pose_to_matrix(pose)
+
+
+def static_transform(
+    tf_messages: Sequence[Any], target: str, source: str, path: str | Path
+) -> np.ndarray:
+    """T_target_source (maps ``source`` points into ``target``) from /tf_static messages:
+    a direct parent -> child transform or its inverse; identity when the frames agree."""
+    if target == source:
+        return np.eye(4)
+    for msg in tf_messages:
+        for tr in msg.transforms:
+            if tr.header.frame_id == target and tr.child_frame_id == source:
+                return _transform_matrix(tr.transform)
+            if tr.header.frame_id == source and tr.child_frame_id == target:
+                return invert(_transform_matrix(tr.transform))
+    raise DatasetError(f"{path}: /tf_static has no transform between {target!r} and {source!r}")
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """The node parameters that shape what it aggregates; defaults are the node's."""
+
+    num_frames: int = 5
+    odom_tolerance: float = 0.1
+    max_frame_age: float = 1.0
+    use_odometry: bool = True
+    max_points: int = 200000
+    radar_frame: str = ""
+    odom_frame: str = ""
+    base_frame: str = ""
+    radar_to_base: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class FrameInfo:
+    """What the replay keeps of a radar message (the ``token`` of its RadarFrame)."""
+
+    index: int  # order among the radar frames accepted into the buffer
+    sec: int
+    nanosec: int
+    log_time: int  # bag receive time, ns
+
+    @property
+    def stamp_ns(self) -> int:
+        return self.sec * 1_000_000_000 + self.nanosec
+
+
+class RadarReplay:
+    """Radar and odometry messages in, the node's Batches out, on the bag clock.
+
+    Call ``advance(t)`` before every message (any topic) at receive time ``t``, then
+    ``radar``/``odometry`` for the ones of those topics, and ``finish()`` at the end; each
+    returns the ``(ready time ns, Batch)`` pairs that became ready, oldest first.
+    """
+
+    def __init__(self, options: ReplayOptions | None = None) -> None:
+        self.options = o = options or ReplayOptions()
+        if len(o.radar_to_base) != 6 or not all(math.isfinite(v) for v in o.radar_to_base):
+            raise InputError(f"radar_to_base must be 6 finite numbers, got {o.radar_to_base}")
+        self._T_base_radar = pose_from_xyzrpy(*[float(v) for v in o.radar_to_base])
+        self.buffer = FrameBuffer(
+            num_frames=o.num_frames,
+            odom_tolerance=o.odom_tolerance,
+            max_age=o.max_frame_age,
+            use_odometry=o.use_odometry,
+        )
+        self._tol_ns = round(o.odom_tolerance * 1e9)
+        self._t0: int | None = None
+        self._arrival_ns = 0  # receive time of the pending (newest) frame
+        self.accepted = 0
+        self.skipped: Counter[str] = Counter()  # radar messages, by the node's reasons
+        self.odom_skipped: Counter[str] = Counter()
+        self.nonfinite_points = 0
+
+    def _clock(self, t_ns: int) -> float:
+        """Seconds since the first message: the buffer's ``arrival`` clock (small numbers,
+        so float seconds stay exact to the nanosecond)."""
+        if self._t0 is None:
+            self._t0 = int(t_ns)
+        return (int(t_ns) - self._t0) * 1e-9
+
+    def _ready(self, t_ns: int, final: bool = False) -> list[tuple[int, Batch]]:
+        """The pending frame if it is ready at bag time ``t_ns``. Time-outs are decided here
+        in integer nanoseconds; ``take`` then gets +inf (timed out) or -inf (only if the pose
+        is known), so no float rounding of the clock changes which frames are aggregated."""
+        if not self.buffer.pending:
+            return []
+        timed_out = final or t_ns - self._arrival_ns >= self._tol_ns
+        batch = self.buffer.take(math.inf if timed_out else -math.inf)
+        if batch is None:
+            return []
+        when = self._arrival_ns + self._tol_ns if timed_out else t_ns
+        return [(max(int(when), self._arrival_ns), batch)]
+
+    def advance(self, t_ns: int) -> list[tuple[int, Batch]]:
+        """Bag time moved to ``t_ns``: a pending frame whose odometry wait ran out is taken."""
+        self._clock(t_ns)
+        if self.buffer.pending and t_ns - self._arrival_ns >= self._tol_ns:
+            return self._ready(t_ns)
+        return []
+
+    def radar(self, t_ns: int, msg: Any) -> list[tuple[int, Batch]]:
+        """A radar PointCloud2 received at ``t_ns`` (``EnhancerNode._on_radar``)."""
+        arrival = self._clock(t_ns)
+        try:
+            pts = read_points(msg, drop_invalid=False, max_points=self.options.max_points)
+        except MessageError as exc:
+            self.skipped[exc.reason] += 1
+            return []
+        except Exception:  # the node never lets a malformed cloud stop it either
+            self.skipped["unreadable"] += 1
+            return []
+        finite = np.isfinite(pts).all(axis=1)
+        if not finite.all():
+            self.nonfinite_points += int((~finite).sum())
+            pts = pts[finite]
+        if pts.shape[0] == 0:
+            self.skipped["empty"] += 1
+            return []
+        stamp = stamp_to_sec(msg.header.stamp)
+        frame_id = self.options.radar_frame or msg.header.frame_id
+        info = FrameInfo(
+            self.accepted, int(msg.header.stamp.sec), int(msg.header.stamp.nanosec), int(t_ns)
+        )
+        try:
+            self.buffer.add_radar(stamp, pts, arrival, frame_id, info)
+        except InputError:
+            self.skipped["repeated_stamp"] += 1
+            return []
+        self.accepted += 1
+        self._arrival_ns = int(t_ns)
+        return self._ready(t_ns)
+
+    def odometry(self, t_ns: int, msg: Any) -> list[tuple[int, Batch]]:
+        """A nav_msgs/Odometry received at ``t_ns`` (``EnhancerNode._on_odom``)."""
+        self._clock(t_ns)
+        o = self.options
+        if not o.use_odometry:
+            return []
+        if o.odom_frame and msg.header.frame_id != o.odom_frame:
+            self.odom_skipped["wrong_frame"] += 1
+            return []
+        if o.base_frame and msg.child_frame_id != o.base_frame:
+            self.odom_skipped["wrong_child_frame"] += 1
+            return []
+        try:
+            T_odom_base = pose_to_matrix(msg.pose.pose)
+        except MessageError as exc:
+            self.odom_skipped[exc.reason] += 1
+            return []
+        try:
+            self.buffer.add_odometry(
+                stamp_to_sec(msg.header.stamp), T_odom_base @ self._T_base_radar
+            )
+        except InputError:
+            self.odom_skipped["invalid"] += 1
+            return []
+        return self._ready(t_ns)
+
+    def finish(self) -> list[tuple[int, Batch]]:
+        """End of the bag: a frame still waiting for odometry is taken as if timed out."""
+        return self._ready(self._arrival_ns + self._tol_ns, final=True)

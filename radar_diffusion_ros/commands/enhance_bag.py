@@ -1,0 +1,72 @@
+"""`radar-diffusion enhance-bag IN OUT`: the node's output added to a rosbag2, offline."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "enhance-bag",
+        help="copy a rosbag2 and add /radar/enhanced_points, as the node would publish it",
+        description=(
+            "Offline, without DDS: every message of IN is copied to OUT unchanged, and each "
+            "radar frame with a pose gets a sensor_msgs/PointCloud2 (float32 x, y, z, value, "
+            "header of the radar frame) on /radar/enhanced_points. Frames are aggregated "
+            "exactly as the node does (its frame buffer, odometry interpolated to the radar "
+            "stamps, the default node parameters); the sampler is re-seeded with --seed for "
+            "every frame. OUT appears only once the bag is complete."
+        ),
+    )
+    p.add_argument("bag", metavar="IN", help="input rosbag2 folder")
+    p.add_argument("out", metavar="OUT", help="output bag folder (must not exist)")
+    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
+    p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same bag)")
+    p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument("--radar-topic", default="/radar/points", help="input radar PointCloud2")
+    p.add_argument(
+        "--odom-topic", default="/odom", help="nav_msgs/Odometry of the radar; '' for none"
+    )
+    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="default mcap")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from radar_diffusion_ros.bags.enhance_bag import enhance_bag
+    from radar_diffusion_ros.enhancer import Enhancer
+
+    enh = Enhancer.from_file(
+        args.model, device=args.device, steps=args.steps, seed=args.seed, threshold=args.threshold
+    )
+    s = enhance_bag(
+        enh,
+        args.bag,
+        args.out,
+        radar_topic=args.radar_topic,
+        odom_topic=args.odom_topic or None,
+        storage=args.storage,
+        progress=not args.quiet,
+    )
+    print(
+        f"enhanced {s.enhanced} of {s.radar_messages} radar frames ({enh.steps} steps, seed "
+        f"{args.seed}) at {s.fps:.2f} frames/s; copied {s.copied} messages -> {s.out}"
+    )
+    notes = [
+        (s.without_pose, "had no odometry within the tolerance (not enhanced)"),
+        (s.superseded, "were replaced by a newer frame before their odometry came"),
+        (s.rejected, "were rejected by the enhancer"),
+        (sum(s.skipped.values()), f"radar messages were unusable ({_fmt(s.skipped)})"),
+        (sum(s.odom_skipped.values()), f"odometry messages were unusable ({_fmt(s.odom_skipped)})"),
+    ]
+    for n, text in notes:
+        if n:
+            print(f"{n} {text}", file=sys.stderr)
+    return 0
+
+
+def _fmt(counts: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))

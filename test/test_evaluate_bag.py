@@ -1,0 +1,110 @@
+"""evaluate --bag: the folder evaluation's numbers, from a bag made by vod2bag + enhance-bag."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from radar_diffusion_ros.bags.dataset import BagDataset
+from radar_diffusion_ros.bags.enhance_bag import ENHANCED_TOPIC, enhance_bag
+from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.datasets.vod import VoDDataset
+from radar_diffusion_ros.enhancer import Enhancer
+
+METRICS = [f"{m}_{d}d" for d in (2, 3) for m in ("cd", "mhd", "ucd", "umhd")]
+ENHANCED = f"enhanced ({ENHANCED_TOPIC})"
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    from radar_diffusion_ros.datasets.simulator import simulate
+
+    root = tmp_path_factory.mktemp("evaluate_bag")
+    simulate(root / "vod", frames=10, seed=5, clips=2)
+    convert_vod_to_bag(VoDDataset(root / "vod"), root / "bag", storage="sqlite3")
+    enhance_bag(Enhancer.from_file(None, seed=0), root / "bag", root / "enhanced", warmup_runs=0)
+    return {"root": root, "vod": root / "vod", "bag": root / "bag", "enhanced": root / "enhanced"}
+
+
+def _rows(folder: Path) -> list[dict[str, str]]:
+    with open(folder / "per_frame.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _metrics(rows: list[dict[str, str]], method: str) -> np.ndarray:
+    return np.array([[float(r[m]) for m in METRICS] for r in rows if r["method"] == method])
+
+
+def test_bag_dataset_has_the_folder_history(data: dict[str, Path]) -> None:
+    vod = VoDDataset(data["vod"])
+    with BagDataset(data["enhanced"], enhanced_topic=ENHANCED_TOPIC) as ds:
+        assert len(ds) == len(vod) == 10 and ds.has_enhanced
+        assert [ds.history(i, 5) for i in range(10)] == [vod.history(i, 5) for i in range(10)]
+        assert [ds.sequence(i) for i in range(10)] == vod.sequences.tolist()
+        for i in (0, 7):
+            frame = ds[i]
+            np.testing.assert_array_equal(frame.radar, vod.radar(i)[:, :3])
+            np.testing.assert_array_equal(frame.lidar, vod.lidar(i))
+            np.testing.assert_allclose(frame.pose, vod.pose(i), atol=1e-9)
+            np.testing.assert_allclose(frame.T_radar_lidar, vod.T_radar_lidar(i), atol=1e-9)
+            assert ds.enhanced(i).shape[1] == 4
+
+
+def test_evaluate_bag_matches_folder_evaluation(data: dict[str, Path], capsys) -> None:
+    root = data["root"]
+    assert main(["evaluate", "--bag", str(data["enhanced"]), "--out", str(root / "ev_bag")]) == 0
+    assert main(["evaluate", "--dataset", str(data["vod"]), "--no-model", "--out",
+                 str(root / "ev_dir")]) == 0  # fmt: skip
+    for name in ("per_frame.csv", "summary.md", "cdf_2d.png"):
+        assert (root / "ev_bag" / name).stat().st_size > 100
+    assert not list((root / "ev_bag").glob(".*"))
+    summary = (root / "ev_bag" / "summary.md").read_text()
+    assert "| radar |" in summary and f"| {ENHANCED} |" in summary
+    bag_rows, dir_rows = _rows(root / "ev_bag"), _rows(root / "ev_dir")
+    assert len(bag_rows) == 2 * 10 and len(dir_rows) == 10
+    # Same reference and same 5-frame history: the raw-radar numbers agree (the bag's poses
+    # and extrinsic went through quaternions, hence a tolerance, not equality).
+    bag_radar = [r for r in bag_rows if r["method"] == "radar"]
+    assert [r["points"] for r in bag_radar] == [r["points"] for r in dir_rows]
+    assert [r["ref_points"] for r in bag_radar] == [r["ref_points"] for r in dir_rows]
+    np.testing.assert_allclose(_metrics(bag_rows, "radar"), _metrics(dir_rows, "radar"),
+                               rtol=1e-5, atol=1e-6)  # fmt: skip
+    enhanced = _metrics(bag_rows, ENHANCED)
+    assert enhanced.shape == (10, 8) and np.isfinite(enhanced).all()
+
+
+def test_model_here_equals_the_enhanced_topic(data: dict[str, Path]) -> None:
+    """The model run by evaluate on the bag's histories reproduces enhance-bag's clouds."""
+    out = data["root"] / "ev_model"
+    assert main(["evaluate", "--bag", str(data["enhanced"]), "--steps", "1", "--seed", "0",
+                 "--every", "3", "--out", str(out)]) == 0  # fmt: skip
+    rows = _rows(out)
+    model = [r for r in rows if r["method"] == "model 1 steps"]
+    topic = [r for r in rows if r["method"] == ENHANCED]
+    assert len(model) == len(topic) == 4
+    for a, b in zip(model, topic, strict=True):
+        assert a["frame"] == b["frame"] and a["points"] == b["points"]
+        assert [a[m] for m in METRICS] == [b[m] for m in METRICS]
+
+
+def test_bag_without_enhanced_topic_and_errors(data: dict[str, Path], tmp_path: Path, capsys):
+    raw = str(data["bag"])
+    assert main(["evaluate", "--bag", raw, "--out", str(tmp_path / "ev")]) == 0
+    assert {r["method"] for r in _rows(tmp_path / "ev")} == {"radar"}
+    capsys.readouterr()
+
+    def fails(*args: str) -> str:
+        assert main(["evaluate", *args, "--out", str(tmp_path / "bad")]) == 2
+        assert not (tmp_path / "bad").exists()
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1, err
+        return err
+
+    assert ENHANCED_TOPIC in fails("--bag", raw, "--enhanced-topic", ENHANCED_TOPIC)
+    assert "topic /velodyne not in the bag" in fails("--bag", raw, "--lidar-topic", "/velodyne")
+    assert "not a readable rosbag2" in fails("--bag", str(data["vod"]))
+    assert "--enhanced" in fails("--bag", raw, "--enhanced", str(tmp_path))
