@@ -21,6 +21,7 @@ COMMANDS = (
     "evaluate",
     "demo",
     "vod2bag",
+    "benchmark",
     "play",
     "record",
     "enhance_bag",

@@ -1,0 +1,104 @@
+"""`radar-diffusion benchmark`: per-stage latency, memory and agreement of model variants."""
+
+from __future__ import annotations
+
+import argparse
+
+# Kept here so that --help needs no torch; test_benchmark checks them against the library.
+VARIANT_NAMES = (
+    "fp32-eager",
+    "bf16-eager",
+    "torchscript",
+    "torchscript-bf16",
+    "torchscript-cl",
+    "torchscript-bf16-cl",
+)
+DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "torchscript-bf16-cl")
+DEFAULT_MAX_MISMATCH = 0.02
+DEFAULT_MAX_MEAN_DIFF = 2.0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "benchmark",
+        help="per-stage latency, peak memory and output agreement of fp32/TorchScript/bf16 "
+        "variants at several step and thread counts",
+        description="Runs the Enhancer's real path (aggregate, rasterise, sampling, decode) "
+        "plus the PointCloud2 message on simulated 5-frame inputs (no dataset needed), for "
+        "each thread count, step count and variant; median and p90 over repeats after "
+        "warm-up. fp32-eager is always run as the speed and correctness reference. Writes "
+        "OUT/benchmark.json (machine, settings, every sample) and OUT/benchmark.png, and "
+        "prints a table with the fastest variant whose output agrees with fp32-eager "
+        "(-cl variants: the network re-scripted with channels_last weights and inputs).",
+    )
+    p.add_argument("--model", default=None, help="exported .ts or training .pt (default: shipped)")
+    p.add_argument("--steps", type=int, nargs="+", default=[1, 5, 10], help="sampling steps")
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch thread counts")
+    p.add_argument(
+        "--variants",
+        nargs="+",
+        default=list(DEFAULT_VARIANTS),
+        choices=VARIANT_NAMES,
+        metavar="VARIANT",
+        help=f"variants to time (default: {' '.join(DEFAULT_VARIANTS)})",
+    )
+    p.add_argument("--frames", type=int, default=4, help="distinct input frames per repeat")
+    p.add_argument("--repeats", type=int, default=5, help="timed passes over the frames")
+    p.add_argument("--warmup", type=int, default=2, help="untimed frames per configuration")
+    p.add_argument("--out", default="benchmark_output", help="output folder")
+    p.add_argument("--device", default="cpu", help="cpu or cuda[:N]")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (same for all variants)")
+    p.add_argument("--sim-seed", type=int, default=7, help="seed of the simulated drive")
+    p.add_argument(
+        "--max-mismatch",
+        type=float,
+        default=DEFAULT_MAX_MISMATCH,
+        help="correct: worst-frame fraction of occupied pixels that differ (default %(default)s)",
+    )
+    p.add_argument(
+        "--max-mean-diff",
+        type=float,
+        default=DEFAULT_MAX_MEAN_DIFF,
+        help="correct: worst-frame mean |diff| in grey levels on occupied pixels "
+        "(default %(default)s)",
+    )
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from radar_diffusion_ros.benchmark import (
+        Tolerance,
+        format_table,
+        run_benchmark,
+        write_json,
+        write_plot,
+    )
+
+    result = run_benchmark(
+        model=args.model,
+        steps=args.steps,
+        threads=args.threads,
+        variants=args.variants,
+        frames=args.frames,
+        repeats=args.repeats,
+        warmup=args.warmup,
+        device=args.device,
+        seed=args.seed,
+        sim_seed=args.sim_seed,
+        tolerance=Tolerance(args.max_mismatch, args.max_mean_diff),
+        progress=args.progress,
+    )
+    out = Path(args.out)
+    write_json(result, out / "benchmark.json")
+    write_plot(result, out / "benchmark.png")
+    m = result["machine"]
+    print(
+        f"{m['cpu_model']}, {m['logical_cores']} logical cores (affinity {m['cpu_affinity']}), "
+        f"torch {m['torch']}, device {m['device']}"
+    )
+    print(format_table(result))
+    print(f"wrote {out / 'benchmark.json'} and {out / 'benchmark.png'}")
+    return 0

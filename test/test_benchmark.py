@@ -1,0 +1,132 @@
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from _synthetic import TINY_NET
+
+from radar_diffusion_ros.benchmark import (
+    DEFAULT_VARIANTS,
+    STAGES,
+    VARIANTS,
+    Tolerance,
+    agreement,
+    eager_network_from_script,
+    fastest_correct,
+    summarise,
+)
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.commands import benchmark as command
+from radar_diffusion_ros.config import Config, ModelConfig
+from radar_diffusion_ros.core.networks import build_network
+from radar_diffusion_ros.errors import ModelError
+from radar_diffusion_ros.export import export_model, load_model
+
+
+@pytest.mark.parametrize("kind", ["diffusion", "radarhd"])
+def test_eager_rebuild_reproduces_a_frozen_file(tmp_path, kind):
+    cfg = Config.from_dict({"model": {**TINY_NET, "kind": kind, "attention": True}})
+    net = build_network(cfg.model).eval()
+    torch.manual_seed(0)
+    for p in net.parameters():  # the head starts at zero: random weights everywhere
+        torch.nn.init.normal_(p, std=0.2)
+    loaded = load_model(export_model(net, cfg, tmp_path / "m.ts"))
+    assert not loaded.module.state_dict()  # frozen: weights are graph constants only
+    eager = eager_network_from_script(loaded.module, cfg.model)
+    g = torch.Generator().manual_seed(1)
+    x, mu = torch.rand(2, 1, 40, 24, generator=g), torch.rand(2, 1, 40, 24, generator=g)
+    args = (mu,) if kind == "radarhd" else (x, mu, torch.tensor([5, 90]))
+    with torch.no_grad():
+        ref = net(*args)
+        torch.testing.assert_close(eager(*args), ref, atol=1e-6, rtol=1e-5)
+    assert ref.abs().mean() > 1e-3  # not trivially zero
+    wrong = ModelConfig(**{**TINY_NET, "nf": 4, "attention": True})
+    with pytest.raises(ModelError, match="cannot rebuild"):
+        eager_network_from_script(loaded.module, wrong)
+
+
+def test_agreement_counts_flipped_pixels_and_height_errors():
+    ref = np.zeros((4, 4), np.float32)
+    ref[0, :] = 100 / 255  # 4 occupied pixels
+    out = ref.copy()
+    out[0, 0] = 0.0  # one pixel lost
+    out[0, 1] = 104 / 255  # one height off by 4 grey levels
+    a = agreement(ref, out, threshold=3.0)
+    assert a["occupancy_mismatch"] == pytest.approx(1 / 4)
+    assert a["max_abs_diff"] == pytest.approx(100, abs=1e-3)
+    assert a["mean_abs_diff"] == pytest.approx(104 / 4, abs=1e-3)
+    assert agreement(ref, ref, 3.0)["occupancy_mismatch"] == 0.0
+    tol = Tolerance(occupancy_mismatch=0.3, mean_abs_diff=30)
+    assert tol.accepts(a) and not Tolerance().accepts(a)
+
+
+def _row(variant, ms, correct, default=False):
+    return {
+        "threads": 1,
+        "steps": 1,
+        "variant": variant,
+        "correct": correct,
+        "enhancer_default": default,
+        "stages": {"end_to_end": {"median_ms": ms}},
+    }
+
+
+def test_fastest_is_never_an_incorrect_variant():
+    rows = [
+        _row("fp32-eager", 400.0, True),
+        _row("torchscript-bf16", 250.0, True, default=True),
+        _row("torchscript-bf16-cl", 100.0, False),
+        _row("torchscript", 380.0, True),
+    ]
+    (best,) = fastest_correct(rows)
+    assert best["fastest_correct"] == "torchscript-bf16"
+    assert best["speedup_vs_fp32_eager"] == pytest.approx(1.6)
+    assert best["incorrect"] == ["torchscript-bf16-cl"]
+    assert best["enhancer_default_is_fastest"]
+    assert summarise([1.0, 2.0, 3.0, 4.0, 100.0])["median_ms"] == 3.0
+
+
+def test_command_names_match_the_library():
+    assert tuple(VARIANTS) == command.VARIANT_NAMES
+    assert command.DEFAULT_VARIANTS == DEFAULT_VARIANTS
+    tol = Tolerance()
+    assert (
+        tol.occupancy_mismatch,
+        tol.mean_abs_diff,
+    ) == (command.DEFAULT_MAX_MISMATCH, command.DEFAULT_MAX_MEAN_DIFF)
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path, capsys):
+    assert main(["benchmark", "--steps", "0", "--out", str(tmp_path)]) == 2
+    assert main(["benchmark", "--model", str(tmp_path / "nope.ts"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "steps must be positive" in err[0] and "not found" in err[1]
+
+
+def test_tiny_run_writes_json_with_every_stage_and_a_png(tmp_path, capsys):
+    out = tmp_path / "bench"
+    argv = ["benchmark", "--steps", "1", "--threads", "1", "--repeats", "2", "--frames", "1"]
+    assert main([*argv, "--warmup", "1", "--out", str(out), "--no-progress"]) == 0
+    result = json.loads((out / "benchmark.json").read_text())
+    assert sorted(p.name for p in out.iterdir()) == ["benchmark.json", "benchmark.png"]
+    assert (out / "benchmark.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    m = result["machine"]
+    assert m["cpu_model"] and m["torch"] == torch.__version__ and m["device"] == "cpu"
+    assert [r["variant"] for r in result["results"]] == list(DEFAULT_VARIANTS)
+    for r in result["results"]:
+        assert set(r["stages"]) == set(STAGES)
+        for stage in STAGES:
+            assert r["stages"][stage]["n"] == 2, stage
+            assert len(r["samples_ms"][stage]) == 2
+        assert r["memory"]["rss_peak_mib"] > 0
+    ref = result["results"][0]
+    assert ref["variant"] == "fp32-eager" and ref["agreement"]["max_abs_diff"] == 0.0
+    # the plain TorchScript file computes exactly what its eager rebuild does
+    assert result["results"][1]["agreement"]["max_abs_diff"] < 1e-3
+    assert result["model"]["enhancer_default_variant"] == "torchscript-bf16"
+    (fast,) = result["fastest"]
+    assert fast["fastest_correct"] not in fast["incorrect"]
+    printed = capsys.readouterr().out
+    assert "| threads | steps | variant |" in printed and "fastest correct" in printed
