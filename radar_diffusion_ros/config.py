@@ -250,8 +250,9 @@ class TrainConfig:
     val_every: int = 2000
     grad_clip: float = 1.0
     threads: int | None = None
-    # A checkpoint whose EMA weights start this run (fine-tuning, e.g. with another loss
-    # weight); its network section must equal this config's. Optimiser and step start fresh.
+    # A checkpoint whose EMA weights start this run (fine-tuning with another loss weight or
+    # number of input frames); its model section must equal this config's. Optimiser and step
+    # start fresh.
     init_from: str | None = None
 
     def validate(self, path: str = "train") -> None:

@@ -137,6 +137,16 @@ class Enhancer:
     def num_frames(self) -> int:
         return self.config.bev.num_frames
 
+    def warm_up(self, runs: int = 2) -> None:
+        """A few inferences on a dummy cloud: TorchScript optimises its graph during the first
+        calls, which would otherwise show up as seconds of latency on the first real frames.
+        Outputs do not depend on it (each call reseeds its generator)."""
+        cfg = self.config.bev
+        x = np.linspace(cfg.x_range[0] + 1.0, cfg.x_range[1] - 1.0, 64, dtype=np.float32)
+        cloud = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+        for _ in range(max(runs, 0)):
+            self.enhance([cloud], [np.eye(4)])
+
     def enhance_bev(self, mu: np.ndarray) -> np.ndarray:
         """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1]."""
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]

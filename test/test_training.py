@@ -59,7 +59,7 @@ def test_init_from_fine_tunes_from_ema_weights_and_checks_the_network(tmp_path):
         assert torch.allclose(v, start[k], atol=1.1e-3), k
     wider = small_config(str(tmp_path / "c"), init_from=str(base.last_checkpoint))
     wider = dataclasses.replace(wider, model=dataclasses.replace(wider.model, nf=16))
-    with pytest.raises(TrainingError, match="another model"):
+    with pytest.raises(TrainingError, match="another model section"):
         fit(wider, pairs, progress=False)
     with pytest.raises(TrainingError, match="no checkpoint"):
         fit(small_config(str(tmp_path / "d"), init_from=str(tmp_path / "nope.pt")), pairs)

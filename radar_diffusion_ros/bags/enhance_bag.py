@@ -35,7 +35,7 @@ from radar_diffusion_ros.bags.vod2bag import _cloud, _header, _storage_plugin
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import DatasetError, InputError
 
-__all__ = ["ENHANCED_TOPIC", "EnhanceBagSummary", "enhance_bag", "enhanced_message", "warm_up"]
+__all__ = ["ENHANCED_TOPIC", "EnhanceBagSummary", "enhance_bag", "enhanced_message"]
 
 ENHANCED_TOPIC = "/radar/enhanced_points"
 ENHANCED_FIELDS = ("x", "y", "z", "value")  # ros.pointcloud2.make_cloud's default
@@ -59,16 +59,6 @@ class EnhanceBagSummary:
     @property
     def fps(self) -> float:
         return self.enhanced / max(self.seconds, 1e-9)
-
-
-def warm_up(enhancer: Any, runs: int = 2) -> None:
-    """The node's start-up inferences (``EnhancerNode._warm_up``), so that timings match and
-    the TorchScript graph is optimised before the first real frame."""
-    cfg = enhancer.config.bev
-    x = np.linspace(cfg.x_range[0] + 1.0, cfg.x_range[1] - 1.0, 64, dtype=np.float32)
-    cloud = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
-    for _ in range(max(runs, 0)):
-        enhancer.enhance([cloud], [np.eye(4)])
 
 
 def enhanced_message(ts: Any, points: np.ndarray, batch: Batch) -> bytes:
@@ -121,7 +111,7 @@ def enhance_bag(
         radar_ids = {c.id for c in radar_conns}
         odom_ids = {c.id for c in odom_conns}
         replay = RadarReplay(options)
-        warm_up(enhancer, warmup_runs)
+        enhancer.warm_up(warmup_runs)
 
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"

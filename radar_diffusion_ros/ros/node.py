@@ -166,7 +166,7 @@ class EnhancerNode(Node):
         self._default_steps = int(self._enh.steps)
         self._default_threshold = self._enh.threshold
         self._apply_initial(p)
-        self._warm_up(int(p["warmup_runs"]))
+        self._enh.warm_up(int(p["warmup_runs"]))
         model_frames = int(self._enh.config.bev.num_frames)
         if p["num_frames"] < 1:
             raise ConfigError(f"parameter num_frames must be >= 1, got {p['num_frames']}")
@@ -233,15 +233,6 @@ class EnhancerNode(Node):
         path = Path(p["model_path"]) if p["model_path"] else default_model_path()
         self._model_path = path
         return Enhancer.from_file(path, device=p["device"], seed=int(p["seed"]))
-
-    def _warm_up(self, runs: int) -> None:
-        """A few inferences before subscribing: TorchScript optimises its graph during the
-        first calls, which would otherwise show up as seconds of latency on real frames."""
-        cfg = self._enh.config.bev
-        x = np.linspace(cfg.x_range[0] + 1.0, cfg.x_range[1] - 1.0, 64, dtype=np.float32)
-        cloud = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
-        for _ in range(max(runs, 0)):
-            self._enh.enhance([cloud], [np.eye(4)])
 
     def _apply_initial(self, p: dict[str, Any]) -> None:
         for name in RUNTIME_PARAMETERS:

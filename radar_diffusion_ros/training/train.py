@@ -111,10 +111,10 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
     if not isinstance(state, dict) or "ema" not in state or "config" not in state:
         raise TrainingError(f"train.init_from: {path} is not a training checkpoint")
     saved = Config.from_dict(state["config"])
-    if saved.model != cfg.model or saved.bev != cfg.bev or saved.sde != cfg.sde:
+    if saved.model != cfg.model:
         raise TrainingError(
-            f"train.init_from: {path} has another model, bev or sde section; only the loss and "
-            "training settings may differ when fine-tuning"
+            f"train.init_from: {path} has another model section ({saved.model}); the network "
+            "must be the same to start from its weights"
         )
     ema.load_state_dict(state["ema"])
     net.load_state_dict(ema.module.state_dict())
