@@ -46,7 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv  # for reports that name the command that made them
     try:
         return int(args.func(args) or 0)
     except RadarDiffusionError as exc:

@@ -24,23 +24,30 @@ from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
 from radar_diffusion_ros.pipeline import radar_input_points
 
-__all__ = ["DEFAULT_MODEL_NAME", "EnhancedFrame", "Enhancer", "default_model_path"]
+__all__ = [
+    "BASELINE_MODEL_NAME",
+    "DEFAULT_MODEL_NAME",
+    "EnhancedFrame",
+    "Enhancer",
+    "default_model_path",
+]
 
 DEFAULT_MODEL_NAME = "radar_diffusion_tiny.ts"
+BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
 
 
-def default_model_path() -> Path:
-    """The shipped model: the installed share folder when ROS knows the package, else the
-    source tree's ``models/``."""
+def default_model_path(name: str = DEFAULT_MODEL_NAME) -> Path:
+    """A shipped model (default: ours): the installed share folder when ROS knows the
+    package, else the source tree's ``models/``."""
     try:
         from ament_index_python.packages import get_package_share_directory
 
         share = Path(get_package_share_directory("radar_diffusion_ros")) / "models"
-        if (share / DEFAULT_MODEL_NAME).is_file():
-            return share / DEFAULT_MODEL_NAME
+        if (share / name).is_file():
+            return share / name
     except Exception:  # not installed as a ROS package, or no ament_index: use the tree
         pass
-    return Path(__file__).resolve().parents[1] / "models" / DEFAULT_MODEL_NAME
+    return Path(__file__).resolve().parents[1] / "models" / name
 
 
 def resolve_device(device: str) -> torch.device:

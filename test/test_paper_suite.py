@@ -62,3 +62,21 @@ def test_suite_tables_and_results_file(drive):
     text = path.read_text()
     assert "Table II" in text and "--suite paper" in text
     assert (root / "docs" / "frontier.png").stat().st_size > 1000
+
+
+def test_cli_suite_writes_results_and_rejects_bad_ablation(drive, capsys):
+    from radar_diffusion_ros.cli import main
+
+    root, _ = drive
+    hd = root / "hd.ts"  # written by the test above (module order); rebuild if run alone
+    if not hd.is_file():
+        ours = Enhancer.from_file(default_model_path())
+        cfg = Config.from_dict({**ours.config.to_dict(), "model": {"kind": "radarhd"}})
+        export_model(build_network(cfg.model).eval(), cfg, hd)
+    args = ["evaluate", "--suite", "paper", "--dataset", str(root / "sim"), "--baseline", str(hd),
+            "--frontier-steps", "1", "--every", "6", "--out", str(root / "cli")]  # fmt: skip
+    assert main(args) == 0
+    text = (root / "cli" / "results.md").read_text()
+    assert "Table III" in text and "--suite paper" in text and "RadarHD baseline" in text
+    assert main([*args, "--ablation", "no-equals-sign"]) == 2
+    assert "LABEL=MODEL" in capsys.readouterr().err

@@ -43,6 +43,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--every", type=int, default=1, help="use every k-th frame")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
     p.add_argument("--out", default="eval_output", help="output folder")
+    suite = p.add_argument_group(
+        "--suite paper",
+        "the paper's experiments on --dataset: Table I (2D, with the baseline), Table II "
+        "(GICP registration of pairs > 1 m apart), Table III (3D ablation over --ablation "
+        "models) and the sampling-steps frontier, into OUT/results.md and OUT/frontier.png",
+    )
+    suite.add_argument("--suite", choices=["paper"], default=None)
+    suite.add_argument(
+        "--baseline", default=None, help="RadarHD baseline model (default: the shipped one)"
+    )
+    suite.add_argument(
+        "--ablation",
+        action="append",
+        default=[],
+        metavar="LABEL=MODEL",
+        help="an extra model for Table III (repeatable)",
+    )
+    suite.add_argument("--frontier-steps", type=int, nargs="+", default=[1, 2, 5, 10, 25, 50, 100])
+    suite.add_argument("--fid-weights", default=None, help="pt_inception weights for FID_BEV")
     bag = p.add_argument_group("with --bag")
     bag.add_argument("--radar-topic", default="/radar/points")
     bag.add_argument(
@@ -77,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         write_csv,
     )
 
+    if args.suite:
+        return _run_suite(args)
     if args.bag and (args.enhanced or args.split):
         raise InputError("--enhanced and --split are for --dataset; a bag uses --enhanced-topic")
     if args.threads:
@@ -192,3 +213,49 @@ def _evaluate_bag(
                 file=sys.stderr,
             )
     return rows, args.bag
+
+
+def _run_suite(args: argparse.Namespace) -> int:
+    import shlex
+
+    import torch
+
+    from radar_diffusion_ros.datasets.vod import VoDDataset
+    from radar_diffusion_ros.enhancer import BASELINE_MODEL_NAME, Enhancer, default_model_path
+    from radar_diffusion_ros.errors import InputError
+    from radar_diffusion_ros.paper_suite import run_paper_suite, write_results
+
+    if not args.dataset:
+        raise InputError("--suite paper runs on a VoD-layout folder: give --dataset")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    ours = Enhancer.from_file(args.model, seed=args.seed)
+    if args.steps:
+        ours.steps = args.steps[0]
+    base_path = args.baseline or default_model_path(BASELINE_MODEL_NAME)
+    baseline = Enhancer.from_file(base_path, seed=args.seed)
+    models = {"ours": str(args.model or default_model_path()), "RadarHD baseline": str(base_path)}
+    ablations = {}
+    for item in args.ablation:
+        label, sep, path = item.partition("=")
+        if not sep or not label or not path:
+            raise InputError(f"--ablation expects LABEL=MODEL, got {item!r}")
+        ablations[label] = Enhancer.from_file(path, seed=args.seed)
+        models[label] = path
+    ds = VoDDataset(args.dataset, split=args.split)
+    result = run_paper_suite(
+        ds,
+        ours,
+        baseline,
+        ablations,
+        steps=args.frontier_steps,
+        every=args.every,
+        limit=args.limit,
+        fid_weights=args.fid_weights,
+    )
+    command = "radar-diffusion " + " ".join(shlex.quote(a) for a in args.argv)
+    path = write_results(result, args.out, args.dataset, command, models)
+    for table in (result.table1, result.table2, result.table3, result.frontier):
+        print(table + "\n")
+    print(f"wrote {path} and {path.parent / 'frontier.png'}")
+    return 0
