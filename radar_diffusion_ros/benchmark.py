@@ -102,7 +102,7 @@ class Tolerance:
     two BEVs, over the pixels occupied in either; it decides which points are published.
     ``mean_abs_diff``: mean |difference| in grey levels over those occupied pixels (1 grey
     level is 1 cm of height). The defaults, 2 % and 2 grey levels, sit more than 10x below
-    the spread of fp32 eager itself between two sampling seeds (10-45 % and 17-84 grey
+    the spread of fp32 eager itself between two sampling seeds (7-45 % and 14-84 grey
     levels on the shipped model at 1-10 steps; every run records it as ``seed_spread``).
     """
 
@@ -681,7 +681,7 @@ def format_table(result: dict[str, Any]) -> str:
     """Markdown table of medians (ms) plus the fastest-correct summary lines."""
     head = (
         "| threads | steps | variant | e2e median | e2e p90 | aggregate | rasterise | step "
-        "| forward | decode | PointCloud2 | peak RSS MiB (+frame) | max abs diff | occ. "
+        "| forward | decode | PointCloud2 | peak RSS MiB (+frame) | abs diff mean / max | occ. "
         "mismatch | correct | speed-up |"
     )
     lines = [head, "|" + "---|" * 16]
@@ -710,7 +710,7 @@ def format_table(result: dict[str, Any]) -> str:
             med("decode"),
             med("pointcloud2"),
             rss,
-            _fmt(ag["max_abs_diff"], 2),
+            f"{ag['mean_abs_diff']:.2f} / {ag['max_abs_diff']:.1f}",
             f"{100 * ag['occupancy_mismatch']:.2f} %",
             "yes" if r["correct"] else "NO",
             f"{r['speedup_vs_fp32_eager']:.2f}x",
