@@ -13,7 +13,7 @@ import contextlib
 import importlib
 import threading
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,14 +38,15 @@ def message_class(msgtype: str) -> type:
 
 
 @contextlib.contextmanager
-def ros_node(name: str) -> Iterator[Any]:
-    """A node in a ROS context of its own, shut down on exit. A non-default context gets no
-    rclpy signal handlers, so the caller decides what SIGINT and SIGTERM do."""
+def ros_node(name: str, domain_id: int | None = None) -> Iterator[Any]:
+    """A node in a ROS context of its own (on ``domain_id``, default: $ROS_DOMAIN_ID), shut
+    down on exit. A non-default context gets no rclpy signal handlers, so the caller decides
+    what SIGINT and SIGTERM do."""
     import rclpy
     from rclpy.context import Context
 
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=domain_id)
     node = rclpy.create_node(name, context=context)
     try:
         yield node
@@ -175,10 +176,12 @@ class BagPlayer:
         start_delay: float = 0.0,
         stop: threading.Event | None = None,
         progress: bool = False,
+        before_publish: Callable[[str], None] | None = None,
     ) -> PlaySummary:
         """Publish every message at its recorded time offset divided by ``rate``; with
         ``loop``, start over at the end until ``stop`` is set. Late messages are sent at
-        once (playback never skips; it catches up)."""
+        once (playback never skips; it catches up). ``before_publish(topic)`` runs just
+        before each message goes out: a caller can hold playback back there (pacing)."""
         from tqdm import tqdm
 
         if not rate > 0:
@@ -202,6 +205,8 @@ class BagPlayer:
                     delay = wall0 + (stamp - bag0) / 1e9 / rate - time.monotonic()
                     if (delay > 0 and stop.wait(delay)) or stop.is_set():
                         break
+                    if before_publish is not None:
+                        before_publish(conn.topic)
                     self.publishers[conn.topic].publish(bytes(raw))
                     summary.messages[conn.topic] += 1
                     bar.update()

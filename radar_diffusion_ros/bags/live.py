@@ -1,0 +1,338 @@
+"""The node on a bag, live: the enhancer in its own process, a bag played into it, its output
+recorded, all over DDS on loopback, as a robot would run it.
+
+``EnhancerProcess`` starts ``python -m radar_diffusion_ros.ros.node`` and always stops it
+(SIGINT, then SIGTERM, then SIGKILL), also when the caller fails or is interrupted.
+``enhance_live`` plays the radar and odometry of a bag into it (one in-process node holds the
+player's publishers and the recorder's subscriptions) and records its output topics.
+``with_topics`` then puts the recorded clouds beside the bag's own topics, the layout that
+``enhance-bag`` writes and ``evaluate --bag`` reads.
+"""
+
+from __future__ import annotations
+
+import heapq
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from radar_diffusion_ros.errors import ConfigError, DatasetError, InputError
+
+__all__ = [
+    "DIAGNOSTICS_TOPIC",
+    "ENHANCED_TOPIC",
+    "EnhancerProcess",
+    "LiveSummary",
+    "enhance_live",
+    "last_diagnostics",
+    "with_topics",
+]
+
+ENHANCED_TOPIC = "/radar/enhanced_points"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+READY_MARK = "ready: model"  # the node logs this once warmed up and subscribed
+
+
+def ros_env(domain_id: int) -> dict[str, str]:
+    """This process's environment with DDS kept on loopback on ``domain_id``."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _param(value: Any) -> str:
+    """A node parameter as ``-p name:=value`` text (YAML, as rcl parses it)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_param(v) for v in value) + "]"
+    return str(value)
+
+
+class EnhancerProcess:
+    """The radar_enhancer node as a child process, logging to ``log``; a context manager
+    that waits until the node is ready and stops it on exit, whatever happened."""
+
+    def __init__(
+        self,
+        params: Mapping[str, Any],
+        domain_id: int,
+        log: str | Path,
+        ready_timeout: float = 180.0,
+    ) -> None:
+        self.params = dict(params)
+        self.domain_id = int(domain_id)
+        self.log = Path(log)
+        self.ready_timeout = ready_timeout
+        self.proc: subprocess.Popen | None = None
+        self.returncode: int | None = None
+
+    def command(self) -> list[str]:
+        args = [sys.executable, "-m", "radar_diffusion_ros.ros.node", "--ros-args"]
+        for name, value in self.params.items():
+            args += ["-p", f"{name}:={_param(value)}"]
+        return args
+
+    def log_text(self) -> str:
+        return self.log.read_text(errors="replace") if self.log.is_file() else ""
+
+    def start(self) -> None:
+        """Start the node and wait for its ready line; ConfigError with the node's own
+        reason if it exits first or takes longer than ``ready_timeout``."""
+        self.log.parent.mkdir(parents=True, exist_ok=True)
+        with self.log.open("w") as log:  # the child keeps its own copy of the descriptor
+            self.proc = subprocess.Popen(
+                self.command(),
+                env=ros_env(self.domain_id),
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+            )
+        end = time.monotonic() + self.ready_timeout
+        while READY_MARK not in self.log_text():
+            if self.proc.poll() is not None:
+                lines = self.log_text().strip().splitlines()
+                why = next((ln for ln in lines if "cannot start" in ln), lines[-1] if lines else "")
+                self.returncode = self.proc.returncode
+                raise ConfigError(
+                    f"the enhancer node exited with code {self.proc.returncode} before it was "
+                    f"ready: {why.strip()} (log: {self.log})"
+                )
+            if time.monotonic() > end:
+                self.stop()
+                raise ConfigError(
+                    f"the enhancer node was not ready after {self.ready_timeout:g} s "
+                    f"(log: {self.log})"
+                )
+            time.sleep(0.1)
+
+    def stop(self, timeout: float = 15.0) -> int | None:
+        """SIGINT (the node finishes the inference in progress), then SIGTERM, then SIGKILL;
+        returns the exit code."""
+        proc = self.proc
+        if proc is None:
+            return self.returncode
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if proc.poll() is not None:
+                break
+            proc.send_signal(sig)
+            try:
+                proc.wait(timeout=timeout if sig != signal.SIGKILL else None)
+            except subprocess.TimeoutExpired:
+                continue
+        self.returncode = proc.returncode
+        self.proc = None
+        return self.returncode
+
+    def __enter__(self) -> EnhancerProcess:
+        try:
+            self.start()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+@dataclass
+class LiveSummary:
+    """What went in and came out of a live run, and how long each part took (seconds)."""
+
+    out: Path
+    played: dict[str, int] = field(default_factory=dict)
+    recorded: dict[str, int] = field(default_factory=dict)
+    node_exit: int | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def _wait(pred: Any, timeout: float, what: str, stop: threading.Event) -> None:
+    end = time.monotonic() + timeout
+    while not pred():
+        if stop.is_set():
+            raise KeyboardInterrupt
+        if time.monotonic() > end:
+            raise InputError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(0.02)
+
+
+def enhance_live(
+    bag: str | Path,
+    out: str | Path,
+    params: Mapping[str, Any],
+    domain_id: int,
+    node_log: str | Path,
+    rate: float = 0.25,
+    play_topics: Sequence[str] = ("/radar/points", "/odom"),
+    record_topics: Sequence[str] = (ENHANCED_TOPIC, DIAGNOSTICS_TOPIC),
+    storage: str = "mcap",
+    drain_timeout: float = 10.0,
+    pace: bool = False,
+    progress: bool = False,
+    stop: threading.Event | None = None,
+) -> LiveSummary:
+    """Start the node with ``params``, play ``play_topics`` of ``bag`` into it at ``rate``,
+    record ``record_topics`` into the bag ``out`` until every radar frame has its output
+    (or none came for ``drain_timeout`` s: the node dropped some), then stop the node.
+
+    Unpaced, ``rate`` must leave the node time for each frame, or it drops frames (by
+    design: the newest frame wins). With ``pace``, each radar message waits (up to
+    ``drain_timeout``) until the previous one's output is recorded, so none is dropped on
+    any machine and ``rate`` is only an upper bound. The first topic of ``play_topics`` is
+    the radar. ``stop`` (e.g. set by a signal handler) interrupts cleanly.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+
+    from radar_diffusion_ros.bags.play import BagPlayer, ros_node
+    from radar_diffusion_ros.bags.record import BagRecorder
+
+    stop = stop or threading.Event()
+    out = Path(out)
+    summary = LiveSummary(out=out)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # read by rcl at init
+    t0 = time.monotonic()
+    node_proc = EnhancerProcess(params, domain_id, node_log)
+    with node_proc, ros_node(f"radar_diffusion_live_{os.getpid()}", domain_id) as node:
+        summary.seconds["node_start"] = time.monotonic() - t0
+        player = BagPlayer(node, bag, topics=play_topics)
+        recorder = None
+        executor = SingleThreadedExecutor(context=node.context)
+        spinner = threading.Thread(target=executor.spin, name="live-recorder", daemon=True)
+        try:
+            recorder = BagRecorder(node, out, record_topics, storage)
+            executor.add_node(node)
+            spinner.start()
+            _wait(
+                lambda: ENHANCED_TOPIC in recorder.subscribed,
+                30.0,
+                f"the node's {ENHANCED_TOPIC}",
+                stop,
+            )
+            player.wait_for_subscribers({t: 1 for t in player.publishers}, stop=stop)
+            radar_topic = node.resolve_topic_name(play_topics[0])
+            sent = [0]
+
+            def outputs() -> int:
+                return recorder.summary.messages.get(ENHANCED_TOPIC, 0)
+
+            def hold(topic: str) -> None:
+                if topic != radar_topic:
+                    return
+                end = time.monotonic() + drain_timeout
+                while pace and outputs() < sent[0] and time.monotonic() < end:
+                    if stop.wait(0.005):
+                        return
+                sent[0] += 1
+
+            t1 = time.monotonic()
+            played = player.play(rate=rate, stop=stop, progress=progress, before_publish=hold)
+            if played.stopped:
+                raise KeyboardInterrupt
+            summary.played = played.messages
+            summary.seconds["play"] = time.monotonic() - t1
+            radar = played.messages.get(radar_topic, 0)
+            t2 = time.monotonic()
+            last, last_change = -1, time.monotonic()
+            while outputs() < radar:
+                n = outputs()
+                if n != last:
+                    last, last_change = n, time.monotonic()
+                if time.monotonic() - last_change > drain_timeout or stop.is_set():
+                    break
+                time.sleep(0.05)
+            if DIAGNOSTICS_TOPIC in record_topics:  # one more report, counting the last frame
+                period = float(params.get("diagnostics_period", 1.0))
+                stop.wait(period + 0.3)
+            summary.seconds["drain"] = time.monotonic() - t2
+        except BaseException:
+            executor.shutdown()
+            if recorder is not None:
+                recorder.abort()
+            raise
+        finally:
+            player.close()
+        executor.shutdown()
+        spinner.join(timeout=5.0)
+        rec = recorder.close()
+        summary.recorded = rec.messages
+    summary.node_exit = node_proc.returncode
+    summary.seconds["total"] = time.monotonic() - t0
+    return summary
+
+
+def last_diagnostics(bag: str | Path, name_prefix: str = "radar_enhancer") -> dict[str, str]:
+    """Key-values of the last /diagnostics status of the node in a recorded bag ({} if none)."""
+    from rosbags.highlevel import AnyReader
+
+    values: dict[str, str] = {}
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            for status in msg.status:
+                if status.name.startswith(name_prefix):
+                    values = {kv.key: kv.value for kv in status.values}
+    return values
+
+
+def with_topics(
+    base: str | Path,
+    extra: str | Path,
+    out: str | Path,
+    topics: Sequence[str] = (ENHANCED_TOPIC,),
+    storage: str = "mcap",
+) -> Path:
+    """A copy of bag ``base`` plus ``topics`` of bag ``extra``, those stored at their header
+    stamps: a recording of the node becomes the bag ``enhance-bag`` would have written (the
+    input topics at their own times, each output cloud at its radar frame's time)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from radar_diffusion_ros.bags.enhance_bag import _copy_connection
+
+    base, extra, out = Path(base), Path(extra), Path(out)
+    if out.exists():
+        raise InputError(f"{out}: output already exists")
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        with (
+            AnyReader([base]) as rb,
+            AnyReader([extra]) as rx,
+            Writer(tmp / out.name, version=9, storage_plugin=StoragePlugin[storage.upper()]) as w,
+        ):
+            clash = sorted({c.topic for c in rb.connections} & set(topics))
+            if clash:
+                raise DatasetError(f"{base}: already has {', '.join(clash)}")
+            extra_conns = [c for c in rx.connections if c.topic in topics]
+            missing = sorted(set(topics) - {c.topic for c in extra_conns})
+            if missing:
+                raise DatasetError(f"{extra}: no topic {', '.join(missing)}")
+            conns = {(0, c.id): _copy_connection(w, c, ts) for c in rb.connections}
+            conns.update({(1, c.id): _copy_connection(w, c, ts) for c in extra_conns})
+            added = []  # small (output clouds): sorted in memory, then merged by time
+            for conn, _, raw in rx.messages(connections=extra_conns):
+                s = rx.deserialize(raw, conn.msgtype).header.stamp
+                added.append((s.sec * 1_000_000_000 + s.nanosec, (1, conn.id), raw))
+            added.sort(key=lambda m: m[0])
+            own = ((t, (0, c.id), raw) for c, t, raw in rb.messages())
+            for t, key, raw in heapq.merge(own, added, key=lambda m: m[0]):
+                w.write(conns[key], t, raw)
+        os.replace(tmp / out.name, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
