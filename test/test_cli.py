@@ -70,3 +70,6 @@ def test_demo_runs_end_to_end(model_and_data, tmp_path):
     assert "| radar |" in report and "| enhanced (" in report
     assert len(list(out.glob("bev_*.png"))) >= 1 and len(list(out.glob("topdown_*.png"))) >= 1
     assert np.isfinite(float(report.split("| radar |")[1].split("|")[0]))
+    # every frame went through the node process and came back over DDS
+    assert "Radar frames played: 6; enhanced clouds recorded: 6;" in report
+    assert (out / "recorded" / "metadata.yaml").is_file() and not list(out.glob(".*"))
