@@ -192,10 +192,11 @@ def enhance_live(
     any machine and ``rate`` is only an upper bound. The first topic of ``play_topics`` is
     the radar. ``stop`` (e.g. set by a signal handler) interrupts cleanly.
     """
-    from rclpy.executors import SingleThreadedExecutor
-
-    from radar_diffusion_ros.bags.play import BagPlayer, ros_node
+    from radar_diffusion_ros.bags.play import BagPlayer, require_rclpy, ros_node
     from radar_diffusion_ros.bags.record import BagRecorder
+
+    require_rclpy()
+    from rclpy.executors import SingleThreadedExecutor
 
     stop = stop or threading.Event()
     out = Path(out)

@@ -20,7 +20,14 @@ from typing import Any
 
 from radar_diffusion_ros.errors import DatasetError, InputError
 
-__all__ = ["BagPlayer", "PlaySummary", "message_class", "playback_qos", "ros_node"]
+__all__ = [
+    "BagPlayer",
+    "PlaySummary",
+    "message_class",
+    "playback_qos",
+    "require_rclpy",
+    "ros_node",
+]
 
 LATCHED_TOPICS = ("/tf_static",)
 DEFAULT_DEPTH = 10
@@ -37,11 +44,23 @@ def message_class(msgtype: str) -> type:
         raise InputError(f"message type {msgtype}: no rosidl Python module installed") from exc
 
 
+def require_rclpy() -> None:
+    """InputError saying how to get rclpy, instead of an ImportError traceback."""
+    try:
+        import rclpy  # noqa: F401
+    except ImportError as exc:
+        raise InputError(
+            "this needs ROS 2 Jazzy's rclpy: pip install '.[ros]', or source "
+            f"/opt/ros/jazzy/setup.bash ({exc})"
+        ) from exc
+
+
 @contextlib.contextmanager
 def ros_node(name: str, domain_id: int | None = None) -> Iterator[Any]:
     """A node in a ROS context of its own (on ``domain_id``, default: $ROS_DOMAIN_ID), shut
     down on exit. A non-default context gets no rclpy signal handlers, so the caller decides
     what SIGINT and SIGTERM do."""
+    require_rclpy()
     import rclpy
     from rclpy.context import Context
 

@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         last_diagnostics,
         with_topics,
     )
+    from radar_diffusion_ros.bags.play import require_rclpy
     from radar_diffusion_ros.bags.reader import ReplayOptions
     from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
     from radar_diffusion_ros.core.bev import rasterise
@@ -106,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.pipeline import radar_input_points as radar_points
     from radar_diffusion_ros.viz import bev_panel, render_top_down, write_png
 
+    require_rclpy()  # before minutes of simulation, not after
     if args.frames < 2:
         raise InputError(f"--frames must be >= 2, got {args.frames}")
     model_path = Path(args.model) if args.model else default_model_path()
