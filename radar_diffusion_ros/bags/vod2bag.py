@@ -199,12 +199,13 @@ def convert_vod_to_bag(
     stamps = frame_stamps(seqs)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
     summary = ConversionSummary(out=out, frames=0, messages={t: 0 for t, _ in TOPICS.values()})
     summary.sequences = int(np.unique(seqs).size)
     try:
-        with Writer(tmp, version=9, storage_plugin=plugin) as writer:
+        # The bag is written as tmp/<out name> so its storage file carries the final name.
+        with Writer(tmp / out.name, version=9, storage_plugin=plugin) as writer:
             conns = {
                 key: writer.add_connection(topic, msgtype, typestore=ts)
                 for key, (topic, msgtype) in TOPICS.items()
@@ -243,8 +244,7 @@ def convert_vod_to_bag(
             bar.close()
         if summary.frames == 0:
             raise DatasetError(f"{dataset.root}: every selected frame was bad; no bag written")
-        os.replace(tmp, out)
-    except BaseException:
+        os.replace(tmp / out.name, out)
+    finally:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return summary

@@ -26,6 +26,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same bag)")
     p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch threads; give the node's torch_threads for bit-identical output (bf16 "
+        "convolutions split their sums by thread, so other counts change a few pixels)",
+    )
     p.add_argument("--radar-topic", default="/radar/points", help="input radar PointCloud2")
     p.add_argument(
         "--odom-topic", default="/odom", help="nav_msgs/Odometry of the radar; '' for none"
@@ -36,9 +43,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import torch
+
     from radar_diffusion_ros.bags.enhance_bag import enhance_bag
     from radar_diffusion_ros.enhancer import Enhancer
 
+    if args.threads:
+        torch.set_num_threads(args.threads)
     enh = Enhancer.from_file(
         args.model, device=args.device, steps=args.steps, seed=args.seed, threshold=args.threshold
     )

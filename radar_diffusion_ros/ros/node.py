@@ -406,6 +406,8 @@ class EnhancerNode(Node):
             stats.timings = dict(result.timings)
             stats.last_steps = steps
             stats.last_frames = len(batch.clouds)
+        if not self.context.ok():  # shutting down: the publishers' context is gone
+            return
         if image is not None:
             self._bev_pub.publish(image)
         self._pub.publish(cloud)
