@@ -68,6 +68,7 @@ class EnhancedFrame:
     points: np.ndarray  # (K, 4) float32 x, y, z, value
     radar_bev: np.ndarray  # (H, W) uint8 input
     bev: np.ndarray  # (H, W) uint8 output
+    bev_float: np.ndarray  # (H, W) float32 output in [0, 1], before rounding and threshold
     timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
 
 
@@ -189,4 +190,4 @@ class Enhancer:
         bev = np.rint(out * 255.0).astype(np.uint8)
         t4 = time.perf_counter()
         timings = {"aggregate": t1 - t0, "rasterise": t2 - t1, "sample": t3 - t2, "decode": t4 - t3}
-        return EnhancedFrame(points=points, radar_bev=mu, bev=bev, timings=timings)
+        return EnhancedFrame(points=points, radar_bev=mu, bev=bev, bev_float=out, timings=timings)

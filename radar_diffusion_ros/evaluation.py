@@ -26,7 +26,8 @@ __all__ = ["METRICS", "evaluate_dataset", "summary_table", "write_cdf_plot", "wr
 
 METRICS = ("cd", "mhd", "ucd", "umhd")
 
-# A method maps (frame id, history clouds, poses), oldest first, to points in the radar frame.
+# A method maps (frame id, history clouds, poses), oldest first, to points in the radar frame
+# (or to (points, seconds) when it reuses an earlier computation and knows its true cost).
 Method = Callable[[str, list[np.ndarray], list[np.ndarray]], np.ndarray]
 
 
@@ -55,7 +56,10 @@ def evaluate_dataset(
         for name, method in methods.items():
             t0 = time.perf_counter()
             pts = method(frame.frame_id, clouds, poses)
-            outputs[name] = (pts, time.perf_counter() - t0)
+            seconds = time.perf_counter() - t0
+            if isinstance(pts, tuple):  # (points, seconds): a method that reuses a result
+                pts, seconds = pts
+            outputs[name] = (pts, seconds)
         for name, (pts, seconds) in outputs.items():
             row: dict[str, Any] = {"frame": frame.frame_id, "method": name, "points": len(pts)}
             row["latency_ms"] = seconds * 1000.0

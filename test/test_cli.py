@@ -73,3 +73,18 @@ def test_demo_runs_end_to_end(model_and_data, tmp_path):
     # every frame went through the node process and came back over DDS
     assert "Radar frames played: 6; enhanced clouds recorded: 6;" in report
     assert (out / "recorded" / "metadata.yaml").is_file() and not list(out.glob(".*"))
+
+
+def test_threshold_sweep_samples_once_and_matches_single_runs(model_and_data):
+    root, model = model_and_data
+
+    def table(out, *extra):
+        assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
+                     "--steps", "1", "--out", str(out), *extra]) == 0  # fmt: skip
+        lines = (out / "summary.md").read_text().splitlines()
+        return {ln.split("|")[1].strip(): ln.split("|")[2:] for ln in lines if "| model" in ln}
+
+    sweep = table(root / "sweep", "--thresholds", "1", "200")
+    one = table(root / "one", "--thresholds", "1")
+    assert sweep["model 1 steps thr 1"][:8] == one["model 1 steps"][:8]  # same metrics
+    assert int(sweep["model 1 steps thr 200"][8]) < int(sweep["model 1 steps thr 1"][8])

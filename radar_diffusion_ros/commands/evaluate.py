@@ -80,12 +80,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import os
+    import time
     from pathlib import Path
 
     import numpy as np
     import torch
 
     from radar_diffusion_ros.config import Config
+    from radar_diffusion_ros.core.bev import decode
     from radar_diffusion_ros.datasets.vod import VoDDataset, load_lidar_bin
     from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.errors import InputError
@@ -111,12 +113,22 @@ def run(args: argparse.Namespace) -> int:
         enh = Enhancer.from_file(args.model, seed=args.seed)
         cfg = enh.config
         thresholds = args.thresholds or [enh.threshold]
+        # Sampling does not depend on the threshold: sample once per (frame, steps) and
+        # decode that BEV at every threshold (evaluate_dataset calls methods in order).
+        last: dict[int, tuple[str, Any, float]] = {}
         for steps in args.steps or [enh.steps]:
             for thr in thresholds:
 
-                def model(_fid, clouds, poses, steps=steps, thr=thr):
-                    enh.steps, enh.threshold = steps, thr
-                    return enh.enhance(clouds, poses).points
+                def model(fid, clouds, poses, steps=steps, thr=thr):
+                    if last.get(steps, ("",))[0] != fid:
+                        enh.steps = steps
+                        t0 = time.perf_counter()
+                        out = enh.enhance(clouds, poses).bev_float
+                        last[steps] = (fid, out, time.perf_counter() - t0)
+                    _, out, seconds = last[steps]
+                    t0 = time.perf_counter()
+                    pts = decode(out, cfg.bev, threshold=thr)
+                    return pts, seconds + time.perf_counter() - t0
 
                 label = "model" if cfg.model.kind == "radarhd" else f"model {steps} steps"
                 if len(thresholds) > 1:
