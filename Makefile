@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: venv test demo lint clean
+.PHONY: venv test demo lint clean ablation compare-prediction
 
 venv: $(STAMP)
 
@@ -28,6 +28,25 @@ lint: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/radar-diffusion demo --out demo_output
+
+# Table III models (config/train_ablation.yaml; needs data/sim, see models/README.md), then
+# export each: a reduced CPU budget, 500 iterations from the shipped run's checkpoint.
+ABLATIONS := reference: original:--set~loss.objective=original w2:--set~loss.w=2.0 \
+             w4:--set~loss.w=4.0 frames1:--set~bev.num_frames=1 frames3:--set~bev.num_frames=3
+ablation: $(STAMP)
+	@for a in $(ABLATIONS); do name=$${a%%:*}; opts=$$(echo "$${a#*:}" | tr '~' ' '); \
+	  $(VENV)/bin/radar-diffusion train --config config/train_ablation.yaml $$opts \
+	    --set train.out_dir=runs/ablation/$$name --set train.threads=1 --no-progress --resume && \
+	  $(VENV)/bin/radar-diffusion export runs/ablation/$$name/last.pt runs/ablation/$$name.ts \
+	    --steps 1 --threshold 3 || exit 1; done
+
+# Output parameterisation at one budget (config/compare_prediction.yaml).
+compare-prediction: $(STAMP)
+	@for p in noise x0 v; do \
+	  $(VENV)/bin/radar-diffusion train --config config/compare_prediction.yaml --no-progress \
+	    --set model.prediction=$$p --set train.out_dir=runs/prediction/$$p --resume && \
+	  $(VENV)/bin/radar-diffusion export runs/prediction/$$p/last.pt runs/prediction/$$p.ts \
+	    --steps 1 --threshold 3 || exit 1; done
 
 clean:
 	rm -rf demo_output build install log .pytest_cache

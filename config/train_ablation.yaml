@@ -4,7 +4,7 @@
 #     --set train.out_dir=runs/ablation/w2
 #   ... --set loss.objective=original --set train.out_dir=runs/ablation/original
 #   ... --set bev.num_frames=1 --set train.out_dir=runs/ablation/frames1
-# (make_ablation in the Makefile runs them all). The reference row is the same 500
+# (`make ablation` runs them all and exports each). The reference row is the same 500
 # iterations with nothing changed, so every row has the same budget.
 # Data: make the simulated sets first (commands in models/README.md).
 bev:
