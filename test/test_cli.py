@@ -88,3 +88,15 @@ def test_threshold_sweep_samples_once_and_matches_single_runs(model_and_data):
     one = table(root / "one", "--thresholds", "1")
     assert sweep["model 1 steps thr 1"][:8] == one["model 1 steps"][:8]  # same metrics
     assert int(sweep["model 1 steps thr 200"][8]) < int(sweep["model 1 steps thr 1"][8])
+
+
+def test_shipped_baseline_enhances_from_the_cli(model_and_data):
+    from radar_diffusion_ros.enhancer import BASELINE_MODEL_NAME, Enhancer, default_model_path
+
+    root, _ = model_and_data
+    path = default_model_path(BASELINE_MODEL_NAME)
+    enh = Enhancer.from_file(path)
+    assert enh.config.model.kind == "radarhd" and enh.steps == enh.max_steps == 1
+    out = root / "enhanced_hd"
+    assert main(["enhance", str(root / "sim"), str(out), "--model", str(path)]) == 0
+    assert len(sorted(out.glob("*.bin"))) == 6
