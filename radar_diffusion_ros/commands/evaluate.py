@@ -249,7 +249,7 @@ def _run_suite(args: argparse.Namespace) -> int:
     models = {"ours": str(args.model or default_model_path()), "RadarHD baseline": str(base_path)}
     ablations = {}
     for item in args.ablation:
-        label, sep, path = item.partition("=")
+        label, sep, path = item.rpartition("=")  # labels may hold "=", paths rarely
         if not sep or not label or not path:
             raise InputError(f"--ablation expects LABEL=MODEL, got {item!r}")
         ablations[label] = Enhancer.from_file(path, seed=args.seed)
