@@ -240,14 +240,19 @@ def run_paper_suite(
 
     # Table I: 2D, like the paper's
     m2 = _metric_rows(cache, idx, dims=2)
-    rows = []
+    rows, fid_notes = [], set()
     for name in ("radar", "RadarHD baseline", ours_label):
         if name not in m2:
             continue
         gen = [cache(i)["bev"][name] for i in idx]
-        _, fid = fid_or_reason(gen, [cache(i)["ref_bev"] for i in idx], weights=fid_weights)
+        value, fid = fid_or_reason(gen, [cache(i)["ref_bev"] for i in idx], weights=fid_weights)
+        if value is None:  # say why once, under the table, instead of in every cell
+            fid_notes.add(f"FID_BEV {fid}.")
+            fid = "n/a"
         rows.append([name, fid] + [_fmt(m2[name][k]) for k in METRICS])
     table1 = _table(["method", "FID_BEV", "CD", "MHD", "UCD", "UMHD"], rows)
+    if fid_notes:
+        table1 += "\n\n" + " ".join(sorted(fid_notes))
 
     # Table III: 3D ablation
     m3 = _metric_rows(cache, idx, dims=3)

@@ -246,7 +246,10 @@ def _run_suite(args: argparse.Namespace) -> int:
         ours.steps = args.steps[0]
     base_path = args.baseline or default_model_path(BASELINE_MODEL_NAME)
     baseline = Enhancer.from_file(base_path, seed=args.seed)
-    models = {"ours": str(args.model or default_model_path()), "RadarHD baseline": str(base_path)}
+    models = {
+        "ours": _shown(args.model or default_model_path()),
+        "RadarHD baseline": _shown(base_path),
+    }
     ablations = {}
     for item in args.ablation:
         label, sep, path = item.rpartition("=")  # labels may hold "=", paths rarely
@@ -271,3 +274,14 @@ def _run_suite(args: argparse.Namespace) -> int:
         print(table + "\n")
     print(f"wrote {path} and {path.parent / 'frontier.png'}")
     return 0
+
+
+def _shown(path: object) -> str:
+    """A path as a report shows it: relative to the working directory when inside it."""
+    from pathlib import Path
+
+    p = Path(str(path)).resolve()
+    try:
+        return str(p.relative_to(Path.cwd()))
+    except ValueError:
+        return str(p)
