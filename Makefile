@@ -38,7 +38,7 @@ ablation: $(STAMP)
 	  $(VENV)/bin/radar-diffusion train --config config/train_ablation.yaml $$opts \
 	    --set train.out_dir=runs/ablation/$$name --set train.threads=1 --no-progress --resume && \
 	  $(VENV)/bin/radar-diffusion export runs/ablation/$$name/last.pt runs/ablation/$$name.ts \
-	    --steps 1 --threshold 3 || exit 1; done
+	    --steps 1 --threshold 10 || exit 1; done
 
 # Output parameterisation at one budget (config/compare_prediction.yaml).
 compare-prediction: $(STAMP)
@@ -46,7 +46,7 @@ compare-prediction: $(STAMP)
 	  $(VENV)/bin/radar-diffusion train --config config/compare_prediction.yaml --no-progress \
 	    --set model.prediction=$$p --set train.out_dir=runs/prediction/$$p --resume && \
 	  $(VENV)/bin/radar-diffusion export runs/prediction/$$p/last.pt runs/prediction/$$p.ts \
-	    --steps 1 --threshold 3 || exit 1; done
+	    --steps 1 --threshold 10 || exit 1; done
 
 clean:
 	rm -rf demo_output build install log .pytest_cache
