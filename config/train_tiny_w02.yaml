@@ -16,7 +16,8 @@ loss:
   objective: masked
   # Both parts averaged over all pixels. With an L1 loss on x0 a pixel is then predicted
   # occupied when its chance of holding a LiDAR point exceeds w / (1 + w): w = 0.2 keeps pixels
-  # above 1/6 (w = 0.5, the first phase, kept those above 1/3 and missed whole structures). (Averaging each part over its own mask multiplies w by the target/blank ratio,
+  # above 1/6 (w = 0.5, the first phase, kept those above 1/3 and missed whole structures).
+  # (Averaging each part over its own mask multiplies w by the target/blank ratio,
   # ~1/60 in these BEVs, and fills the image; the paper's w = 2 here would keep only pixels
   # above 2/3.) See models/README.md.
   normalize: pixels
