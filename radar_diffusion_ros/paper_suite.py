@@ -334,21 +334,17 @@ def run_paper_suite(
 
 
 def machine_description() -> str:
-    """One line naming the CPU, its cores, the torch build and threads (for every report)."""
-    import platform
-
+    """One line naming the CPU, its cores, the GPU, the torch build and threads (for reports)."""
     import torch
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    gpu = f", GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ", no GPU"
+    from radar_diffusion_ros.benchmark import machine_info
+
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    m = machine_info(device)
+    gpu = f", GPU {m['cuda_device']}" if "cuda_device" in m else ", no GPU"
     return (
-        f"{cpu}, {os.cpu_count()} cores{gpu}; torch {torch.__version__}, "
-        f"{torch.get_num_threads()} threads"
+        f"{m['cpu_model']}, {m['logical_cores']} cores (affinity {m['cpu_affinity']}){gpu}; "
+        f"torch {m['torch']}, {torch.get_num_threads()} threads"
     )
 
 
