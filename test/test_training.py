@@ -142,4 +142,4 @@ def test_radarhd_baseline_trains_exports_and_enhances(tmp_path):
     mu = synthetic_pairs(1).mu[0]
     out = enh.enhance_bev(mu)
     assert out.shape == mu.shape and out.dtype == np.float32
-    assert 0 <= out.min() and out.max() <= 1 and (out > 0).any()
+    assert out.min() >= 0 and out.max() <= 1 and (out > 0).any()
