@@ -11,8 +11,6 @@ folder beside OUT and renamed into place only when complete.
 
 from __future__ import annotations
 
-import os
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +29,8 @@ from radar_diffusion_ros.bags.reader import (
     topic_connections,
     typestore,
 )
-from radar_diffusion_ros.bags.vod2bag import _cloud, _header, _storage_plugin
+from radar_diffusion_ros.bags.vod2bag import _cloud, _header
+from radar_diffusion_ros.bags.writing import AtomicBag
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import DatasetError, InputError
 
@@ -90,13 +89,11 @@ def enhance_bag(
     Raises DatasetError naming the bag/topic for a bad input; ``out`` must not exist and is
     never left half-written.
     """
-    from rosbags.rosbag2 import Writer
     from tqdm import tqdm
 
-    bag, out = Path(bag), Path(out)
-    if out.exists():
-        raise InputError(f"{out}: output already exists")
-    plugin = _storage_plugin(storage)
+    bag = Path(bag)
+    target = AtomicBag(out, storage)
+    out = target.out
     options = options or ReplayOptions(
         num_frames=int(enhancer.num_frames), use_odometry=odom_topic is not None
     )
@@ -113,51 +110,43 @@ def enhance_bag(
         replay = RadarReplay(options)
         enhancer.warm_up(warmup_runs)
 
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir()
-        try:
-            with Writer(tmp / out.name, version=9, storage_plugin=plugin) as writer:
-                conns = {c.id: _copy_connection(writer, c, ts) for c in reader.connections}
-                enhanced_conn = writer.add_connection(enhanced_topic, CLOUD_TYPE, typestore=ts)
-                total = sum(c.msgcount for c in radar_conns)
-                bar = tqdm(total=total, desc="enhance-bag", unit="frame", disable=not progress)
-                t_start = time.perf_counter()
+        with target as writer:
+            conns = {c.id: _copy_connection(writer, c, ts) for c in reader.connections}
+            enhanced_conn = writer.add_connection(enhanced_topic, CLOUD_TYPE, typestore=ts)
+            total = sum(c.msgcount for c in radar_conns)
+            bar = tqdm(total=total, desc="enhance-bag", unit="frame", disable=not progress)
+            t_start = time.perf_counter()
 
-                def emit(ready: list[tuple[int, Batch]]) -> None:
-                    for when, batch in ready:
-                        if not batch.newest_has_pose:
-                            summary.without_pose += 1
-                            continue
-                        try:
-                            res = enhancer.enhance(batch.clouds, batch.poses)
-                        except InputError:
-                            summary.rejected += 1
-                            continue
-                        writer.write(enhanced_conn, when, enhanced_message(ts, res.points, batch))
-                        summary.enhanced += 1
-                        fps = summary.enhanced / max(time.perf_counter() - t_start, 1e-9)
-                        bar.set_postfix(fps=f"{fps:.2f}")
+            def emit(ready: list[tuple[int, Batch]]) -> None:
+                for when, batch in ready:
+                    if not batch.newest_has_pose:
+                        summary.without_pose += 1
+                        continue
+                    try:
+                        res = enhancer.enhance(batch.clouds, batch.poses)
+                    except InputError:
+                        summary.rejected += 1
+                        continue
+                    writer.write(enhanced_conn, when, enhanced_message(ts, res.points, batch))
+                    summary.enhanced += 1
+                    fps = summary.enhanced / max(time.perf_counter() - t_start, 1e-9)
+                    bar.set_postfix(fps=f"{fps:.2f}")
 
-                for conn, t, raw in iter_messages(reader, reader.connections, bag):
-                    emit(replay.advance(t))
-                    writer.write(conns[conn.id], t, raw)
-                    summary.copied += 1
-                    if conn.id in radar_ids:
-                        summary.radar_messages += 1
-                        emit(replay.radar(t, deserialize(ts, raw, conn, t, bag)))
-                        bar.update(1)
-                    elif conn.id in odom_ids:
-                        emit(replay.odometry(t, deserialize(ts, raw, conn, t, bag)))
-                emit(replay.finish())
-                bar.close()
-                summary.seconds = time.perf_counter() - t_start
-            if summary.radar_messages == 0:
+            for conn, t, raw in iter_messages(reader, reader.connections, bag):
+                emit(replay.advance(t))
+                writer.write(conns[conn.id], t, raw)
+                summary.copied += 1
+                if conn.id in radar_ids:
+                    summary.radar_messages += 1
+                    emit(replay.radar(t, deserialize(ts, raw, conn, t, bag)))
+                    bar.update(1)
+                elif conn.id in odom_ids:
+                    emit(replay.odometry(t, deserialize(ts, raw, conn, t, bag)))
+            emit(replay.finish())
+            bar.close()
+            summary.seconds = time.perf_counter() - t_start
+            if summary.radar_messages == 0:  # inside: the partial bag is discarded
                 raise DatasetError(f"{bag}: topic {radar_topic} has no messages")
-            os.replace(tmp / out.name, out)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
     finally:
         reader.close()
     summary.superseded = replay.buffer.superseded

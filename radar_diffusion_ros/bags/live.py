@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import heapq
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -298,42 +297,30 @@ def with_topics(
     stamps: a recording of the node becomes the bag ``enhance-bag`` would have written (the
     input topics at their own times, each output cloud at its radar frame's time)."""
     from rosbags.highlevel import AnyReader
-    from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     from radar_diffusion_ros.bags.enhance_bag import _copy_connection
+    from radar_diffusion_ros.bags.writing import AtomicBag
 
-    base, extra, out = Path(base), Path(extra), Path(out)
-    if out.exists():
-        raise InputError(f"{out}: output already exists")
+    base, extra = Path(base), Path(extra)
+    target = AtomicBag(out, storage)
     ts = get_typestore(Stores.ROS2_JAZZY)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
-        with (
-            AnyReader([base]) as rb,
-            AnyReader([extra]) as rx,
-            Writer(tmp / out.name, version=9, storage_plugin=StoragePlugin[storage.upper()]) as w,
-        ):
-            clash = sorted({c.topic for c in rb.connections} & set(topics))
-            if clash:
-                raise DatasetError(f"{base}: already has {', '.join(clash)}")
-            extra_conns = [c for c in rx.connections if c.topic in topics]
-            missing = sorted(set(topics) - {c.topic for c in extra_conns})
-            if missing:
-                raise DatasetError(f"{extra}: no topic {', '.join(missing)}")
-            conns = {(0, c.id): _copy_connection(w, c, ts) for c in rb.connections}
-            conns.update({(1, c.id): _copy_connection(w, c, ts) for c in extra_conns})
-            added = []  # small (output clouds): sorted in memory, then merged by time
-            for conn, _, raw in rx.messages(connections=extra_conns):
-                s = rx.deserialize(raw, conn.msgtype).header.stamp
-                added.append((s.sec * 1_000_000_000 + s.nanosec, (1, conn.id), raw))
-            added.sort(key=lambda m: m[0])
-            own = ((t, (0, c.id), raw) for c, t, raw in rb.messages())
-            for t, key, raw in heapq.merge(own, added, key=lambda m: m[0]):
-                w.write(conns[key], t, raw)
-        os.replace(tmp / out.name, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out
+    with AnyReader([base]) as rb, AnyReader([extra]) as rx, target as w:
+        clash = sorted({c.topic for c in rb.connections} & set(topics))
+        if clash:
+            raise DatasetError(f"{base}: already has {', '.join(clash)}")
+        extra_conns = [c for c in rx.connections if c.topic in topics]
+        missing = sorted(set(topics) - {c.topic for c in extra_conns})
+        if missing:
+            raise DatasetError(f"{extra}: no topic {', '.join(missing)}")
+        conns = {(0, c.id): _copy_connection(w, c, ts) for c in rb.connections}
+        conns.update({(1, c.id): _copy_connection(w, c, ts) for c in extra_conns})
+        added = []  # small (output clouds): sorted in memory, then merged by time
+        for conn, _, raw in rx.messages(connections=extra_conns):
+            s = rx.deserialize(raw, conn.msgtype).header.stamp
+            added.append((s.sec * 1_000_000_000 + s.nanosec, (1, conn.id), raw))
+        added.sort(key=lambda m: m[0])
+        own = ((t, (0, c.id), raw) for c, t, raw in rb.messages())
+        for t, key, raw in heapq.merge(own, added, key=lambda m: m[0]):
+            w.write(conns[key], t, raw)
+    return target.out

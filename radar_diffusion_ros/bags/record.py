@@ -8,8 +8,6 @@ and is renamed only when the writer has closed cleanly, so OUT is always a compl
 
 from __future__ import annotations
 
-import os
-import shutil
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -17,12 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from radar_diffusion_ros.bags.play import message_class
+from radar_diffusion_ros.bags.writing import AtomicBag
 from radar_diffusion_ros.errors import InputError
 
 __all__ = ["BagRecorder", "RecordSummary", "subscription_qos"]
 
 DISCOVERY_PERIOD_S = 0.1
-STORAGES = ("mcap", "sqlite3")
 
 
 @dataclass
@@ -96,16 +94,12 @@ class BagRecorder:
         depth: int = 100,
         on_subscribe: Callable[[str, str], None] | None = None,
     ) -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
 
-        if storage not in STORAGES:
-            raise InputError(f"storage {storage!r}: expected one of {STORAGES}")
         if not topics:
             raise InputError("record: no topic given")
-        self.out = Path(out)
-        if self.out.exists():
-            raise InputError(f"{self.out}: output already exists")
+        self._bag = AtomicBag(out, storage)  # checks the storage and that out is free
+        self.out = self._bag.out
         self._node = node
         self._depth = int(depth)
         self._on_subscribe = on_subscribe
@@ -115,17 +109,7 @@ class BagRecorder:
         self._subs: dict[str, Any] = {}
         self._conns: dict[str, Any] = {}
         self.summary = RecordSummary(out=self.out)
-        self.out.parent.mkdir(parents=True, exist_ok=True)
-        # The bag folder keeps OUT's name inside a hidden temporary folder: rosbags names
-        # the storage file after its folder, so the final bag holds OUT/OUT.mcap.
-        self._tmp = self.out.parent / f".{self.out.name}.tmp-{os.getpid()}"
-        if self._tmp.exists():
-            shutil.rmtree(self._tmp)
-        self._tmp.mkdir()
-        self._writer = Writer(
-            self._tmp / self.out.name, version=9, storage_plugin=StoragePlugin[storage.upper()]
-        )
-        self._writer.open()
+        self._writer = self._bag.open()
         self._closed = False
         self._timer = node.create_timer(DISCOVERY_PERIOD_S, self.discover)
         self.discover()
@@ -192,11 +176,7 @@ class BagRecorder:
         self._node.destroy_timer(self._timer)
         for sub in self._subs.values():
             self._node.destroy_subscription(sub)
-        try:
-            self._writer.close()
-            os.replace(self._tmp / self.out.name, self.out)
-        finally:
-            shutil.rmtree(self._tmp, ignore_errors=True)
+        self._bag.commit()
         self.summary.never_seen = [
             t for t in self._topics if t not in self._subs and t not in self.summary.unsupported
         ]
@@ -206,7 +186,7 @@ class BagRecorder:
         """Throw the partial bag away (after an error)."""
         with self._lock:
             self._closed = True
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        self._bag.discard()
 
 
 def spin_until(

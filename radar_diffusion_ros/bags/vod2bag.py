@@ -8,8 +8,6 @@ The bag is written under a hidden temporary name beside OUT and renamed only on 
 
 from __future__ import annotations
 
-import os
-import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from radar_diffusion_ros.bags.writing import AtomicBag
 from radar_diffusion_ros.errors import DatasetError, InputError
 
 __all__ = [
@@ -37,7 +36,6 @@ LIDAR_FIELDS = ("x", "y", "z", "reflectance")
 FRAME_PERIOD_NS = 100_000_000  # 10 Hz
 SEQUENCE_GAP_NS = 5_000_000_000  # added at each sequence break
 BASE_STAMP_NS = 1_600_000_000 * 1_000_000_000  # fixed, so conversions are reproducible
-STORAGES = ("mcap", "sqlite3")
 TOPICS = {
     "radar": ("/radar/points", "sensor_msgs/msg/PointCloud2"),
     "lidar": ("/lidar/points", "sensor_msgs/msg/PointCloud2"),
@@ -160,14 +158,6 @@ def _tf_static(ts: Any, stamp_ns: int, T_radar_lidar: np.ndarray) -> Any:
     return T["tf2_msgs/msg/TFMessage"](transforms=[stamped])
 
 
-def _storage_plugin(storage: str) -> Any:
-    from rosbags.rosbag2 import StoragePlugin
-
-    if storage not in STORAGES:
-        raise InputError(f"storage {storage!r}: expected one of {STORAGES}")
-    return StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-
-
 def convert_vod_to_bag(
     dataset: Any,
     out: str | Path,
@@ -183,68 +173,56 @@ def convert_vod_to_bag(
     ``out``; with ``skip_bad`` it is left out (its stamp slot stays empty) and listed in the
     summary. ``out`` must not exist.
     """
-    from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
     from tqdm import tqdm
 
-    out = Path(out)
-    if out.exists():
-        raise InputError(f"{out}: output already exists")
-    plugin = _storage_plugin(storage)
+    bag = AtomicBag(out, storage)
+    out = bag.out
     idx = range(len(dataset)) if frames is None else frames
     if not len(idx):
         raise InputError("no frames selected")
     ts = get_typestore(Stores.ROS2_JAZZY)
     seqs = np.array([dataset.sequence(i) for i in idx], dtype=np.int64)
     stamps = frame_stamps(seqs)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
     summary = ConversionSummary(out=out, frames=0, messages={t: 0 for t, _ in TOPICS.values()})
     summary.sequences = int(np.unique(seqs).size)
-    try:
-        # The bag is written as tmp/<out name> so its storage file carries the final name.
-        with Writer(tmp / out.name, version=9, storage_plugin=plugin) as writer:
-            conns = {
-                key: writer.add_connection(topic, msgtype, typestore=ts)
-                for key, (topic, msgtype) in TOPICS.items()
-            }
+    with bag as writer:
+        conns = {
+            key: writer.add_connection(topic, msgtype, typestore=ts)
+            for key, (topic, msgtype) in TOPICS.items()
+        }
 
-            def put(key: str, stamp: int, msg: Any) -> None:
-                writer.write(conns[key], int(stamp), ts.serialize_cdr(msg, TOPICS[key][1]))
-                summary.messages[TOPICS[key][0]] += 1
+        def put(key: str, stamp: int, msg: Any) -> None:
+            writer.write(conns[key], int(stamp), ts.serialize_cdr(msg, TOPICS[key][1]))
+            summary.messages[TOPICS[key][0]] += 1
 
-            tf_written = False
-            bar = tqdm(idx, desc="vod2bag", unit="frame", disable=not progress)
-            for k, i in enumerate(bar):
-                try:
-                    radar = dataset.radar(i)
-                    lidar = dataset.lidar(i)
-                    T_radar_lidar = dataset.T_radar_lidar(i)
-                    pose = dataset.pose(i)
-                except DatasetError as exc:
-                    if not skip_bad:
-                        raise
-                    summary.skipped.append(str(exc))
-                    if on_skip is not None:
-                        on_skip(str(exc))
-                    continue
-                stamp = int(stamps[k])
-                if not tf_written:  # once, at the start: the extrinsic is static
-                    put("tf_static", stamps[0], _tf_static(ts, int(stamps[0]), T_radar_lidar))
-                    tf_written = True
-                put("radar", stamp, _cloud(ts, _header(ts, stamp, "radar"), radar, RADAR_FIELDS))
-                put("lidar", stamp, _cloud(ts, _header(ts, stamp, "lidar"), lidar, LIDAR_FIELDS))
-                if pose is None:
-                    summary.missing_pose += 1
-                else:
-                    put("odom", stamp, _odometry(ts, stamp, pose))
-                summary.frames += 1
-            bar.close()
-        if summary.frames == 0:
+        tf_written = False
+        bar = tqdm(idx, desc="vod2bag", unit="frame", disable=not progress)
+        for k, i in enumerate(bar):
+            try:
+                radar = dataset.radar(i)
+                lidar = dataset.lidar(i)
+                T_radar_lidar = dataset.T_radar_lidar(i)
+                pose = dataset.pose(i)
+            except DatasetError as exc:
+                if not skip_bad:
+                    raise
+                summary.skipped.append(str(exc))
+                if on_skip is not None:
+                    on_skip(str(exc))
+                continue
+            stamp = int(stamps[k])
+            if not tf_written:  # once, at the start: the extrinsic is static
+                put("tf_static", stamps[0], _tf_static(ts, int(stamps[0]), T_radar_lidar))
+                tf_written = True
+            put("radar", stamp, _cloud(ts, _header(ts, stamp, "radar"), radar, RADAR_FIELDS))
+            put("lidar", stamp, _cloud(ts, _header(ts, stamp, "lidar"), lidar, LIDAR_FIELDS))
+            if pose is None:
+                summary.missing_pose += 1
+            else:
+                put("odom", stamp, _odometry(ts, stamp, pose))
+            summary.frames += 1
+        bar.close()
+        if summary.frames == 0:  # raised inside: the partial bag is discarded
             raise DatasetError(f"{dataset.root}: every selected frame was bad; no bag written")
-        os.replace(tmp / out.name, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return summary
