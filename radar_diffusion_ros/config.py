@@ -39,10 +39,21 @@ def _check(cond: bool, msg: str) -> None:
 
 @dataclass(frozen=True)
 class BEVConfig:
-    """Bird's-eye-view geometry (paper III-A), in the radar frame (x forward, y left, z up).
+    """Bird's-eye-view geometry (paper III-A): x forward, y left, z up, radar at the origin.
 
     A pixel's grey value is ``[max z - gamma]_+ / range_z * 255`` with
     ``range_z = z_range[1] - gamma``; occupied pixels are at least 1 so that 0 means blank.
+
+    ``z_reference`` says what ``z_range`` and ``gamma`` are measured from:
+
+    - ``sensor`` (the paper, and every model before mount-aware BEVs): the radar frame. The
+      same window then cuts another slice of the world on a car whose radar sits higher.
+    - ``ground``: height above the ground under the radar. A frame's radar height (from the
+      dataset's calibration or the node's ``radar_height``) turns it into a radar-frame window
+      with :meth:`in_radar_frame`; ``radar_height`` is the mount used when none is given.
+
+    Rasterising and decoding only accept radar-frame geometry, so a ground-referenced config
+    can never be used without its mount height.
     """
 
     x_range: tuple[float, float] = (0.0, 30.0)
@@ -52,6 +63,8 @@ class BEVConfig:
     gamma: float = -0.8
     fov_deg: float = 60.0
     num_frames: int = 5
+    z_reference: Literal["sensor", "ground"] = "sensor"
+    radar_height: float = 0.0
 
     def validate(self, path: str = "bev") -> None:
         for name in ("x_range", "y_range", "z_range"):
@@ -71,6 +84,28 @@ class BEVConfig:
         )
         _check(0 < self.fov_deg <= 180, f"{path}.fov_deg must be in (0, 180], got {self.fov_deg}")
         _check(self.num_frames >= 1, f"{path}.num_frames must be >= 1, got {self.num_frames}")
+        _check(
+            self.z_reference == "ground" or self.radar_height == 0.0,
+            f"{path}.radar_height is only used with z_reference 'ground'",
+        )
+        _check(self.radar_height >= 0, f"{path}.radar_height must be >= 0 (m above ground)")
+
+    def in_radar_frame(self, radar_height: float | None = None) -> BEVConfig:
+        """This geometry in the radar frame, for a radar ``radar_height`` m above the ground
+        (default: ``self.radar_height``). A sensor-referenced config is returned as it is."""
+        if self.z_reference == "sensor":
+            return self
+        h = self.radar_height if radar_height is None else float(radar_height)
+        if not math.isfinite(h) or h < 0:
+            raise ConfigError(f"radar height must be a finite number >= 0, got {radar_height}")
+        z0, z1 = self.z_range
+        return dataclasses.replace(
+            self,
+            z_reference="sensor",
+            radar_height=0.0,
+            z_range=(z0 - h, z1 - h),
+            gamma=self.gamma - h,
+        )
 
     @property
     def height(self) -> int:

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
 from radar_diffusion_ros.core.generate import generate_bev
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
-from radar_diffusion_ros.errors import InputError, ModelError
+from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
 from radar_diffusion_ros.pipeline import radar_input_points
 
@@ -171,22 +171,38 @@ class Enhancer:
         )
         return out[0, 0].cpu().numpy()
 
-    def enhance(self, clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray]) -> EnhancedFrame:
+    def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
+        """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
+        ground (ground-referenced models; None: the model's default mount). Models with a
+        radar-frame window ignore the height."""
+        return self.config.bev.in_radar_frame(radar_height)
+
+    def enhance(
+        self,
+        clouds: Sequence[np.ndarray],
+        poses: Sequence[np.ndarray],
+        radar_height: float | None = None,
+    ) -> EnhancedFrame:
         """Enhance the newest frame of ``clouds`` (each (N, >=3) in its own radar frame, oldest
-        first) given their world poses; only the last ``num_frames`` are used."""
+        first) given their world poses; only the last ``num_frames`` are used.
+        ``radar_height``: the radar's height above the ground, for ground-referenced models."""
         if len(clouds) == 0:
             raise InputError("enhance: no radar frame given")
         for i, c in enumerate(clouds):
             if c.ndim != 2 or c.shape[1] < 3:
                 raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
+        try:
+            bev_cfg = self.bev_geometry(radar_height)
+        except ConfigError as exc:
+            raise InputError(f"enhance: {exc}") from None
         t0 = time.perf_counter()
-        pts = radar_input_points(clouds, poses, self.config.bev)
+        pts = radar_input_points(clouds, poses, bev_cfg)
         t1 = time.perf_counter()
-        mu = rasterise(pts, self.config.bev)
+        mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
         out = self.enhance_bev(mu)
         t3 = time.perf_counter()
-        points = decode(out, self.config.bev, threshold=self.threshold)
+        points = decode(out, bev_cfg, threshold=self.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)
         t4 = time.perf_counter()
         timings = {"aggregate": t1 - t0, "rasterise": t2 - t1, "sample": t3 - t2, "decode": t4 - t3}

@@ -12,23 +12,70 @@ import math
 import os
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.core.classical import dilate, outlier_filter_dilate
 from radar_diffusion_ros.core.metrics import cloud_metrics
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
-__all__ = ["METRICS", "evaluate_dataset", "summary_table", "write_cdf_plot", "write_csv"]
+__all__ = [
+    "CLASSICAL",
+    "METRICS",
+    "Sample",
+    "classical_methods",
+    "evaluate_dataset",
+    "summary_table",
+    "write_cdf_plot",
+    "write_csv",
+]
 
 METRICS = ("cd", "mhd", "ucd", "umhd")
 
-# A method maps (frame id, history clouds, poses), oldest first, to points in the radar frame
-# (or to (points, seconds) when it reuses an earlier computation and knows its true cost).
-Method = Callable[[str, list[np.ndarray], list[np.ndarray]], np.ndarray]
+
+@dataclass(frozen=True)
+class Sample:
+    """What a method gets for one frame: the radar history (oldest first) with world poses,
+    the radar's height above the ground, the evaluation window in the radar frame, and the raw
+    radar of the history as the ``radar`` row scores it (moved into the newest frame, cropped
+    to the FOV and box)."""
+
+    frame_id: str
+    clouds: list[np.ndarray]
+    poses: list[np.ndarray]
+    radar_height: float | None
+    bev: BEVConfig
+    radar: np.ndarray
+
+
+# A method maps a Sample to points in the radar frame (or to (points, seconds) when it reuses
+# an earlier computation and knows its true cost).
+Method = Callable[[Sample], "np.ndarray | tuple[np.ndarray, float]"]
+
+# The classical rows (name -> points from the raw radar): the 3 x 3 dilation of the real-data
+# comparison, and radius outlier removal before it (see core.classical).
+CLASSICAL: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "dilation 3x3": dilate,
+    "outlier removal + dilation": outlier_filter_dilate,
+}
+
+
+def classical_methods() -> dict[str, Method]:
+    """The classical rows as evaluation methods, cropped to the box like the raw radar."""
+
+    def method(fn: Callable[[np.ndarray], np.ndarray]) -> Method:
+        def run(s: Sample) -> np.ndarray:
+            pts = fn(s.radar)
+            return pts[in_bev_box(pts, s.bev)]
+
+        return run
+
+    return {name: method(fn) for name, fn in CLASSICAL.items()}
 
 
 def evaluate_dataset(
@@ -39,7 +86,11 @@ def evaluate_dataset(
     every: int = 1,
     progress: bool = True,
 ) -> list[dict[str, Any]]:
-    """Per-frame rows: for every method and dims 2/3, the four metrics and the latency."""
+    """Per-frame rows: for every method and dims 2/3, the four metrics and the latency.
+
+    The window of every frame is ``cfg.bev`` at the frame's radar height (ground-referenced
+    configs), so every row of a frame is scored against the same reference.
+    """
     from tqdm import tqdm
 
     rows: list[dict[str, Any]] = []
@@ -48,14 +99,17 @@ def evaluate_dataset(
         frame = dataset[i]
         if frame.pose is None or frame.lidar is None:
             continue
+        bev = cfg.bev.in_radar_frame(frame.radar_height)
         hist = dataset.history(i, cfg.bev.num_frames)
         clouds, poses = [dataset.radar(j) for j in hist], [dataset.pose(j) for j in hist]
-        ref = lidar_reference(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground)
-        raw = radar_input_points(clouds, poses, cfg.bev)
-        outputs = {"radar": (raw[in_bev_box(raw, cfg.bev)], 0.0)}
+        ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
+        raw = radar_input_points(clouds, poses, bev)
+        raw = raw[in_bev_box(raw, bev)]
+        sample = Sample(frame.frame_id, clouds, poses, frame.radar_height, bev, raw)
+        outputs = {"radar": (raw, 0.0)}
         for name, method in methods.items():
             t0 = time.perf_counter()
-            pts = method(frame.frame_id, clouds, poses)
+            pts = method(sample)
             seconds = time.perf_counter() - t0
             if isinstance(pts, tuple):  # (points, seconds): a method that reuses a result
                 pts, seconds = pts
@@ -90,7 +144,8 @@ def summary_table(rows: list[dict[str, Any]], dims: Sequence[int] = (2, 3)) -> s
         lat = np.median([r["latency_ms"] for r in rs]) if rs else math.nan
         # Frames with an empty cloud have NaN metrics (core.metrics policy): counted, not averaged.
         unscored = sum(not math.isfinite(r["cd_2d"]) for r in rs)
-        cells += [f"{lat:.1f}" if m != "radar" else "-", str(len(rs)), str(unscored)]
+        timed = m != "radar" and m not in CLASSICAL
+        cells += [f"{lat:.1f}" if timed else "-", str(len(rs)), str(unscored)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

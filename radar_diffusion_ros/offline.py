@@ -52,16 +52,16 @@ def enhance_dataset(
             skipped += 1
             continue
         hist = dataset.history(i, enhancer.num_frames)
-        res = enhancer.enhance([dataset.radar(j) for j in hist], [dataset.pose(j) for j in hist])
+        clouds, poses = [dataset.radar(j) for j in hist], [dataset.pose(j) for j in hist]
+        res = enhancer.enhance(clouds, poses, frame.radar_height)
         write_cloud_bin(out / f"{frame.frame_id}.bin", res.points)
         done += 1
         if i in png_at:
             panels = [("radar", res.radar_bev), (f"enhanced ({enhancer.steps} steps)", res.bev)]
             if frame.lidar is not None:
-                cfg = enhancer.config
-                panels.append(
-                    ("LiDAR", lidar_bev(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground))
-                )
+                bev = enhancer.bev_geometry(frame.radar_height)
+                ground = enhancer.config.ground
+                panels.append(("LiDAR", lidar_bev(frame.lidar, frame.T_radar_lidar, bev, ground)))
             write_png(out / f"bev_{frame.frame_id}.png", bev_panel(panels))
         bar.set_postfix(fps=f"{done / max(time.perf_counter() - t0, 1e-9):.2f}")
     elapsed = time.perf_counter() - t0

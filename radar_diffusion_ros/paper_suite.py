@@ -30,7 +30,7 @@ from radar_diffusion_ros.core.metrics import cloud_metrics
 from radar_diffusion_ros.core.registration import register, registration_summary, relative_errors
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import InputError
-from radar_diffusion_ros.evaluation import METRICS
+from radar_diffusion_ros.evaluation import CLASSICAL, METRICS
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
 __all__ = ["SuiteResult", "registration_pairs", "run_paper_suite", "write_frontier_plot"]
@@ -103,22 +103,28 @@ class _FrameCache:
         frame = ds[i]
         hist = ds.history(i, HISTORY)
         clouds, poses = [ds.radar(j) for j in hist], [ds.pose(j) for j in hist]
-        ref = lidar_reference(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground)
-        raw = radar_input_points(clouds, poses, cfg.bev)
-        raw = raw[in_bev_box(raw, cfg.bev)]
+        bev = cfg.bev.in_radar_frame(frame.radar_height)
+        ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
+        raw = radar_input_points(clouds, poses, bev)
+        raw = raw[in_bev_box(raw, bev)]
         entry: dict[str, Any] = {
             "clouds": clouds,
             "poses": poses,
             "ref": ref,
             "lidar_full": transform_points(frame.T_radar_lidar, frame.lidar[:, :3]),
-            "ref_bev": rasterise(ref, cfg.bev),
+            "ref_bev": rasterise(ref, bev),
             "points": {"radar": raw},
-            "bev": {"radar": rasterise(raw, cfg.bev)},
+            "bev": {"radar": rasterise(raw, bev)},
             "latency": {},
+            "radar_height": frame.radar_height,
         }
+        for name, fn in CLASSICAL.items():
+            pts = fn(raw)
+            pts = pts[in_bev_box(pts, bev)]
+            entry["points"][name], entry["bev"][name] = pts, rasterise(pts, bev)
         for name, enh in self.models.items():
             t0 = time.perf_counter()
-            out = enh.enhance(clouds, poses)
+            out = enh.enhance(clouds, poses, frame.radar_height)
             entry["latency"][name] = time.perf_counter() - t0
             entry["points"][name], entry["bev"][name] = out.points, out.bev
         self._cache[i] = entry
@@ -241,7 +247,7 @@ def run_paper_suite(
     # Table I: 2D, like the paper's
     m2 = _metric_rows(cache, idx, dims=2)
     rows, fid_notes = [], set()
-    for name in ("radar", "RadarHD baseline", ours_label):
+    for name in ("radar", *CLASSICAL, "RadarHD baseline", ours_label):
         if name not in m2:
             continue
         gen = [cache(i)["bev"][name] for i in idx]
@@ -258,13 +264,15 @@ def run_paper_suite(
     m3 = _metric_rows(cache, idx, dims=3)
     names3 = [ours_label, *(ablations or {})]
     rows3 = [[n, *(_fmt(m3[n][k]) for k in METRICS)] for n in names3]
-    rows3.insert(0, ["radar", *(_fmt(m3["radar"][k]) for k in METRICS)])
+    for k, name in enumerate(("radar", *CLASSICAL)):
+        rows3.insert(k, [name, *(_fmt(m3[name][m]) for m in METRICS)])
     table3 = _table(["method (3D)", "CD", "MHD", "UCD", "UMHD"], rows3)
 
     # Table II: registration
     pairs = registration_pairs(dataset, idx, min_distance)
     log(f"registration: {len(pairs)} pairs more than {min_distance} m apart")
-    reg_methods = ["radar", *(n for n in ("RadarHD baseline", ours_label) if n in models)]
+    reg_methods = ["radar", *CLASSICAL]
+    reg_methods += [n for n in ("RadarHD baseline", ours_label) if n in models]
     for _i, j in tqdm(pairs, desc="suite: pairs", unit="pair", disable=not progress):
         cache(j)
     reg = _register_all(cache, pairs, reg_methods, registration_kw or {})
@@ -292,7 +300,7 @@ def run_paper_suite(
         for i in idx:
             e = cache(i)
             t0 = time.perf_counter()
-            pts = ours.enhance(e["clouds"], e["poses"]).points
+            pts = ours.enhance(e["clouds"], e["poses"], e["radar_height"]).points
             lat.append(time.perf_counter() - t0)
             m = cloud_metrics(pts[:, :3], e["ref"][:, :3], dims=2)
             cds.append(m["cd"])

@@ -172,8 +172,8 @@ def run(args: argparse.Namespace) -> int:
             index = {fid: i for i, fid in enumerate(ds.frame_ids)}
             empty = np.zeros((0, 4), np.float32)
 
-            def node_cloud(fid: str, _clouds: Any, _poses: Any) -> np.ndarray:
-                pts = ds.enhanced(index[fid])
+            def node_cloud(s: Any) -> np.ndarray:
+                pts = ds.enhanced(index[s.frame_id])
                 return empty if pts is None else pts
 
             rows = evaluate_dataset(ds, cfg, {label: node_cloud})

@@ -1,4 +1,4 @@
-"""`radar-diffusion enhance DATASET_DIR OUT_DIR`: enhance every frame of a VoD-layout folder."""
+"""`radar-diffusion enhance DATASET_DIR OUT_DIR`: enhance every frame of a dataset folder."""
 
 from __future__ import annotations
 
@@ -13,13 +13,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         "sequence, sample the model, and write OUT_DIR/NNNNN.bin (float32 N x 4: x, y, z, "
         "value, radar frame), plus BEV comparison PNGs (radar | enhanced | LiDAR).",
     )
-    p.add_argument("dataset", help="VoD-layout folder (radar/training/..., lidar/training/...)")
+    p.add_argument(
+        "dataset",
+        help="View-of-Delft-layout folder (radar/training/...) or Astyx HiRes2019 folder "
+        "(dataset.json, radar_6455/...), detected",
+    )
     p.add_argument("out", help="output folder")
     p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same output)")
     p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
     p.add_argument("--split", default=None, help="ImageSets split to use (default: all)")
+    p.add_argument("--frames", default=None, metavar="A:B", help="frame numbers A..B-1 only")
+    p.add_argument(
+        "--radar-height",
+        type=float,
+        default=None,
+        help="radar height above the ground in m (default: the dataset's calibration or mount)",
+    )
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
     p.add_argument("--pngs", type=int, default=4, help="number of BEV comparison PNGs")
     p.add_argument("--limit", type=int, default=None, help="only the first N frames")
@@ -27,14 +38,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from radar_diffusion_ros.datasets.vod import VoDDataset
+    from radar_diffusion_ros.datasets import open_dataset
     from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.offline import enhance_dataset
 
     enh = Enhancer.from_file(
         args.model, device=args.device, steps=args.steps, seed=args.seed, threshold=args.threshold
     )
-    ds = VoDDataset(args.dataset, split=args.split)
+    ds = open_dataset(
+        args.dataset,
+        frames=args.frames,
+        split=args.split,
+        radar_height=args.radar_height,
+    )
     summary = enhance_dataset(enh, ds, args.out, pngs=args.pngs, limit=args.limit)
     print(
         f"enhanced {summary['frames']} frames ({summary['skipped']} skipped) with "

@@ -24,7 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "Writes per_frame.csv, summary.md and cdf_2d.png into --out.",
     )
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--dataset", help="VoD-layout folder with LiDAR")
+    src.add_argument(
+        "--dataset", help="View-of-Delft-layout or Astyx HiRes2019 folder with LiDAR (detected)"
+    )
     src.add_argument("--bag", help="rosbag2 with radar, LiDAR, odometry and /tf_static")
     p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--steps", type=int, nargs="*", default=None, help="step counts to evaluate")
@@ -38,7 +40,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--enhanced", default=None, help="folder of NNNNN.bin from `enhance`")
     p.add_argument("--no-model", action="store_true", help="only raw radar (and --enhanced)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--split", default=None)
+    p.add_argument("--split", default=None, help="ImageSets split (View-of-Delft layout)")
+    p.add_argument(
+        "--frames", default=None, metavar="A:B", help="frame numbers A..B-1 of --dataset"
+    )
+    p.add_argument(
+        "--radar-height",
+        type=float,
+        default=None,
+        help="radar height above the ground in m (default: the dataset's calibration or mount)",
+    )
+    p.add_argument(
+        "--no-classical", action="store_true", help="leave out the classical rows (dilation...)"
+    )
     p.add_argument("--limit", type=int, default=None, help="at most N frames")
     p.add_argument("--every", type=int, default=1, help="use every k-th frame")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
@@ -88,10 +102,12 @@ def run(args: argparse.Namespace) -> int:
 
     from radar_diffusion_ros.config import Config
     from radar_diffusion_ros.core.bev import decode
-    from radar_diffusion_ros.datasets.vod import VoDDataset, load_lidar_bin
+    from radar_diffusion_ros.datasets import open_dataset
+    from radar_diffusion_ros.datasets.vod import load_lidar_bin
     from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.evaluation import (
+        classical_methods,
         evaluate_dataset,
         summary_table,
         write_cdf_plot,
@@ -100,11 +116,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.suite:
         return _run_suite(args)
-    if args.bag and (args.enhanced or args.split):
-        raise InputError("--enhanced and --split are for --dataset; a bag uses --enhanced-topic")
+    if args.bag and (args.enhanced or args.split or args.frames):
+        raise InputError(
+            "--enhanced, --split and --frames are for --dataset; a bag uses --enhanced-topic"
+        )
     if args.threads:
         torch.set_num_threads(args.threads)
-    methods = {}
+    methods = {} if args.no_classical else classical_methods()
     cfg = Config()
     run_model = not args.no_model and (
         args.dataset is not None or args.model is not None or args.steps is not None
@@ -119,15 +137,15 @@ def run(args: argparse.Namespace) -> int:
         for steps in args.steps or [enh.steps]:
             for thr in thresholds:
 
-                def model(fid, clouds, poses, steps=steps, thr=thr):
-                    if last.get(steps, ("",))[0] != fid:
+                def model(s, steps=steps, thr=thr):
+                    if last.get(steps, ("",))[0] != s.frame_id:
                         enh.steps = steps
                         t0 = time.perf_counter()
-                        out = enh.enhance(clouds, poses).bev_float
-                        last[steps] = (fid, out, time.perf_counter() - t0)
+                        out = enh.enhance(s.clouds, s.poses, s.radar_height).bev_float
+                        last[steps] = (s.frame_id, out, time.perf_counter() - t0)
                     _, out, seconds = last[steps]
                     t0 = time.perf_counter()
-                    pts = decode(out, cfg.bev, threshold=thr)
+                    pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
                     return pts, seconds + time.perf_counter() - t0
 
                 label = "model" if cfg.model.kind == "radarhd" else f"model {steps} steps"
@@ -138,8 +156,8 @@ def run(args: argparse.Namespace) -> int:
     if args.enhanced:
         folder = Path(args.enhanced)
 
-        def read_enhanced(fid, _clouds, _poses):
-            path = folder / f"{fid}.bin"
+        def read_enhanced(s):
+            path = folder / f"{s.frame_id}.bin"
             return load_lidar_bin(path) if path.is_file() else empty
 
         methods["enhanced (folder)"] = read_enhanced
@@ -147,9 +165,11 @@ def run(args: argparse.Namespace) -> int:
     if args.bag:
         rows, source = _evaluate_bag(args, cfg, methods, empty)
     else:
-        ds = VoDDataset(args.dataset, split=args.split)
+        ds = open_dataset(
+            args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
+        )
         rows = evaluate_dataset(ds, cfg, methods, limit=args.limit, every=args.every)
-        source = args.dataset
+        source = args.dataset + (f" frames {args.frames}" if args.frames else "")
     out = Path(args.out)
     write_csv(rows, out / "per_frame.csv")
     table = summary_table(rows)
@@ -198,8 +218,8 @@ def _evaluate_bag(
         index = {fid: i for i, fid in enumerate(ds.frame_ids)}
         if topic:
 
-            def read_enhanced(fid, _clouds, _poses):
-                pts = ds.enhanced(index[fid])
+            def read_enhanced(s):
+                pts = ds.enhanced(index[s.frame_id])
                 return empty if pts is None else pts
 
             methods[f"enhanced ({topic})"] = read_enhanced
@@ -232,13 +252,13 @@ def _run_suite(args: argparse.Namespace) -> int:
 
     import torch
 
-    from radar_diffusion_ros.datasets.vod import VoDDataset
+    from radar_diffusion_ros.datasets import open_dataset
     from radar_diffusion_ros.enhancer import BASELINE_MODEL_NAME, Enhancer, default_model_path
     from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.paper_suite import run_paper_suite, write_results
 
     if not args.dataset:
-        raise InputError("--suite paper runs on a VoD-layout folder: give --dataset")
+        raise InputError("--suite paper runs on a dataset folder: give --dataset")
     if args.threads:
         torch.set_num_threads(args.threads)
     ours = Enhancer.from_file(args.model, seed=args.seed)
@@ -257,7 +277,9 @@ def _run_suite(args: argparse.Namespace) -> int:
             raise InputError(f"--ablation expects LABEL=MODEL, got {item!r}")
         ablations[label] = Enhancer.from_file(path, seed=args.seed)
         models[label] = path
-    ds = VoDDataset(args.dataset, split=args.split)
+    ds = open_dataset(
+        args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
+    )
     result = run_paper_suite(
         ds,
         ours,

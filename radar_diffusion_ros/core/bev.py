@@ -27,6 +27,15 @@ __all__ = [
 ]
 
 
+def _need_radar_frame(cfg: BEVConfig) -> None:
+    # A ground-referenced window is a height above the ground, not a radar-frame z: using it
+    # as one would cut the wrong slice silently, so it must be resolved with its mount first.
+    if cfg.z_reference != "sensor":
+        raise InputError(
+            "BEV geometry is ground-referenced: resolve it with bev.in_radar_frame(radar_height)"
+        )
+
+
 def fov_mask(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
     """Boolean mask of points inside the shared horizontal FOV, |atan2(y, x)| <= fov_deg."""
     yaw = np.degrees(np.arctan2(points[:, 1], points[:, 0]))
@@ -43,12 +52,14 @@ def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
 
 def heights_to_grey(z: np.ndarray, cfg: BEVConfig) -> np.ndarray:
     """Grey level of heights: round([z - gamma]_+ / range_z * 255), occupied >= 1."""
+    _need_radar_frame(cfg)
     g = np.rint((np.asarray(z, dtype=np.float64) - cfg.gamma) / cfg.range_z * 255.0)
     return np.clip(g, 1, 255).astype(np.uint8)
 
 
 def grey_to_heights(grey: np.ndarray, cfg: BEVConfig) -> np.ndarray:
     """Inverse of :func:`heights_to_grey` (float grey levels allowed)."""
+    _need_radar_frame(cfg)
     return cfg.gamma + np.asarray(grey, dtype=np.float64) / 255.0 * cfg.range_z
 
 
@@ -57,6 +68,7 @@ def pixel_indices(points: np.ndarray, cfg: BEVConfig) -> tuple[np.ndarray, np.nd
 
     The box is x in (x_min, x_max], y in (y_min, y_max], z in [gamma, z_max].
     """
+    _need_radar_frame(cfg)
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
     rows = np.floor((cfg.x_range[1] - x) / cfg.resolution).astype(np.int64)
     cols = np.floor((cfg.y_range[1] - y) / cfg.resolution).astype(np.int64)

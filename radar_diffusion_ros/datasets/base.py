@@ -18,6 +18,9 @@ class Frame:
     - ``T_radar_lidar``: 4x4, maps LiDAR points into the radar frame.
     - ``pose``: 4x4 T_odom_radar, or None when the pose file is missing or broken.
     - ``sequence``: segment id; frames of different segments are never aggregated.
+    - ``radar_height``: the radar's height above the ground (m) from the dataset's calibration
+      or documented mount, or None when the dataset does not know it; ground-referenced BEVs
+      use it (``BEVConfig.in_radar_frame``).
     """
 
     frame_id: str
@@ -26,6 +29,7 @@ class Frame:
     T_radar_lidar: np.ndarray
     pose: np.ndarray | None
     sequence: int
+    radar_height: float | None = None
 
 
 class Dataset(Protocol):
@@ -43,6 +47,10 @@ class Dataset(Protocol):
 
     def pose(self, index: int) -> np.ndarray | None:
         """T_odom_radar of frame ``index`` alone, or None."""
+        ...
+
+    def sequence(self, index: int) -> int:
+        """Segment id of frame ``index`` (frames of different segments are never aggregated)."""
         ...
 
     def history(self, index: int, num_frames: int) -> list[int]:

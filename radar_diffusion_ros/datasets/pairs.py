@@ -55,42 +55,48 @@ def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPair
             continue
         clouds = [dataset.radar(j) for j in hist[:-1]] + [frame.radar]
         poses = [dataset.pose(j) for j in hist[:-1]] + [frame.pose]
-        mus.append(radar_bev(clouds, poses, cfg.bev))
-        x0s.append(lidar_bev(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground))
+        bev = cfg.bev.in_radar_frame(frame.radar_height)
+        mus.append(radar_bev(clouds, poses, bev))
+        x0s.append(lidar_bev(frame.lidar, frame.T_radar_lidar, bev, cfg.ground))
         ids.append(frame.frame_id)
     if not mus:
         raise DatasetError("no frame with both a LiDAR scan and a valid pose")
     return BEVPairs(np.stack(mus), np.stack(x0s), ids)
 
 
-def _cache_key(root: Path, cfg: Config) -> str:
-    files = sorted((root / "radar" / "training" / "velodyne").glob("*.bin"))
+def _cache_key(dataset: Dataset, source: str, cfg: Config) -> str:
+    root = Path(getattr(dataset, "root", source))
+    files = sorted(p for p in root.rglob("*") if p.is_file() and p.suffix in (".bin", ".txt"))
     meta = {
         "bev": asdict(cfg.bev),
         "ground": asdict(cfg.ground),
+        "source": source,
+        "frames": dataset.frame_ids if hasattr(dataset, "frame_ids") else len(dataset),
         "n": len(files),
-        "last": files[-1].name if files else "",
         "mtime": max((f.stat().st_mtime_ns for f in files), default=0),
     }
     return hashlib.sha1(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def load_or_build_pairs(
-    root: str | Path, cfg: Config, cache_dir: str | Path, split: str | None = None
+    source: str | Path, cfg: Config, cache_dir: str | Path, split: str | None = None
 ) -> BEVPairs:
-    """Pairs of a VoD-layout folder, from the cache when it matches, else built and cached."""
-    from radar_diffusion_ros.datasets.vod import VoDDataset
+    """Pairs of a dataset folder (``PATH`` or ``PATH#A:B`` for frames A..B-1), from the
+    cache when it matches, else built and cached."""
+    from radar_diffusion_ros.datasets import open_dataset, split_source
 
-    root = Path(root)
+    path, frames = split_source(str(source))
+    dataset = open_dataset(path, frames=frames, split=split)
     cache_dir = Path(cache_dir)
-    key = _cache_key(root, cfg)
-    path = cache_dir / f"{root.resolve().name}-{split or 'all'}-{key}.npz"
-    if path.is_file():
-        with np.load(path) as z:
+    key = _cache_key(dataset, str(source), cfg)
+    tag = f"{frames[0]}-{frames[1]}" if frames else (split or "all")
+    path_npz = cache_dir / f"{Path(path).resolve().name}-{tag}-{key}.npz"
+    if path_npz.is_file():
+        with np.load(path_npz) as z:
             return BEVPairs(z["mu"], z["x0"], [str(s) for s in z["frame_ids"]])
-    pairs = build_pairs(VoDDataset(root, split=split), cfg)
+    pairs = build_pairs(dataset, cfg)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
+    tmp = path_npz.with_suffix(f".tmp{os.getpid()}.npz")
     np.savez_compressed(tmp, mu=pairs.mu, x0=pairs.x0, frame_ids=np.array(pairs.frame_ids))
-    os.replace(tmp, path)
+    os.replace(tmp, path_npz)
     return pairs

@@ -34,6 +34,7 @@ from radar_diffusion_ros.errors import DatasetError
 __all__ = [
     "LIDAR_COLUMNS",
     "RADAR_COLUMNS",
+    "VOD_RADAR_HEIGHT",
     "VoDDataset",
     "load_lidar_bin",
     "load_radar_bin",
@@ -46,6 +47,9 @@ logger = logging.getLogger("radar_diffusion_ros.vod")
 
 RADAR_COLUMNS = 7  # x, y, z, RCS, v_r, v_r_compensated, time
 LIDAR_COLUMNS = 4  # x, y, z, reflectance
+# View-of-Delft's radar sits ~0.47 m above the ground (its LiDAR is 1.18 m above the radar and
+# sees the ground at z ~ -1.65 m).
+VOD_RADAR_HEIGHT = 0.47
 POSE_KEYS = ("odomToCamera", "mapToCamera", "UTMToCamera")
 # KITTI calib keys with a fixed count of numbers; an empty value (as VoD's Tr_imu_to_velo) is
 # allowed for all of them except the extrinsic actually read (see read_extrinsic).
@@ -211,6 +215,9 @@ class VoDDataset:
     - ``max_pose_jump_m`` / ``max_pose_jump_deg``: pose change between consecutive frames
       above which a new sequence starts (VoD is 10 Hz: ~3 m is over 100 km/h).
     - ``pose_key``: ``odomToCamera`` (default), ``mapToCamera`` or ``UTMToCamera``.
+    - ``frames``: ``(start, stop)`` frame numbers to keep, stop exclusive.
+    - ``radar_height``: the radar's height above the ground (m) for every frame, instead of
+      the calib's ``radar_height`` key or ``VOD_RADAR_HEIGHT``.
     """
 
     def __init__(
@@ -224,8 +231,11 @@ class VoDDataset:
         break_on_missing_pose: bool = True,
         pose_key: str = "odomToCamera",
         subset: str = "training",
+        frames: tuple[int, int] | None = None,
+        radar_height: float | None = None,
     ) -> None:
         self.root = Path(root)
+        self.radar_height_override = radar_height
         self.radar_folder = radar_folder
         self.with_lidar = with_lidar
         self.max_pose_jump_m = float(max_pose_jump_m)
@@ -247,10 +257,13 @@ class VoDDataset:
         if split is not None:
             wanted = self._read_split(split)
             ids = [i for i in ids if i in wanted]
+        if frames is not None:
+            ids = [i for i in ids if frames[0] <= int(i) < frames[1]]
         if not ids:
             raise DatasetError(
                 f"{self.root}: no frames (radar folder {radar_folder!r}"
-                f"{', with LiDAR' if with_lidar else ''}{f', split {split!r}' if split else ''})"
+                f"{', with LiDAR' if with_lidar else ''}{f', split {split!r}' if split else ''}"
+                f"{f', frames {frames[0]}:{frames[1]}' if frames else ''})"
             )
         self._ids: list[str] = ids
         self._numbers = np.array([int(i) for i in ids], dtype=np.int64)
@@ -312,6 +325,7 @@ class VoDDataset:
             T_radar_lidar=self.T_radar_lidar(index),
             pose=self.pose(index),
             sequence=self.sequence(index),
+            radar_height=self.radar_height(index),
         )
 
     def __iter__(self) -> Iterator[Frame]:
@@ -355,6 +369,20 @@ class VoDDataset:
         if not self.with_lidar and not lidar_calib.exists():
             return np.eye(4)
         return invert(self.T_cam_radar(index)) @ read_extrinsic(lidar_calib)
+
+    def radar_height(self, index: int) -> float:
+        """Radar height above the ground (m): the radar calib's ``radar_height`` key when it
+        has one (the simulator writes it), else View-of-Delft's mount, ``VOD_RADAR_HEIGHT``."""
+        if self.radar_height_override is not None:
+            return float(self.radar_height_override)
+        calib = read_calib(self._path(self._check(index), "calib", "txt"))
+        value = calib.get("radar_height")
+        if value is None or value.size == 0:
+            return VOD_RADAR_HEIGHT
+        if value.size != 1 or value[0] < 0:
+            path = self._path(index, "calib", "txt")
+            raise DatasetError(f"{path}: radar_height must be one number >= 0, got {value}")
+        return float(value[0])
 
     def camera_pose(self, index: int) -> np.ndarray | None:
         """T_odom_cam (``pose_key``) of frame ``index``, or None."""
