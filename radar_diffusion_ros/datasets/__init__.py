@@ -26,7 +26,9 @@ def parse_frames(text: str | None) -> tuple[int, int] | None:
         start = int(lo) if lo.strip() else 0
         stop = int(hi) if hi.strip() else 10**12
     except ValueError:
-        raise InputError(f"frames must be START:STOP (frame numbers, end exclusive), got {text!r}")
+        raise InputError(
+            f"frames must be START:STOP (frame numbers, end exclusive), got {text!r}"
+        ) from None
     if start < 0 or stop <= start:
         raise InputError(f"frames {text!r}: need 0 <= START < STOP")
     return start, stop
