@@ -208,6 +208,10 @@ class ModelConfig:
     num_res_blocks: int | None = None
     attention: bool | None = None
     dropout: float = 0.0
+    # Diffusion models: a second output channel, the logit of "LiDAR occupies this pixel"
+    # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches
+    # inference.occupancy_threshold and takes their height from the sampled BEV.
+    occupancy_head: bool = False
 
     def __post_init__(self) -> None:
         # Fill the preset's values in, so a saved config stays valid if a preset changes later.
@@ -234,6 +238,15 @@ class ModelConfig:
         _check(all(m >= 1 for m in net["ch_mult"]), f"{path}.ch_mult entries must be >= 1")
         _check(net["num_res_blocks"] >= 1, f"{path}.num_res_blocks must be >= 1")
         _check(0 <= self.dropout < 1, f"{path}.dropout must be in [0, 1)")
+        _check(
+            not (self.occupancy_head and self.kind == "radarhd"),
+            f"{path}.occupancy_head is for diffusion models (radarhd always has one)",
+        )
+
+    @property
+    def has_occupancy(self) -> bool:
+        """Whether the network outputs an occupancy logit (radarhd, or occupancy_head)."""
+        return self.kind == "radarhd" or self.occupancy_head
 
     @property
     def depth(self) -> int:
@@ -255,9 +268,18 @@ class LossConfig:
     w: float = 2.0
     normalize: Literal["pixels", "mask"] = "mask"
     space: Literal["reverse_state", "x0"] = "reverse_state"
+    # Occupancy head (model.occupancy_head): BCE weight, and the target's tolerance: a pixel
+    # counts as occupied when LiDAR occupies a pixel within occupancy_dilation pixels of it
+    # (a metric-aligned target: the distances CD/UCD forgive a near miss, exact pixels do not).
+    occupancy_weight: float = 1.0
+    occupancy_dilation: int = 1
+    occupancy_pos_weight: float = 1.0
 
     def validate(self, path: str = "loss") -> None:
         _check(self.w >= 0, f"{path}.w must be >= 0, got {self.w}")
+        _check(self.occupancy_weight >= 0, f"{path}.occupancy_weight must be >= 0")
+        _check(self.occupancy_dilation >= 0, f"{path}.occupancy_dilation must be >= 0")
+        _check(self.occupancy_pos_weight > 0, f"{path}.occupancy_pos_weight must be positive")
 
 
 @dataclass(frozen=True)
@@ -315,10 +337,13 @@ class InferenceConfig:
     threshold: float = 20.0
     bf16: bool = True
     fov_mask: bool = True
+    # Models with an occupancy output: pixels with probability >= this become points.
+    occupancy_threshold: float = 0.5
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
+        _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
 
 
 @dataclass(frozen=True)

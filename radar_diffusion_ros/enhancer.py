@@ -18,7 +18,7 @@ import torch
 
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
-from radar_diffusion_ros.core.generate import generate_bev
+from radar_diffusion_ros.core.generate import generate
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
@@ -70,6 +70,10 @@ class EnhancedFrame:
     bev: np.ndarray  # (H, W) uint8 output
     bev_float: np.ndarray  # (H, W) float32 output in [0, 1], before rounding and threshold
     timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
+    # Models with an occupancy output: the generated heights before the occupancy cut, and
+    # the occupancy probability (both (H, W) float32), to decode at other thresholds.
+    height: np.ndarray | None = None
+    occupancy: np.ndarray | None = None
 
 
 class Enhancer:
@@ -83,6 +87,7 @@ class Enhancer:
         seed: int = 0,
         threshold: float | None = None,
         sampler: str | None = None,
+        occupancy_threshold: float | None = None,
     ) -> None:
         self.model = model
         self.config: Config = model.config
@@ -102,6 +107,9 @@ class Enhancer:
         )
         self.steps = inf.steps if steps is None else steps
         self.threshold = inf.threshold if threshold is None else threshold
+        self.occupancy_threshold = (
+            inf.occupancy_threshold if occupancy_threshold is None else occupancy_threshold
+        )
         self.seed = seed
 
     @classmethod
@@ -142,6 +150,17 @@ class Enhancer:
         self._threshold = float(value)
 
     @property
+    def occupancy_threshold(self) -> float:
+        """Occupancy probability a pixel needs to become a point (models with occupancy)."""
+        return self._occupancy_threshold
+
+    @occupancy_threshold.setter
+    def occupancy_threshold(self, value: float) -> None:
+        if not 0 < float(value) < 1:
+            raise InputError(f"occupancy threshold is a probability in (0, 1), got {value}")
+        self._occupancy_threshold = float(value)
+
+    @property
     def num_frames(self) -> int:
         return self.config.bev.num_frames
 
@@ -155,11 +174,10 @@ class Enhancer:
         for _ in range(max(runs, 0)):
             self.enhance([cloud], [np.eye(4)])
 
-    def enhance_bev(self, mu: np.ndarray) -> np.ndarray:
-        """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1]."""
+    def _generate(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         gen = torch.Generator(device=self.device).manual_seed(int(self.seed))
-        out = generate_bev(
+        height, occ = generate(
             self.net,
             self.sde,
             self.config,
@@ -169,7 +187,21 @@ class Enhancer:
             self.sampler,
             self._fov,
         )
-        return out[0, 0].cpu().numpy()
+        return height[0, 0].cpu().numpy(), None if occ is None else occ[0, 0].cpu().numpy()
+
+    def compose(
+        self, height: np.ndarray, occupancy: np.ndarray | None, threshold: float | None = None
+    ) -> np.ndarray:
+        """Output BEV in [0, 1]: ``height`` where the occupancy reaches ``threshold`` (default
+        ``occupancy_threshold``); ``height`` itself for models without occupancy."""
+        if occupancy is None:
+            return height
+        thr = self.occupancy_threshold if threshold is None else threshold
+        return np.where(occupancy >= thr, np.clip(height, 1 / 255, 1.0), 0.0).astype(np.float32)
+
+    def enhance_bev(self, mu: np.ndarray) -> np.ndarray:
+        """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1]."""
+        return self.compose(*self._generate(mu))
 
     def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
         """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
@@ -200,10 +232,19 @@ class Enhancer:
         t1 = time.perf_counter()
         mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
-        out = self.enhance_bev(mu)
+        height, occupancy = self._generate(mu)
+        out = self.compose(height, occupancy)
         t3 = time.perf_counter()
         points = decode(out, bev_cfg, threshold=self.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)
         t4 = time.perf_counter()
         timings = {"aggregate": t1 - t0, "rasterise": t2 - t1, "sample": t3 - t2, "decode": t4 - t3}
-        return EnhancedFrame(points=points, radar_bev=mu, bev=bev, bev_float=out, timings=timings)
+        return EnhancedFrame(
+            points=points,
+            radar_bev=mu,
+            bev=bev,
+            bev_float=out,
+            timings=timings,
+            height=None if occupancy is None else height,
+            occupancy=occupancy,
+        )

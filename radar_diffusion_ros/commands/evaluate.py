@@ -28,7 +28,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--dataset", help="View-of-Delft-layout or Astyx HiRes2019 folder with LiDAR (detected)"
     )
     src.add_argument("--bag", help="rosbag2 with radar, LiDAR, odometry and /tf_static")
-    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
+    p.add_argument(
+        "--model",
+        nargs="+",
+        default=None,
+        help="exported model(s) (default: the shipped one); the first one's BEV window is the "
+        "reference of every row",
+    )
     p.add_argument("--steps", type=int, nargs="*", default=None, help="step counts to evaluate")
     p.add_argument(
         "--thresholds",
@@ -36,6 +42,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs="*",
         default=None,
         help="output grey thresholds to evaluate (default: the model's); tune on validation data",
+    )
+    p.add_argument(
+        "--occupancy-thresholds",
+        type=float,
+        nargs="*",
+        default=None,
+        help="occupancy probabilities to evaluate, for models with an occupancy output "
+        "(default: the model's); tune on validation data",
     )
     p.add_argument("--enhanced", default=None, help="folder of NNNNN.bin from `enhance`")
     p.add_argument("--no-model", action="store_true", help="only raw radar (and --enhanced)")
@@ -94,14 +108,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import os
-    import time
     from pathlib import Path
 
     import numpy as np
     import torch
 
-    from radar_diffusion_ros.config import Config
-    from radar_diffusion_ros.core.bev import decode
     from radar_diffusion_ros.datasets import open_dataset
     from radar_diffusion_ros.datasets.vod import load_lidar_bin
     from radar_diffusion_ros.enhancer import Enhancer
@@ -123,35 +134,16 @@ def run(args: argparse.Namespace) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     methods = {} if args.no_classical else classical_methods()
-    cfg = Config()
+    paths = args.model or [None]
     run_model = not args.no_model and (
         args.dataset is not None or args.model is not None or args.steps is not None
     )
+    cfg = _reference_config(paths[0])
     if run_model:
-        enh = Enhancer.from_file(args.model, seed=args.seed)
-        cfg = enh.config
-        thresholds = args.thresholds or [enh.threshold]
-        # Sampling does not depend on the threshold: sample once per (frame, steps) and
-        # decode that BEV at every threshold (evaluate_dataset calls methods in order).
-        last: dict[int, tuple[str, Any, float]] = {}
-        for steps in args.steps or [enh.steps]:
-            for thr in thresholds:
-
-                def model(s, steps=steps, thr=thr):
-                    if last.get(steps, ("",))[0] != s.frame_id:
-                        enh.steps = steps
-                        t0 = time.perf_counter()
-                        out = enh.enhance(s.clouds, s.poses, s.radar_height).bev_float
-                        last[steps] = (s.frame_id, out, time.perf_counter() - t0)
-                    _, out, seconds = last[steps]
-                    t0 = time.perf_counter()
-                    pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
-                    return pts, seconds + time.perf_counter() - t0
-
-                label = "model" if cfg.model.kind == "radarhd" else f"model {steps} steps"
-                if len(thresholds) > 1:
-                    label += f" thr {thr:g}"
-                methods[label] = model
+        for path in paths:
+            enh = Enhancer.from_file(path, seed=args.seed)
+            name = "model" if len(paths) == 1 else f"model {Path(str(path)).stem}"
+            methods.update(_model_methods(enh, name, args))
     empty = np.zeros((0, 4), np.float32)
     if args.enhanced:
         folder = Path(args.enhanced)
@@ -182,6 +174,59 @@ def run(args: argparse.Namespace) -> int:
     print(table)
     print(f"wrote {out}/per_frame.csv, summary.md, cdf_2d.png")
     return 0
+
+
+def _reference_config(path: Any) -> Any:
+    """The config whose BEV window scores every row: the (first) model's, else the default."""
+    from radar_diffusion_ros.config import Config
+    from radar_diffusion_ros.enhancer import default_model_path
+    from radar_diffusion_ros.errors import ModelError
+    from radar_diffusion_ros.export import load_model
+
+    try:
+        return load_model(path or default_model_path()).config
+    except ModelError:
+        if path is not None:
+            raise
+        return Config()
+
+
+def _model_methods(enh: Any, name: str, args: argparse.Namespace) -> dict[str, Any]:
+    """One method per (steps, grey threshold, occupancy threshold) of one model. Sampling
+    depends on neither threshold: each frame is sampled once per steps and decoded at every
+    threshold (evaluate_dataset calls the methods in order)."""
+    import time
+
+    from radar_diffusion_ros.core.bev import decode
+
+    thresholds = args.thresholds or [enh.threshold]
+    has_occ = enh.config.model.has_occupancy
+    occ_thresholds = (args.occupancy_thresholds or [enh.occupancy_threshold]) if has_occ else [0]
+    last: dict[int, tuple[str, Any, float]] = {}
+    methods = {}
+    for steps in args.steps or [enh.steps]:
+        for thr in thresholds:
+            for othr in occ_thresholds:
+
+                def model(s, steps=steps, thr=thr, othr=othr):
+                    if last.get(steps, ("",))[0] != s.frame_id:
+                        enh.steps = steps
+                        t0 = time.perf_counter()
+                        res = enh.enhance(s.clouds, s.poses, s.radar_height)
+                        last[steps] = (s.frame_id, res, time.perf_counter() - t0)
+                    _, res, seconds = last[steps]
+                    t0 = time.perf_counter()
+                    out = enh.compose(res.height, res.occupancy, othr) if has_occ else res.bev_float
+                    pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
+                    return pts, seconds + time.perf_counter() - t0
+
+                label = name if enh.max_steps == 1 else f"{name} {steps} steps"
+                if len(thresholds) > 1:
+                    label += f" thr {thr:g}"
+                if len(occ_thresholds) > 1:
+                    label += f" p {othr:g}"
+                methods[label] = model
+    return methods
 
 
 def _evaluate_bag(
@@ -261,13 +306,16 @@ def _run_suite(args: argparse.Namespace) -> int:
         raise InputError("--suite paper runs on a dataset folder: give --dataset")
     if args.threads:
         torch.set_num_threads(args.threads)
-    ours = Enhancer.from_file(args.model, seed=args.seed)
+    if args.model and len(args.model) > 1:
+        raise InputError("--suite paper takes one --model (ours); add others with --ablation")
+    model_path = args.model[0] if args.model else None
+    ours = Enhancer.from_file(model_path, seed=args.seed)
     if args.steps:
         ours.steps = args.steps[0]
     base_path = args.baseline or default_model_path(BASELINE_MODEL_NAME)
     baseline = Enhancer.from_file(base_path, seed=args.seed)
     models = {
-        "ours": _shown(args.model or default_model_path()),
+        "ours": _shown(model_path or default_model_path()),
         "RadarHD baseline": _shown(base_path),
     }
     ablations = {}

@@ -15,7 +15,63 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 
-__all__ = ["generate_bev"]
+__all__ = ["compose_bev", "generate", "generate_bev"]
+
+
+def generate(
+    net: Callable[..., Tensor],
+    sde: MeanRevertingSDE | None,
+    cfg: Config,
+    mu: Tensor,
+    steps: int,
+    generator: torch.Generator | None = None,
+    sampler: str | None = None,
+    fov: Tensor | None = None,
+    bf16: bool | None = None,
+) -> tuple[Tensor, Tensor | None]:
+    """``(height, occupancy)``: the generated BEV in [0, 1] (B, 1, H, W), and for models with
+    an occupancy output its probability (same shape), else None; both blank outside ``fov``.
+
+    Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
+    evaluations (the occupancy is the last evaluation's); the RadarHD baseline is one pass.
+    """
+    use_bf16 = cfg.inference.bf16 if bf16 is None else bf16
+    amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=use_bf16)
+    occupancy: Tensor | None = None
+    with torch.inference_mode(), amp:
+        if cfg.model.kind == "radarhd":
+            out = net(mu).float()
+            occupancy = torch.sigmoid(out[:, :1])
+            x0 = out[:, 1:2]
+        else:
+            assert sde is not None, "a diffusion model needs its SDE"
+            last: list[Tensor] = []
+
+            def fp32_net(x_t: Tensor, m: Tensor, t: Tensor) -> Tensor:
+                out = net(x_t, m, t).float()
+                if not cfg.model.occupancy_head:
+                    return out
+                last[:] = [out[:, -1:]]  # the newest evaluation's occupancy logit
+                return out[:, :-1]
+
+            denoiser = make_denoiser(fp32_net, sde, cfg.model.prediction)
+            run = get_sampler(sampler or cfg.inference.sampler)
+            x0 = run(denoiser, sde, mu, steps, generator=generator)
+            if last:
+                occupancy = torch.sigmoid(last[0])
+        x0 = x0.float().clamp(0.0, 1.0)
+        if fov is not None:
+            x0 = x0 * fov
+            occupancy = None if occupancy is None else occupancy * fov
+    return x0, occupancy
+
+
+def compose_bev(height: Tensor, occupancy: Tensor | None, threshold: float) -> Tensor:
+    """The output BEV: ``height`` where the occupancy reaches ``threshold`` (at least one grey
+    level, so the pixel decodes), blank elsewhere; ``height`` as it is without occupancy."""
+    if occupancy is None:
+        return height
+    return torch.where(occupancy >= threshold, height.clamp(1 / 255, 1.0), torch.zeros_like(height))
 
 
 def generate_bev(
@@ -29,28 +85,7 @@ def generate_bev(
     fov: Tensor | None = None,
     bf16: bool | None = None,
 ) -> Tensor:
-    """Enhanced BEV in [0, 1], shape of ``mu`` (B, 1, H, W), blank (0) outside ``fov``.
-
-    Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
-    evaluations; the RadarHD baseline is one pass (occupancy > 0.5 keeps its height).
-    """
-    use_bf16 = cfg.inference.bf16 if bf16 is None else bf16
-    amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=use_bf16)
-    with torch.inference_mode(), amp:
-        if cfg.model.kind == "radarhd":
-            out = net(mu).float()
-            occupied = torch.sigmoid(out[:, :1]) > 0.5
-            x0 = torch.where(occupied, out[:, 1:2].clamp(1 / 255, 1.0), torch.zeros_like(mu))
-        else:
-            assert sde is not None, "a diffusion model needs its SDE"
-
-            def fp32_net(x_t: Tensor, m: Tensor, t: Tensor) -> Tensor:
-                return net(x_t, m, t).float()
-
-            denoiser = make_denoiser(fp32_net, sde, cfg.model.prediction)
-            run = get_sampler(sampler or cfg.inference.sampler)
-            x0 = run(denoiser, sde, mu, steps, generator=generator)
-        x0 = x0.float().clamp(0.0, 1.0)
-        if fov is not None:
-            x0 = x0 * fov
-    return x0
+    """Enhanced BEV in [0, 1], shape of ``mu`` (B, 1, H, W), blank (0) outside ``fov``: the
+    :func:`generate` output composed at ``cfg.inference.occupancy_threshold``."""
+    height, occupancy = generate(net, sde, cfg, mu, steps, generator, sampler, fov, bf16)
+    return compose_bev(height, occupancy, cfg.inference.occupancy_threshold)

@@ -251,7 +251,8 @@ class UNetBackbone(nn.Module):
 
 
 class ConditionalUNet(nn.Module):
-    """Time-conditional U-Net of the SDE: forward(x_t, mu, t) -> (B, C, H, W) raw prediction.
+    """Time-conditional U-Net of the SDE: forward(x_t, mu, t) -> (B, C, H, W) raw prediction,
+    plus an occupancy logit as the last channel with ``occupancy_head``.
 
     The input is ``cat[x_t - mu, mu]`` (the residual to be removed and the condition); what
     the output means (noise, x0 or v) is decided by the SDE code. The last conv starts at
@@ -267,6 +268,7 @@ class ConditionalUNet(nn.Module):
         attention: bool,
         dropout: float = 0.0,
         in_channels: int = 1,
+        occupancy_head: bool = False,
     ) -> None:
         super().__init__()
         emb_dim = 4 * nf
@@ -274,11 +276,15 @@ class ConditionalUNet(nn.Module):
         self.time_embed = nn.Sequential(
             SinusoidalEmbedding(nf), nn.Linear(nf, emb_dim), nn.SiLU(), nn.Linear(emb_dim, emb_dim)
         )
+        out_channels = in_channels + (1 if occupancy_head else 0)
         self.backbone = UNetBackbone(
-            2 * in_channels, in_channels, nf, ch_mult, num_res_blocks, attention, dropout, emb_dim
+            2 * in_channels, out_channels, nf, ch_mult, num_res_blocks, attention, dropout, emb_dim
         )
         nn.init.zeros_(self.backbone.head.weight)
         nn.init.zeros_(self.backbone.head.bias)
+        if occupancy_head:  # the last channel: occupancy logit, starting at the prior
+            with torch.no_grad():
+                self.backbone.head.bias[-1] = _OCCUPANCY_PRIOR_LOGIT
 
     def forward(self, x_t: Tensor, mu: Tensor, t: Tensor) -> Tensor:
         h = x_t.shape[-2]
@@ -337,7 +343,7 @@ def build_network(model_cfg: ModelConfig) -> nn.Module:
         "dropout": float(model_cfg.dropout),
     }
     if model_cfg.kind == "diffusion":
-        return ConditionalUNet(**kwargs)
+        return ConditionalUNet(**kwargs, occupancy_head=model_cfg.occupancy_head)
     if model_cfg.kind == "radarhd":
         return RadarHDUNet(**kwargs)
     raise ConfigError(f"model.kind: unknown network kind {model_cfg.kind!r}")

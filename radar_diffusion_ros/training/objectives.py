@@ -9,7 +9,26 @@ from torch import Tensor
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 
-__all__ = ["radarhd_loss", "training_loss"]
+__all__ = ["occupancy_loss", "occupancy_target", "radarhd_loss", "training_loss"]
+
+
+def occupancy_target(x0: Tensor, dilation: int) -> Tensor:
+    """1 where LiDAR occupies a pixel within ``dilation`` pixels (Chebyshev), else 0."""
+    occ = (x0 > 0).float()
+    if dilation <= 0:
+        return occ
+    k = 2 * dilation + 1
+    return F.max_pool2d(occ, kernel_size=k, stride=1, padding=dilation)
+
+
+def occupancy_loss(logits: Tensor, x0: Tensor, cfg: Config) -> tuple[Tensor, float]:
+    """BCE of the occupancy logits against the tolerant target (calibrated probabilities:
+    decoding picks the threshold on validation), and the predicted/target occupancy ratio."""
+    target = occupancy_target(x0, cfg.loss.occupancy_dilation)
+    pos_weight = torch.tensor(cfg.loss.occupancy_pos_weight, device=logits.device)
+    bce = F.binary_cross_entropy_with_logits(logits, target, pos_weight=pos_weight)
+    predicted = (logits.detach() > 0).float().sum()
+    return bce, float(predicted / target.sum().clamp_min(1.0))
 
 
 def radarhd_loss(output: Tensor, x0: Tensor) -> tuple[Tensor, dict[str, float]]:
@@ -43,9 +62,18 @@ def training_loss(
         return radarhd_loss(output, x0)
     from radar_diffusion_ros.core.losses import masked_objective, occupancy_ratio
 
+    logits = None
+    if cfg.model.occupancy_head:
+        output, logits = output[:, :-1], output[:, -1:]
     loss, stats = masked_objective(sde, output, x_t, x0, mu, t, cfg.model.prediction, cfg.loss)
     # Count occupancy at the threshold inference decodes with, so the logged ratio is the
     # density the user will get (the loss module's default counts any non-zero grey level).
     x0_hat = sde.x0_from_output(output.detach(), x_t, mu, t, cfg.model.prediction)
     stats["occupancy_ratio"] = occupancy_ratio(x0_hat, x0, cfg.inference.threshold / 255.0)
+    if logits is not None:
+        bce, ratio = occupancy_loss(logits, x0, cfg)
+        loss = loss + cfg.loss.occupancy_weight * bce
+        stats["loss"] = float(loss.detach())
+        stats["j_blank"] = float(bce.detach())  # logged in the blank column: BCE decides blank
+        stats["occupancy_ratio"] = ratio
     return loss, stats

@@ -32,14 +32,16 @@ def validate(
     net.eval()
     idx = np.linspace(0, len(pairs) - 1, min(frames, len(pairs))).round().astype(int)
     fov = torch.from_numpy(fov_image_mask(cfg.bev)).float().to(device)[None, None]
+    # BEV pixels -> points; the mount only shifts z, which the 2D metrics ignore.
+    bev = cfg.bev.in_radar_frame()
     gen = torch.Generator(device=device).manual_seed(0)
     sums: dict[str, list[float]] = {}
     for i in idx:
         mu = torch.from_numpy(pairs.mu[i]).float().div(255.0).to(device)[None, None]
         out = generate_bev(net, sde, cfg, mu, steps, gen, fov=fov)[0, 0].cpu().numpy()
-        ref = decode(pairs.x0[i], cfg.bev)
-        pred = decode(out, cfg.bev, threshold=cfg.inference.threshold)
-        raw = decode(pairs.mu[i], cfg.bev)
+        ref = decode(pairs.x0[i], bev)
+        pred = decode(out, bev, threshold=cfg.inference.threshold)
+        raw = decode(pairs.mu[i], bev)
         for name, cloud in (("model", pred), ("radar", raw)):
             m = cloud_metrics(cloud[:, :3], ref[:, :3], dims=2)
             sums.setdefault(f"{name}_cd", []).append(m["cd"])

@@ -1,0 +1,117 @@
+"""The occupancy head: tolerant BCE target, calibrated decoding, end to end through the CLI."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from _synthetic import small_config, synthetic_pairs
+from test_astyx import write_astyx
+
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.generate import compose_bev
+from radar_diffusion_ros.core.networks import build_network
+from radar_diffusion_ros.errors import ConfigError
+from radar_diffusion_ros.training.objectives import occupancy_target
+from radar_diffusion_ros.training.train import fit
+
+
+def occupancy_config(out_dir: str, **train) -> Config:
+    cfg = small_config(out_dir, **train)
+    return dataclasses.replace(
+        cfg,
+        model=dataclasses.replace(cfg.model, occupancy_head=True, prediction="x0"),
+        loss=dataclasses.replace(cfg.loss, w=0.1, occupancy_dilation=1),
+        inference=dataclasses.replace(cfg.inference, steps=1, threshold=1.0),
+    )
+
+
+def test_target_counts_lidar_within_the_tolerance():
+    x0 = torch.zeros(1, 1, 7, 7)
+    x0[0, 0, 3, 3] = 0.5
+    assert occupancy_target(x0, 0).sum() == 1
+    t1 = occupancy_target(x0, 1)
+    assert t1.sum() == 9 and t1[0, 0, 2:5, 2:5].min() == 1
+    assert occupancy_target(x0, 2).sum() == 25
+
+
+def test_network_has_one_more_channel_and_starts_at_the_prior():
+    cfg = occupancy_config("unused")
+    net = build_network(cfg.model)
+    x = torch.zeros(2, 1, 32, 32)
+    out = net(x, x, torch.tensor([5, 50]))
+    assert out.shape == (2, 2, 32, 32)
+    assert torch.sigmoid(out[:, 1]).max() < 0.1  # starts near-blank, not at p = 0.5
+    with pytest.raises(ConfigError, match="occupancy_head is for diffusion"):
+        Config.from_dict({"model": {"kind": "radarhd", "occupancy_head": True}})
+
+
+def test_compose_keeps_pixels_above_the_threshold_with_a_height():
+    height = torch.tensor([[0.0, 0.4], [0.8, 0.2]])[None, None]
+    occ = torch.tensor([[0.9, 0.2], [0.6, 0.5]])[None, None]
+    out = compose_bev(height, occ, 0.5)
+    assert out[0, 0, 0, 0] == pytest.approx(1 / 255)  # occupied but blank height: 1 grey level
+    assert out[0, 0, 0, 1] == 0 and out[0, 0, 1, 0] == pytest.approx(0.8)
+    assert out[0, 0, 1, 1] == pytest.approx(0.2)
+    assert torch.equal(compose_bev(height, None, 0.5), height)
+
+
+def test_trains_exports_and_decodes_at_any_threshold(tmp_path):
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+
+    cfg = occupancy_config(str(tmp_path / "occ"), iterations=150, log_every=25, ema_decay=0.9)
+    result = fit(cfg, synthetic_pairs(8), progress=False)
+    with open(result.log_path) as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[-1]["j_blank"]) < 0.7 * float(rows[0]["j_blank"])  # the BCE falls
+    path, _ = export_checkpoint(result.last_checkpoint, tmp_path / "occ.ts")
+    enh = Enhancer.from_file(path)
+    assert enh.config.model.occupancy_head and enh.max_steps == enh.config.sde.T
+    mu = synthetic_pairs(1, seed=3).mu[0]
+    height, occ = enh._generate(mu)
+    assert occ is not None and occ.shape == mu.shape and 0 <= occ.min() <= occ.max() <= 1
+    counts = [(enh.compose(height, occ, p) > 0).sum() for p in (0.1, 0.3, 0.6, 0.9)]
+    assert counts == sorted(counts, reverse=True) and counts[0] > counts[-1]
+    enh.occupancy_threshold = 0.3
+    assert (enh.enhance_bev(mu) > 0).sum() == counts[1]
+    with pytest.raises(Exception, match="probability"):
+        enh.occupancy_threshold = 1.5
+
+
+def test_cli_enhance_and_evaluate_an_astyx_folder(tmp_path):
+    """`enhance` and `evaluate` take the Astyx layout as it is, with --frames, and the
+    evaluation shows the classical rows and one row per occupancy threshold."""
+    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+
+    root = write_astyx(tmp_path / "astyx", frames=4)
+    cfg = occupancy_config(str(tmp_path / "occ"), iterations=20)
+    cfg = dataclasses.replace(
+        cfg,
+        bev=Config.from_dict(
+            {"bev": {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3,
+                     "x_range": [0, 30], "y_range": [-15, 15], "radar_height": 0.47}}
+        ).bev,
+        ground=dataclasses.replace(cfg.ground, enabled=False),
+    )  # fmt: skip
+    result = fit(cfg, synthetic_pairs(4, size=64), progress=False)
+    model, _ = export_checkpoint(result.last_checkpoint, tmp_path / "occ.ts")
+    out = tmp_path / "enh"
+    assert main(["enhance", str(root), str(out), "--model", str(model), "--frames", "1:3",
+                 "--pngs", "0"]) == 0  # fmt: skip
+    files = sorted(p.name for p in out.glob("*.bin"))
+    assert files == ["000001.bin", "000002.bin"]
+    pts = np.fromfile(out / "000001.bin", dtype=np.float32).reshape(-1, 4)
+    assert np.isfinite(pts).all()
+    ev = tmp_path / "ev"
+    assert main(["evaluate", "--dataset", str(root), "--frames", "0:2", "--model", str(model),
+                 "--occupancy-thresholds", "0.2", "0.6", "--out", str(ev)]) == 0  # fmt: skip
+    with open(ev / "per_frame.csv") as f:
+        methods = {r["method"] for r in csv.DictReader(f)}
+    assert methods == {"radar", "dilation 3x3", "outlier removal + dilation",
+                       "model 1 steps p 0.2", "model 1 steps p 0.6"}  # fmt: skip
+    assert "dilation 3x3" in (ev / "summary.md").read_text()
