@@ -57,11 +57,14 @@ class Sample:
 # an earlier computation and knows its true cost).
 Method = Callable[[Sample], "np.ndarray | tuple[np.ndarray, float]"]
 
-# The classical rows (name -> points from the raw radar): the 3 x 3 dilation of the real-data
-# comparison, and radius outlier removal before it (see core.classical).
+# The classical rows (name -> points from the raw radar, see core.classical): the 3 x 3
+# dilation (0.25 m) of the real-data comparison; radius outlier removal (1 m, >= 1 neighbour)
+# before it; and a wider 5 x 5 dilation at 0.2 m, which scores better than the 3 x 3 one on
+# real radar (so a learned model is held to the stronger of the two).
 CLASSICAL: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "dilation 3x3": dilate,
-    "outlier removal + dilation": outlier_filter_dilate,
+    "outlier removal + dilation": lambda p: outlier_filter_dilate(p, radius=1.0, min_neighbours=1),
+    "dilation 5x5": lambda p: dilate(p, spacing=0.2, size=5),
 }
 
 

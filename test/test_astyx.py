@@ -160,8 +160,9 @@ def test_bev_pairs_and_evaluation_on_the_fixture(tmp_path):
     again = load_or_build_pairs(f"{root}#1:3", cfg, tmp_path / "cache")  # from the cache
     np.testing.assert_array_equal(again.x0, pairs.x0)
     rows = evaluate_dataset(open_dataset(root), cfg, classical_methods(), progress=False)
-    assert {r["method"] for r in rows} == {"radar", "dilation 3x3", "outlier removal + dilation"}
-    assert len(rows) == 12
+    names = {"radar", "dilation 3x3", "outlier removal + dilation", "dilation 5x5"}
+    assert {r["method"] for r in rows} == names
+    assert len(rows) == 16
 
 
 @pytest.mark.skipif(not REAL.is_dir(), reason="Astyx HiRes2019 not in data/astyx")

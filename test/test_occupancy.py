@@ -112,6 +112,6 @@ def test_cli_enhance_and_evaluate_an_astyx_folder(tmp_path):
                  "--occupancy-thresholds", "0.2", "0.6", "--out", str(ev)]) == 0  # fmt: skip
     with open(ev / "per_frame.csv") as f:
         methods = {r["method"] for r in csv.DictReader(f)}
-    assert methods == {"radar", "dilation 3x3", "outlier removal + dilation",
+    assert methods == {"radar", "dilation 3x3", "outlier removal + dilation", "dilation 5x5",
                        "model 1 steps p 0.2", "model 1 steps p 0.6"}  # fmt: skip
     assert "dilation 3x3" in (ev / "summary.md").read_text()
