@@ -274,12 +274,16 @@ class LossConfig:
     occupancy_weight: float = 1.0
     occupancy_dilation: int = 1
     occupancy_pos_weight: float = 1.0
+    # > 0: a distance-aware soft target instead, exp(-d / occupancy_softness) with d (m) the
+    # distance to the nearest LiDAR pixel (occupancy_dilation is then unused).
+    occupancy_softness: float = 0.0
 
     def validate(self, path: str = "loss") -> None:
         _check(self.w >= 0, f"{path}.w must be >= 0, got {self.w}")
         _check(self.occupancy_weight >= 0, f"{path}.occupancy_weight must be >= 0")
         _check(self.occupancy_dilation >= 0, f"{path}.occupancy_dilation must be >= 0")
         _check(self.occupancy_pos_weight > 0, f"{path}.occupancy_pos_weight must be positive")
+        _check(self.occupancy_softness >= 0, f"{path}.occupancy_softness must be >= 0 (m)")
 
 
 @dataclass(frozen=True)

@@ -115,3 +115,30 @@ def test_cli_enhance_and_evaluate_an_astyx_folder(tmp_path):
     assert methods == {"radar", "dilation 3x3", "outlier removal + dilation", "dilation 5x5",
                        "model 1 steps p 0.2", "model 1 steps p 0.6"}  # fmt: skip
     assert "dilation 3x3" in (ev / "summary.md").read_text()
+
+
+def test_soft_target_decays_with_the_distance_to_lidar():
+    from radar_diffusion_ros.training.objectives import soft_occupancy
+
+    x0 = np.zeros((2, 9, 9), np.uint8)
+    x0[0, 4, 4] = 50
+    t = soft_occupancy(x0, resolution=0.1, softness=0.2)
+    np.testing.assert_allclose(t[0, 4, 2:7], np.exp(-np.array([0.2, 0.1, 0, 0.1, 0.2]) / 0.2))
+    assert t[0, 0, 0] == pytest.approx(np.exp(-np.hypot(0.4, 0.4) / 0.2))
+    assert (t[1] == 0).all()  # a BEV without LiDAR: nothing is near LiDAR
+
+
+def test_training_with_the_soft_target_crops_it_with_the_pairs(tmp_path):
+    from radar_diffusion_ros.training.objectives import soft_occupancy
+    from radar_diffusion_ros.training.train import PairBatcher
+
+    pairs = synthetic_pairs(4)
+    soft = soft_occupancy(pairs.x0, 0.1, 0.3)
+    mu, x0, target = PairBatcher(pairs, 3, 32, True, seed=1, target=soft)()
+    assert target.shape == mu.shape
+    # the soft target is 1 exactly where the cropped LiDAR BEV is occupied
+    assert torch.equal(target == 1, x0 > 0)
+    cfg = occupancy_config(str(tmp_path / "soft"), iterations=30, log_every=10)
+    cfg = dataclasses.replace(cfg, loss=dataclasses.replace(cfg.loss, occupancy_softness=0.3))
+    result = fit(cfg, pairs, progress=False)
+    assert result.step == 30

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -9,7 +10,31 @@ from torch import Tensor
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 
-__all__ = ["occupancy_loss", "occupancy_target", "radarhd_loss", "training_loss"]
+__all__ = [
+    "occupancy_loss",
+    "occupancy_target",
+    "radarhd_loss",
+    "soft_occupancy",
+    "training_loss",
+]
+
+
+def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.ndarray:
+    """(N, H, W) float32 ``exp(-d / softness)``, d the distance (m) from each pixel centre to
+    the nearest occupied LiDAR pixel of its BEV (1 on LiDAR, 0 where a BEV has none).
+
+    A distance-aware target: CD and UCD charge a point by its distance to the LiDAR, so a
+    pixel next to a LiDAR return is nearly as good as one on it; the BCE's calibrated output
+    then ranks pixels by how close they are expected to be.
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    out = np.zeros(x0.shape, dtype=np.float32)
+    for i, bev in enumerate(x0):
+        if bev.any():
+            d = distance_transform_edt(bev == 0) * resolution
+            out[i] = np.exp(-d / softness)
+    return out
 
 
 def occupancy_target(x0: Tensor, dilation: int) -> Tensor:
@@ -21,10 +46,13 @@ def occupancy_target(x0: Tensor, dilation: int) -> Tensor:
     return F.max_pool2d(occ, kernel_size=k, stride=1, padding=dilation)
 
 
-def occupancy_loss(logits: Tensor, x0: Tensor, cfg: Config) -> tuple[Tensor, float]:
-    """BCE of the occupancy logits against the tolerant target (calibrated probabilities:
-    decoding picks the threshold on validation), and the predicted/target occupancy ratio."""
-    target = occupancy_target(x0, cfg.loss.occupancy_dilation)
+def occupancy_loss(
+    logits: Tensor, x0: Tensor, cfg: Config, soft: Tensor | None = None
+) -> tuple[Tensor, float]:
+    """BCE of the occupancy logits against the tolerant target (``soft`` when given, else the
+    dilated LiDAR occupancy; calibrated probabilities: decoding picks the threshold on
+    validation), and the predicted/target occupancy ratio."""
+    target = occupancy_target(x0, cfg.loss.occupancy_dilation) if soft is None else soft
     pos_weight = torch.tensor(cfg.loss.occupancy_pos_weight, device=logits.device)
     bce = F.binary_cross_entropy_with_logits(logits, target, pos_weight=pos_weight)
     predicted = (logits.detach() > 0).float().sum()
@@ -56,8 +84,10 @@ def training_loss(
     mu: Tensor,
     t: Tensor,
     noise: Tensor,
+    soft_target: Tensor | None = None,
 ) -> tuple[Tensor, dict[str, float]]:
-    """Loss and logged statistics (j_target, j_blank, occupancy_ratio) of one batch."""
+    """Loss and logged statistics (j_target, j_blank, occupancy_ratio) of one batch;
+    ``soft_target`` is the occupancy head's distance-aware target when the config uses one."""
     if cfg.model.kind == "radarhd":
         return radarhd_loss(output, x0)
     from radar_diffusion_ros.core.losses import masked_objective, occupancy_ratio
@@ -71,7 +101,7 @@ def training_loss(
     x0_hat = sde.x0_from_output(output.detach(), x_t, mu, t, cfg.model.prediction)
     stats["occupancy_ratio"] = occupancy_ratio(x0_hat, x0, cfg.inference.threshold / 255.0)
     if logits is not None:
-        bce, ratio = occupancy_loss(logits, x0, cfg)
+        bce, ratio = occupancy_loss(logits, x0, cfg, soft_target)
         loss = loss + cfg.loss.occupancy_weight * bce
         stats["loss"] = float(loss.detach())
         stats["j_blank"] = float(bce.detach())  # logged in the blank column: BCE decides blank

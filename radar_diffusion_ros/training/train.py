@@ -45,14 +45,25 @@ class PairBatcher:
     """Random batches of (mu, x0) float tensors in [0, 1], with random crops and flips.
 
     Its only state is a numpy Generator, saved in checkpoints so a resumed run draws the
-    same batches it would have drawn without the interruption.
+    same batches it would have drawn without the interruption. ``target`` (N, H, W) float
+    images in [0, 1] (a soft occupancy target made from the full BEVs) are cropped and flipped
+    with the pairs and returned as a third tensor.
     """
 
-    def __init__(self, pairs: BEVPairs, batch_size: int, crop: int | None, flip: bool, seed: int):
+    def __init__(
+        self,
+        pairs: BEVPairs,
+        batch_size: int,
+        crop: int | None,
+        flip: bool,
+        seed: int,
+        target: np.ndarray | None = None,
+    ):
         self.pairs, self.batch_size, self.crop, self.flip = pairs, batch_size, crop, flip
+        self.target = target
         self.rng = np.random.default_rng(seed)
 
-    def __call__(self) -> tuple[torch.Tensor, torch.Tensor]:
+    def __call__(self) -> tuple[torch.Tensor, ...]:
         n, h, w = self.pairs.mu.shape
         idx = self.rng.integers(0, n, self.batch_size)
         c = self.crop or h
@@ -61,13 +72,19 @@ class PairBatcher:
         flips = self.rng.random(self.batch_size) < 0.5 if self.flip else np.zeros(self.batch_size)
         mu = np.empty((self.batch_size, 1, c, min(c, w)), dtype=np.uint8)
         x0 = np.empty_like(mu)
+        soft = None if self.target is None else np.empty(mu.shape, np.float32)
         for k, (i, y, x, f) in enumerate(zip(idx, ys, xs, flips, strict=True)):
             a = self.pairs.mu[i, y : y + c, x : x + c]
             b = self.pairs.x0[i, y : y + c, x : x + c]
             # A left-right mirror of a scene is a valid scene (y -> -y).
             mu[k, 0], x0[k, 0] = (a[:, ::-1], b[:, ::-1]) if f else (a, b)
+            if soft is not None:
+                t = self.target[i, y : y + c, x : x + c]
+                soft[k, 0] = t[:, ::-1] if f else t
         to = lambda a: torch.from_numpy(a).float().div_(255.0)  # noqa: E731
-        return to(mu), to(x0)
+        if soft is None:
+            return to(mu), to(x0)
+        return to(mu), to(x0), torch.from_numpy(soft)
 
 
 def _dist_info() -> tuple[int, int]:
@@ -199,7 +216,15 @@ def fit(
     ckpt_path, log_path = out / "last.pt", out / "log.csv"
 
     torch.manual_seed(tc.seed + rank)
-    batcher = PairBatcher(pairs, tc.batch_size, tc.crop, tc.flip, seed=tc.seed * 1000 + rank)
+    soft = None
+    if cfg.model.occupancy_head and cfg.loss.occupancy_softness > 0:
+        from radar_diffusion_ros.training.objectives import soft_occupancy
+
+        # From the full BEVs, so that LiDAR just outside a crop still counts.
+        soft = soft_occupancy(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_softness)
+    batcher = PairBatcher(
+        pairs, tc.batch_size, tc.crop, tc.flip, seed=tc.seed * 1000 + rank, target=soft
+    )
 
     net = build_network(cfg.model).to(device)
     sde = MeanRevertingSDE(cfg.sde).to(device)
@@ -252,13 +277,15 @@ def fit(
     t_last = time.perf_counter()
     model.train()
     while step < end:
-        mu, x0 = (a.to(device, non_blocking=True) for a in batcher())
+        mu, x0, *target = (a.to(device, non_blocking=True) for a in batcher())
         t = sde.sample_t(mu.shape[0], generator=gen).to(device)
         noise = torch.randn(mu.shape, generator=gen).to(device)
         x_t = sde.q_sample(x0, mu, t, noise)
         with amp:
             output = model(mu) if cfg.model.kind == "radarhd" else model(x_t, mu, t)
-        loss, stats = training_loss(cfg, sde, output.float(), x_t, x0, mu, t, noise)
+        loss, stats = training_loss(
+            cfg, sde, output.float(), x_t, x0, mu, t, noise, target[0] if target else None
+        )
         if not torch.isfinite(loss):
             raise TrainingError(
                 f"loss became {loss.item()} at iteration {step + 1}; the last good checkpoint is "
