@@ -47,6 +47,7 @@ from radar_diffusion_ros.config import Config, ModelConfig
 from radar_diffusion_ros.enhancer import Enhancer, default_model_path, resolve_device
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
+from radar_diffusion_ros.io_utils import atomic_path, atomic_write_text
 from radar_diffusion_ros.pipeline import radar_bev
 
 __all__ = [
@@ -750,20 +751,9 @@ def format_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _atomic_write_text(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
 def write_json(result: dict[str, Any], path: str | Path) -> Path:
     """The whole result (every sample) as JSON, written atomically."""
-    return _atomic_write_text(Path(path), json.dumps(result, indent=1, allow_nan=False) + "\n")
+    return atomic_write_text(Path(path), json.dumps(result, indent=1, allow_nan=False) + "\n")
 
 
 def write_plot(result: dict[str, Any], path: str | Path) -> Path:
@@ -815,11 +805,9 @@ def write_plot(result: dict[str, Any], path: str | Path) -> Path:
         fontsize=8,
     )
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
     try:
-        fig.savefig(tmp, dpi=90)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=90)
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
     return path

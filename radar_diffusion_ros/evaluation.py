@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ import numpy as np
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.metrics import cloud_metrics
 from radar_diffusion_ros.datasets.base import Dataset
+from radar_diffusion_ros.io_utils import atomic_path
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
 __all__ = ["METRICS", "evaluate_dataset", "summary_table", "write_cdf_plot", "write_csv"]
@@ -97,13 +97,10 @@ def summary_table(rows: list[dict[str, Any]], dims: Sequence[int] = (2, 3)) -> s
 
 def write_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", newline="") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["frame"])
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(tmp, path)
     return path
 
 
@@ -126,8 +123,9 @@ def write_cdf_plot(rows: list[dict[str, Any]], path: str | Path, dims: int = 2) 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=90)
+    finally:
+        plt.close(fig)
     return path

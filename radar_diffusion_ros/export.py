@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ import torch
 
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.errors import ConfigError, ModelError
+from radar_diffusion_ros.io_utils import atomic_path
 
 __all__ = ["FORMAT_VERSION", "LoadedModel", "export_model", "load_model"]
 
@@ -59,13 +59,8 @@ def export_model(
         raise ModelError(f"cannot export {type(net).__name__} to TorchScript: {exc}") from exc
     info = {"format_version": FORMAT_VERSION, "kind": config.model.kind, **(meta or {})}
     extra = {_CONFIG: config.to_json(), _META: json.dumps(info, sort_keys=True)}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    with atomic_path(path) as tmp:
         torch.jit.save(scripted, str(tmp), _extra_files=extra)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ import numpy as np
 
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.enhancer import Enhancer
+from radar_diffusion_ros.io_utils import atomic_write_bytes
 from radar_diffusion_ros.pipeline import lidar_bev
 from radar_diffusion_ros.viz import bev_panel, write_png
 
@@ -22,9 +22,7 @@ log = logging.getLogger("radar_diffusion_ros.offline")
 
 def write_cloud_bin(path: Path, points: np.ndarray) -> None:
     """float32 N x 4 .bin, written under a temporary name and renamed."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    np.ascontiguousarray(points, dtype=np.float32).tofile(tmp)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, np.ascontiguousarray(points, dtype=np.float32).tobytes())
 
 
 def enhance_dataset(

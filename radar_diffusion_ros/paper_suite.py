@@ -15,7 +15,6 @@ Every enhanced cloud is computed once per frame and reused by all tables; models
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ from radar_diffusion_ros.core.registration import register, registration_summary
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import InputError
 from radar_diffusion_ros.evaluation import METRICS
+from radar_diffusion_ros.io_utils import atomic_path, atomic_write_text
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
 __all__ = ["SuiteResult", "registration_pairs", "run_paper_suite", "write_frontier_plot"]
@@ -189,11 +189,11 @@ def write_frontier_plot(rows: Sequence[dict[str, Any]], default_steps: int, path
     ax2.set_yscale("log")
     ax1.set_title(f"quality vs steps (red: default N={default_steps})", fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=90)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -389,7 +389,4 @@ included), the upper bound.
 
 {result.frontier}
 """
-    tmp = out / f".results.md.tmp{os.getpid()}"
-    tmp.write_text(text)
-    os.replace(tmp, out / "results.md")
-    return out / "results.md"
+    return atomic_write_text(out / "results.md", text)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from radar_diffusion_ros.io_utils import atomic_path
 
 __all__ = ["bev_panel", "render_top_down", "write_png"]
 
@@ -64,9 +65,7 @@ def render_top_down(
 def write_png(path: str | Path, image: np.ndarray) -> Path:
     """Write a PNG atomically (temporary name, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    if not cv2.imwrite(str(tmp), image):
-        raise OSError(f"could not write {path}")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), image):
+            raise OSError(f"could not write {path}")
     return path

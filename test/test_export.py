@@ -77,16 +77,25 @@ def test_tampered_config_is_rejected(tmp_path, trained):
 
 
 def test_export_is_atomic(tmp_path, monkeypatch):
+    """A save that dies half-way (after writing part of the file) leaves no file and an
+    existing model untouched: a non-atomic export would leave the partial bytes."""
     cfg = small_config(str(tmp_path))
     target = tmp_path / "m.ts"
 
-    def fail(*args, **kwargs):
+    def fail(module, f, *args, **kwargs):
+        with open(f, "wb") as out:
+            out.write(b"PK\x03\x04 the first bytes of a zip archive")
         raise OSError("disk full")
 
     monkeypatch.setattr(torch.jit, "save", fail)
     with pytest.raises(OSError):
         export_model(build_network(cfg.model), cfg, target)
     assert list(tmp_path.iterdir()) == []
+    target.write_bytes(b"an older model")
+    with pytest.raises(OSError):
+        export_model(build_network(cfg.model), cfg, target)
+    assert target.read_bytes() == b"an older model"
+    assert list(tmp_path.iterdir()) == [target]
 
 
 def test_enhancer_is_deterministic_and_validates_steps(trained):

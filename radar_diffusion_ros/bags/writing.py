@@ -15,6 +15,7 @@ from types import TracebackType
 from typing import Any
 
 from radar_diffusion_ros.errors import InputError
+from radar_diffusion_ros.io_utils import replace_into
 
 __all__ = ["STORAGES", "AtomicBag", "storage_plugin"]
 
@@ -58,7 +59,7 @@ class AtomicBag:
         """Close the writer and move the finished bag to ``out``."""
         try:
             self.writer.close()
-            os.replace(self._tmp / self.out.name, self.out)
+            replace_into(self._tmp / self.out.name, self.out)
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)
         return self.out

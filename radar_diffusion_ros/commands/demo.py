@@ -103,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         write_csv,
     )
     from radar_diffusion_ros.export import load_model
+    from radar_diffusion_ros.io_utils import atomic_write_text
     from radar_diffusion_ros.pipeline import lidar_bev, lidar_reference, radar_bev
     from radar_diffusion_ros.pipeline import radar_input_points as radar_points
     from radar_diffusion_ros.viz import bev_panel, render_top_down, write_png
@@ -260,9 +261,7 @@ def run(args: argparse.Namespace) -> int:
         "",
         *(f"![{p}]({p})" for p in pictures),
     ]
-    tmp = out / f".report.md.tmp{os.getpid()}"
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, out / "report.md")
+    atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
     print(table)
     print(f"{got} of {played} radar frames enhanced by the node; {timings['total']:.0f} s in all")
     print(f"wrote {out}/report.md")

@@ -79,7 +79,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import os
     import time
     from pathlib import Path
 
@@ -97,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         write_cdf_plot,
         write_csv,
     )
+    from radar_diffusion_ros.io_utils import atomic_write_text
 
     if args.suite:
         return _run_suite(args)
@@ -153,11 +153,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_csv(rows, out / "per_frame.csv")
     table = summary_table(rows)
-    tmp = out / f".summary.md.tmp{os.getpid()}"
-    tmp.write_text(
-        f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n"
+    atomic_write_text(
+        out / "summary.md",
+        f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n",
     )
-    os.replace(tmp, out / "summary.md")
     write_cdf_plot(rows, out / "cdf_2d.png")
     print(table)
     print(f"wrote {out}/per_frame.csv, summary.md, cdf_2d.png")

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import DatasetError
+from radar_diffusion_ros.io_utils import atomic_path
 from radar_diffusion_ros.pipeline import lidar_bev, radar_bev
 
 __all__ = ["BEVPairs", "build_pairs", "load_or_build_pairs"]
@@ -89,8 +89,6 @@ def load_or_build_pairs(
         with np.load(path) as z:
             return BEVPairs(z["mu"], z["x0"], [str(s) for s in z["frame_ids"]])
     pairs = build_pairs(VoDDataset(root, split=split), cfg)
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
-    np.savez_compressed(tmp, mu=pairs.mu, x0=pairs.x0, frame_ids=np.array(pairs.frame_ids))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, mu=pairs.mu, x0=pairs.x0, frame_ids=np.array(pairs.frame_ids))
     return pairs

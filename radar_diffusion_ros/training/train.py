@@ -23,6 +23,7 @@ import torch.distributed as dist
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
+from radar_diffusion_ros.io_utils import atomic_path
 
 __all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]
 
@@ -83,9 +84,8 @@ def _setup_distributed() -> None:
 
 
 def _atomic_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
 
 
 def _load_pairs(roots: tuple[str, ...], cfg: Config, split: str | None) -> BEVPairs:
@@ -143,10 +143,11 @@ def plot_log(log_path: Path, png_path: Path) -> None:
     ax2.set_xlabel("iteration")
     ax2.set_ylabel("occupied output / occupied LiDAR")
     fig.tight_layout()
-    tmp = png_path.with_name(f".{png_path.name}.tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, png_path)
+    try:
+        with atomic_path(png_path) as tmp:
+            fig.savefig(tmp, dpi=90)
+    finally:
+        plt.close(fig)
 
 
 def train(

@@ -13,7 +13,6 @@ when complete, so an interrupted run never leaves a dataset that looks valid.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from radar_diffusion_ros.errors import DatasetError
+from radar_diffusion_ros.io_utils import replace_into
 
 __all__ = ["VodWriter", "calib_text", "pose_text", "split_frames"]
 
@@ -137,10 +137,4 @@ class VodWriter:
         if exc_type is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return
-        old = None
-        if self.out_dir.exists():
-            old = self.out_dir.with_name(f"{self.out_dir.name}.old-{os.getpid()}")
-            os.replace(self.out_dir, old)
-        os.replace(self.tmp, self.out_dir)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        replace_into(self.tmp, self.out_dir)
