@@ -9,11 +9,12 @@ import pytest
 from rosbags.rosbag2 import Reader, Writer
 
 from radar_diffusion_ros.bags.enhance_bag import ENHANCED_TOPIC, enhance_bag
-from radar_diffusion_ros.bags.reader import RadarReplay, ReplayOptions, typestore
+from radar_diffusion_ros.bags.reader import RadarReplay, typestore
 from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.datasets.vod import VoDDataset
 from radar_diffusion_ros.enhancer import Enhancer
+from radar_diffusion_ros.ingest import NodeConfig
 
 INPUT_TOPICS = {"/radar/points", "/lidar/points", "/odom", "/tf_static"}
 
@@ -176,7 +177,7 @@ def test_replay_follows_the_node_buffer() -> None:
     from radar_diffusion_ros.ros.node import PARAMETERS
     from radar_diffusion_ros.ros.pointcloud2 import make_cloud
 
-    o = ReplayOptions()
+    o = NodeConfig()
     node_defaults = {k: PARAMETERS[k][0] for k in ("num_frames", "odom_tolerance",
                      "max_frame_age", "max_points", "use_odometry")}  # fmt: skip
     assert node_defaults == {k: getattr(o, k) for k in node_defaults}

@@ -22,7 +22,6 @@ from radar_diffusion_ros.bags.reader import (
     TF_TYPE,
     FrameInfo,
     RadarReplay,
-    ReplayOptions,
     cloud_points,
     deserialize,
     iter_messages,
@@ -34,6 +33,7 @@ from radar_diffusion_ros.bags.reader import (
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.datasets.base import Frame
 from radar_diffusion_ros.errors import DatasetError
+from radar_diffusion_ros.ingest import NodeConfig
 
 __all__ = ["BagDataset", "frame_name"]
 
@@ -62,14 +62,14 @@ class BagDataset:
         lidar_topic: str | None = "/lidar/points",
         odom_topic: str | None = "/odom",
         enhanced_topic: str | None = None,
-        options: ReplayOptions | None = None,
+        options: NodeConfig | None = None,
         lidar_tolerance: float = 0.05,
         progress: bool = False,
     ) -> None:
         from tqdm import tqdm
 
         self.path = Path(bag)
-        self.options = options or ReplayOptions(use_odometry=odom_topic is not None)
+        self.options = options or NodeConfig(use_odometry=odom_topic is not None)
         self._ts = typestore()
         self._reader = open_bag(self.path)
         try:

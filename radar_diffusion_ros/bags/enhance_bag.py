@@ -22,7 +22,6 @@ from radar_diffusion_ros.bags.reader import (
     CLOUD_TYPE,
     ODOM_TYPE,
     RadarReplay,
-    ReplayOptions,
     deserialize,
     iter_messages,
     open_bag,
@@ -33,6 +32,7 @@ from radar_diffusion_ros.bags.vod2bag import _cloud, _header
 from radar_diffusion_ros.bags.writing import AtomicBag
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.ingest import NodeConfig
 
 __all__ = ["ENHANCED_TOPIC", "EnhanceBagSummary", "enhance_bag", "enhanced_message"]
 
@@ -78,7 +78,7 @@ def enhance_bag(
     odom_topic: str | None = "/odom",
     enhanced_topic: str = ENHANCED_TOPIC,
     storage: str = "mcap",
-    options: ReplayOptions | None = None,
+    options: NodeConfig | None = None,
     warmup_runs: int = 2,
     progress: bool = False,
 ) -> EnhanceBagSummary:
@@ -94,7 +94,7 @@ def enhance_bag(
     bag = Path(bag)
     target = AtomicBag(out, storage)
     out = target.out
-    options = options or ReplayOptions(
+    options = options or NodeConfig(
         num_frames=int(enhancer.num_frames), use_odometry=odom_topic is not None
     )
     ts = typestore()

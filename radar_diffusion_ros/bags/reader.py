@@ -1,9 +1,9 @@
 """Reading rosbag2 files for the offline tools, and the node's input side replayed on a bag.
 
-``RadarReplay`` does what ``EnhancerNode._on_radar``, ``_on_odom`` and the worker's
-``FrameBuffer.take`` do, with the same functions (``read_points``, ``pose_to_matrix``,
-``stamp_to_sec``) and the same FrameBuffer, but on the bag's clock instead of wall time, so
-``enhance-bag`` and ``evaluate --bag`` aggregate exactly the frames and poses the node would:
+``RadarReplay`` feeds each message to the same ``ingest.Ingest`` the node's callbacks call
+(parsing, checks, skip reasons, extrinsic, FrameBuffer), and takes batches as the node's
+worker does, but on the bag's clock instead of wall time, so ``enhance-bag`` and
+``evaluate --bag`` aggregate exactly the frames and poses the node would:
 
 - a radar message's "arrival" is its bag receive time; it is taken as soon as odometry covers
   its stamp (or at once when it already does), as the node's worker does when notified;
@@ -19,7 +19,6 @@ needs the ROS 2 Jazzy Python messages (the ``ros`` extra or an apt install).
 from __future__ import annotations
 
 import math
-from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,12 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from radar_diffusion_ros.core.frame_buffer import Batch, FrameBuffer
-from radar_diffusion_ros.core.geometry import invert, pose_from_xyzrpy
+from radar_diffusion_ros.core.frame_buffer import Batch
+from radar_diffusion_ros.core.geometry import invert
 from radar_diffusion_ros.errors import DatasetError, InputError
 
 try:
-    from radar_diffusion_ros.ros.messages import MessageError, pose_to_matrix, stamp_to_sec
+    from radar_diffusion_ros.ingest import Ingest, NodeConfig
+    from radar_diffusion_ros.ros.messages import pose_to_matrix
     from radar_diffusion_ros.ros.pointcloud2 import read_points
 except ImportError as exc:  # pragma: no cover - depends on the installation
     raise InputError(
@@ -163,19 +163,8 @@ def static_transform(
     raise DatasetError(f"{path}: /tf_static has no transform between {target!r} and {source!r}")
 
 
-@dataclass(frozen=True)
-class ReplayOptions:
-    """The node parameters that shape what it aggregates; defaults are the node's."""
-
-    num_frames: int = 5
-    odom_tolerance: float = 0.1
-    max_frame_age: float = 1.0
-    use_odometry: bool = True
-    max_points: int = 200000
-    radar_frame: str = ""
-    odom_frame: str = ""
-    base_frame: str = ""
-    radar_to_base: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+# The former name of ingest.NodeConfig (commands/evaluate.py still imports it from here).
+ReplayOptions = NodeConfig
 
 
 @dataclass(frozen=True)
@@ -200,24 +189,23 @@ class RadarReplay:
     returns the ``(ready time ns, Batch)`` pairs that became ready, oldest first.
     """
 
-    def __init__(self, options: ReplayOptions | None = None) -> None:
-        self.options = o = options or ReplayOptions()
-        if len(o.radar_to_base) != 6 or not all(math.isfinite(v) for v in o.radar_to_base):
-            raise InputError(f"radar_to_base must be 6 finite numbers, got {o.radar_to_base}")
-        self._T_base_radar = pose_from_xyzrpy(*[float(v) for v in o.radar_to_base])
-        self.buffer = FrameBuffer(
-            num_frames=o.num_frames,
-            odom_tolerance=o.odom_tolerance,
-            max_age=o.max_frame_age,
-            use_odometry=o.use_odometry,
-        )
-        self._tol_ns = round(o.odom_tolerance * 1e9)
+    def __init__(self, options: NodeConfig | None = None) -> None:
+        self.ingest = Ingest(options)
+        self.options = self.ingest.config
+        self.buffer = self.ingest.buffer
+        self.skipped = self.ingest.skipped  # radar messages, by the node's reasons
+        self.odom_skipped = self.ingest.odom_skipped
+        self._tol_ns = round(self.options.odom_tolerance * 1e9)
         self._t0: int | None = None
         self._arrival_ns = 0  # receive time of the pending (newest) frame
-        self.accepted = 0
-        self.skipped: Counter[str] = Counter()  # radar messages, by the node's reasons
-        self.odom_skipped: Counter[str] = Counter()
-        self.nonfinite_points = 0
+
+    @property
+    def accepted(self) -> int:
+        return self.ingest.accepted
+
+    @property
+    def nonfinite_points(self) -> int:
+        return self.ingest.nonfinite_points
 
     def _clock(self, t_ns: int) -> float:
         """Seconds since the first message: the buffer's ``arrival`` clock (small numbers,
@@ -247,60 +235,18 @@ class RadarReplay:
         return []
 
     def radar(self, t_ns: int, msg: Any) -> list[tuple[int, Batch]]:
-        """A radar PointCloud2 received at ``t_ns`` (``EnhancerNode._on_radar``)."""
-        arrival = self._clock(t_ns)
-        try:
-            pts = read_points(msg, drop_invalid=False, max_points=self.options.max_points)
-        except MessageError as exc:
-            self.skipped[exc.reason] += 1
+        """A radar PointCloud2 received at ``t_ns`` (what the node's radar callback does)."""
+        stamp = msg.header.stamp
+        info = FrameInfo(self.accepted, int(stamp.sec), int(stamp.nanosec), int(t_ns))
+        if not self.ingest.radar(msg, self._clock(t_ns), info).accepted:
             return []
-        except Exception:  # the node never lets a malformed cloud stop it either
-            self.skipped["unreadable"] += 1
-            return []
-        finite = np.isfinite(pts).all(axis=1)
-        if not finite.all():
-            self.nonfinite_points += int((~finite).sum())
-            pts = pts[finite]
-        if pts.shape[0] == 0:
-            self.skipped["empty"] += 1
-            return []
-        stamp = stamp_to_sec(msg.header.stamp)
-        frame_id = self.options.radar_frame or msg.header.frame_id
-        info = FrameInfo(
-            self.accepted, int(msg.header.stamp.sec), int(msg.header.stamp.nanosec), int(t_ns)
-        )
-        try:
-            self.buffer.add_radar(stamp, pts, arrival, frame_id, info)
-        except InputError:
-            self.skipped["repeated_stamp"] += 1
-            return []
-        self.accepted += 1
         self._arrival_ns = int(t_ns)
         return self._ready(t_ns)
 
     def odometry(self, t_ns: int, msg: Any) -> list[tuple[int, Batch]]:
-        """A nav_msgs/Odometry received at ``t_ns`` (``EnhancerNode._on_odom``)."""
+        """A nav_msgs/Odometry received at ``t_ns`` (the node's odometry callback)."""
         self._clock(t_ns)
-        o = self.options
-        if not o.use_odometry:
-            return []
-        if o.odom_frame and msg.header.frame_id != o.odom_frame:
-            self.odom_skipped["wrong_frame"] += 1
-            return []
-        if o.base_frame and msg.child_frame_id != o.base_frame:
-            self.odom_skipped["wrong_child_frame"] += 1
-            return []
-        try:
-            T_odom_base = pose_to_matrix(msg.pose.pose)
-        except MessageError as exc:
-            self.odom_skipped[exc.reason] += 1
-            return []
-        try:
-            self.buffer.add_odometry(
-                stamp_to_sec(msg.header.stamp), T_odom_base @ self._T_base_radar
-            )
-        except InputError:
-            self.odom_skipped["invalid"] += 1
+        if not self.ingest.odometry(msg).accepted:
             return []
         return self._ready(t_ns)
 

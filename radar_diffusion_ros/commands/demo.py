@@ -89,7 +89,6 @@ def run(args: argparse.Namespace) -> int:
         with_topics,
     )
     from radar_diffusion_ros.bags.play import require_rclpy
-    from radar_diffusion_ros.bags.reader import ReplayOptions
     from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
     from radar_diffusion_ros.core.bev import rasterise
     from radar_diffusion_ros.datasets.simulator import simulate
@@ -103,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
         write_csv,
     )
     from radar_diffusion_ros.export import load_model
+    from radar_diffusion_ros.ingest import NodeConfig
     from radar_diffusion_ros.io_utils import atomic_write_text
     from radar_diffusion_ros.pipeline import lidar_bev, lidar_reference, radar_bev
     from radar_diffusion_ros.pipeline import radar_input_points as radar_points
@@ -165,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
 
         print("[4/5] evaluating the node's clouds against ground-removed LiDAR")
         t = time.monotonic()
-        options = ReplayOptions(num_frames=cfg.bev.num_frames)
+        options = NodeConfig(num_frames=cfg.bev.num_frames)
         label = f"enhanced (node, {diag.get('sampling_steps', '?')} steps)"
         with BagDataset(
             scored, enhanced_topic=ENHANCED_TOPIC, options=options, progress=True

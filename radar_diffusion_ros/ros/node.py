@@ -20,97 +20,23 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image, PointCloud2
 
-from radar_diffusion_ros.core.frame_buffer import Batch, FrameBuffer
-from radar_diffusion_ros.core.geometry import pose_from_xyzrpy
+from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import ConfigError, InputError, RadarDiffusionError
-from radar_diffusion_ros.ros.messages import MessageError, make_mono8, pose_to_matrix, stamp_to_sec
-from radar_diffusion_ros.ros.pointcloud2 import make_cloud, read_points
+from radar_diffusion_ros.ingest import Ingest, IngestResult, NodeConfig
+from radar_diffusion_ros.ros.messages import make_mono8
+from radar_diffusion_ros.ros.parameters import PARAMETERS, RUNTIME_PARAMETERS, describe, make_qos
+from radar_diffusion_ros.ros.pointcloud2 import make_cloud
 
 __all__ = ["NODE_NAME", "PARAMETERS", "EnhancerNode", "main", "make_qos"]
 
 NODE_NAME = "radar_enhancer"
-QOS_CHOICES = ("sensor_data", "best_effort", "reliable")
-# Parameters applied while running; every other parameter is read-only after start-up.
-RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold")
-
-
-def make_qos(name: str, depth: int) -> QoSProfile:
-    """QoS profile by name, keep-last ``depth``, volatile: ``sensor_data`` and ``best_effort``
-    (best effort: matches any publisher, never blocks) or ``reliable``."""
-    if name not in QOS_CHOICES:
-        raise ConfigError(f"QoS {name!r} is not one of {', '.join(QOS_CHOICES)}")
-    if depth < 1:
-        raise ConfigError(f"QoS depth must be >= 1, got {depth}")
-    reliability = (
-        ReliabilityPolicy.RELIABLE if name == "reliable" else ReliabilityPolicy.BEST_EFFORT
-    )
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=reliability,
-        durability=DurabilityPolicy.VOLATILE,
-    )
-
-
-def _describe(text: str, read_only: bool = True, **ranges: Any) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=read_only, **ranges)
-
-
-# name -> (default, description, read_only, extra descriptor fields)
-PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
-    "model_path": ("", "exported model (.ts); empty: the shipped model", True, {}),
-    "device": ("auto", "auto, cpu or cuda", True, {}),
-    "sampling_steps": (
-        0,
-        "reverse-SDE steps, 1..T of the model; 0: the model's default",
-        False,
-        {"integer_range": [IntegerRange(from_value=0, to_value=100000, step=1)]},
-    ),
-    "seed": (0, "sampling noise seed (same input + seed -> same output)", False, {}),
-    "threshold": (
-        0.0,
-        "output grey level (1..255) at or above which a pixel becomes a point; 0: model's",
-        False,
-        {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=255.0)]},
-    ),
-    "num_frames": (5, "radar frames aggregated into one BEV (pose-aligned)", True, {}),
-    "radar_frame": ("", "frame_id of the output; empty: the input cloud's frame_id", True, {}),
-    "odom_frame": ("", "expected odometry header.frame_id; empty: accept any", True, {}),
-    "base_frame": ("", "expected odometry child_frame_id; empty: accept any", True, {}),
-    "radar_to_base": (
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        "radar pose in the base frame (T_base_radar): x y z [m] roll pitch yaw [rad]",
-        True,
-        {},
-    ),
-    "use_odometry": (True, "align frames with odometry; false: assume a static radar", True, {}),
-    "odom_tolerance": (0.1, "seconds to wait for / extrapolate odometry", True, {}),
-    "max_frame_age": (1.0, "frames older than this (s) before the newest are not used", True, {}),
-    "max_points": (200000, "radar clouds with more points are skipped", True, {}),
-    "torch_threads": (0, "torch intra-op threads; 0: torch's default", True, {}),
-    "radar_qos": ("sensor_data", "radar subscription QoS: " + ", ".join(QOS_CHOICES), True, {}),
-    "radar_qos_depth": (5, "radar subscription queue depth", True, {}),
-    "odom_qos": ("sensor_data", "odometry subscription QoS", True, {}),
-    "odom_qos_depth": (50, "odometry subscription queue depth", True, {}),
-    "output_qos": ("reliable", "enhanced cloud / debug image publisher QoS", True, {}),
-    "output_qos_depth": (5, "publisher queue depth", True, {}),
-    "publish_bev": (False, "also publish radar/enhanced_bev (mono8, input | output)", True, {}),
-    "diagnostics_period": (1.0, "seconds between /diagnostics messages", True, {}),
-    "warmup_runs": (2, "inferences on a synthetic frame at start-up (JIT warm-up)", True, {}),
-}
 
 
 class _Stats:
@@ -119,8 +45,7 @@ class _Stats:
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.counts: collections.Counter[str] = collections.Counter()
-        self.skipped: collections.Counter[str] = collections.Counter()  # radar, by reason
-        self.odom_skipped: collections.Counter[str] = collections.Counter()
+        self.skipped: collections.Counter[str] = collections.Counter()  # enhancer rejections
         self.latencies: collections.deque[float] = collections.deque(maxlen=200)
         self.timings: dict[str, float] = {}
         self.last_steps = 0
@@ -138,18 +63,16 @@ class EnhancerNode(Node):
     def __init__(self, enhancer: Any | None = None, **node_kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
         for name, (default, text, read_only, extra) in PARAMETERS.items():
-            self.declare_parameter(name, default, _describe(text, read_only, **extra))
+            self.declare_parameter(name, default, describe(text, read_only, **extra))
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
         self._params = p
 
-        self._T_base_radar = self._extrinsic(p["radar_to_base"])
-        for key in ("odom_tolerance", "max_frame_age", "diagnostics_period"):
-            if not (math.isfinite(p[key]) and p[key] >= 0):
-                raise ConfigError(f"parameter {key} must be a finite number >= 0, got {p[key]}")
-        if p["diagnostics_period"] <= 0 or p["max_frame_age"] <= 0:
-            raise ConfigError("parameters diagnostics_period and max_frame_age must be > 0")
-        if p["max_points"] < 1:
-            raise ConfigError(f"parameter max_points must be >= 1, got {p['max_points']}")
+        node_cfg = NodeConfig.from_parameters(p)
+        period = p["diagnostics_period"]
+        if not (math.isfinite(period) and period > 0):
+            raise ConfigError(
+                f"parameter diagnostics_period must be a finite number > 0, got {period}"
+            )
         radar_qos = make_qos(p["radar_qos"], p["radar_qos_depth"])
         odom_qos = make_qos(p["odom_qos"], p["odom_qos_depth"])
         out_qos = make_qos(p["output_qos"], p["output_qos_depth"])
@@ -168,20 +91,14 @@ class EnhancerNode(Node):
         self._apply_initial(p)
         self._enh.warm_up(int(p["warmup_runs"]))
         model_frames = int(self._enh.config.bev.num_frames)
-        if p["num_frames"] < 1:
-            raise ConfigError(f"parameter num_frames must be >= 1, got {p['num_frames']}")
         if p["num_frames"] != model_frames:
             self.get_logger().warning(
                 f"num_frames {p['num_frames']} differs from the model's {model_frames}"
             )
 
-        self._buffer = FrameBuffer(
-            num_frames=p["num_frames"],
-            odom_tolerance=p["odom_tolerance"],
-            max_age=p["max_frame_age"],
-            use_odometry=p["use_odometry"],
-        )
         self._cond = threading.Condition()
+        self._ingest = Ingest(node_cfg, lock=self._cond)
+        self._buffer = self._ingest.buffer
         self._stats = _Stats()
         self._stop = threading.Event()
 
@@ -216,16 +133,6 @@ class EnhancerNode(Node):
         )
 
     # --- set-up -----------------------------------------------------------------------
-
-    @staticmethod
-    def _extrinsic(values: Any) -> np.ndarray:
-        vals = [float(v) for v in values]
-        if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
-            raise ConfigError(
-                f"parameter radar_to_base must be 6 finite numbers (x y z roll pitch yaw), "
-                f"got {list(values)}"
-            )
-        return pose_from_xyzrpy(*vals)
 
     def _load(self, p: dict[str, Any]) -> Any:
         from radar_diffusion_ros.enhancer import Enhancer, default_model_path
@@ -281,74 +188,27 @@ class EnhancerNode(Node):
             counter[reason] += 1
         self.get_logger().warning(f"skipped: {message}", throttle_duration_sec=5.0)
 
-    def _on_radar(self, msg: PointCloud2) -> None:
-        arrival = time.monotonic()
-        self._stats.add("radar_in")
-        try:
-            pts = read_points(msg, drop_invalid=False, max_points=self._params["max_points"])
-        except MessageError as exc:
-            self._skip(self._stats.skipped, exc.reason, f"radar cloud: {exc}")
+    def _report(self, result: IngestResult, what: str, stamp: Any) -> None:
+        """Log what ``Ingest`` did with a message (it counted it already) and wake the
+        worker when the buffer changed."""
+        if not result.accepted:
+            if result.reason:
+                self.get_logger().warning(f"skipped: {result.message}", throttle_duration_sec=5.0)
             return
-        except Exception as exc:  # never let a malformed message stop the node
-            self._skip(self._stats.skipped, "unreadable", f"radar cloud: {exc!r}")
-            return
-        finite = np.isfinite(pts).all(axis=1)
-        if not finite.all():
-            self._stats.add("nonfinite_points", int((~finite).sum()))
-            pts = pts[finite]
-        if pts.shape[0] == 0:
-            self._skip(self._stats.skipped, "empty", "radar cloud has no finite points")
-            return
-        stamp = stamp_to_sec(msg.header.stamp)
-        frame_id = self._params["radar_frame"] or msg.header.frame_id
         with self._cond:
-            try:
-                reset = self._buffer.add_radar(stamp, pts, arrival, frame_id, msg.header)
-            except InputError as exc:
-                self._skip(self._stats.skipped, "repeated_stamp", f"radar cloud: {exc}")
-                return
             self._cond.notify()
-        if reset:
+        if result.reset:
             self.get_logger().warning(
-                f"radar time went backwards (stamp {stamp:.3f}): frame buffer reset",
+                f"{what} time went backwards (stamp {stamp.sec}.{stamp.nanosec:09d}): "
+                "frame buffer reset",
                 throttle_duration_sec=5.0,
             )
 
+    def _on_radar(self, msg: PointCloud2) -> None:
+        self._report(self._ingest.radar(msg, time.monotonic()), "radar", msg.header.stamp)
+
     def _on_odom(self, msg: Odometry) -> None:
-        self._stats.add("odom_in")
-        p = self._params
-        if p["odom_frame"] and msg.header.frame_id != p["odom_frame"]:
-            self._skip(
-                self._stats.odom_skipped,
-                "wrong_frame",
-                f"odometry frame_id {msg.header.frame_id!r}, expected {p['odom_frame']!r}",
-            )
-            return
-        if p["base_frame"] and msg.child_frame_id != p["base_frame"]:
-            self._skip(
-                self._stats.odom_skipped,
-                "wrong_child_frame",
-                f"odometry child_frame_id {msg.child_frame_id!r}, expected {p['base_frame']!r}",
-            )
-            return
-        try:
-            T_odom_base = pose_to_matrix(msg.pose.pose)
-        except MessageError as exc:
-            self._skip(self._stats.odom_skipped, exc.reason, str(exc))
-            return
-        stamp = stamp_to_sec(msg.header.stamp)
-        with self._cond:
-            try:
-                reset = self._buffer.add_odometry(stamp, T_odom_base @ self._T_base_radar)
-            except InputError as exc:
-                self._skip(self._stats.odom_skipped, "invalid", f"odometry: {exc}")
-                return
-            self._cond.notify()
-        if reset:
-            self.get_logger().warning(
-                f"odometry time went backwards (stamp {stamp:.3f}): buffer reset",
-                throttle_duration_sec=5.0,
-            )
+        self._report(self._ingest.odometry(msg), "odometry", msg.header.stamp)
 
     # --- worker thread -------------------------------------------------------------------
 
@@ -416,17 +276,18 @@ class EnhancerNode(Node):
 
     def diagnostics_snapshot(self) -> dict[str, Any]:
         """Counters and figures reported on /diagnostics (also handy for tests)."""
-        s = self._stats
-        with s.lock:
+        s, ing = self._stats, self._ingest
+        with s.lock, self._cond:
             lat = sorted(s.latencies)
+            skipped = ing.skipped + s.skipped  # input checks + the enhancer's rejections
             snap: dict[str, Any] = {
-                "frames_in": s.counts["radar_in"],
+                "frames_in": ing.radar_in,
                 "frames_out": s.counts["out"],
                 "frames_dropped": self._buffer.superseded,
-                "frames_skipped": sum(s.skipped.values()),
-                "odom_in": s.counts["odom_in"],
-                "odom_skipped": sum(s.odom_skipped.values()),
-                "nonfinite_points_dropped": s.counts["nonfinite_points"],
+                "frames_skipped": sum(skipped.values()),
+                "odom_in": ing.odom_in,
+                "odom_skipped": sum(ing.odom_skipped.values()),
+                "nonfinite_points_dropped": ing.nonfinite_points,
                 "frames_without_odometry": s.counts["newest_without_pose"],
                 "older_frames_without_pose": s.counts["older_without_pose"],
                 "inference_errors": s.counts["inference_errors"],
@@ -438,8 +299,8 @@ class EnhancerNode(Node):
                 "latency_ms_median": 1e3 * lat[len(lat) // 2] if lat else float("nan"),
                 "latency_ms_max": 1e3 * lat[-1] if lat else float("nan"),
             }
-            snap.update({f"skipped.{k}": v for k, v in sorted(s.skipped.items())})
-            snap.update({f"odom_skipped.{k}": v for k, v in sorted(s.odom_skipped.items())})
+            snap.update({f"skipped.{k}": v for k, v in sorted(skipped.items())})
+            snap.update({f"odom_skipped.{k}": v for k, v in sorted(ing.odom_skipped.items())})
             snap.update({f"stage_ms.{k}": 1e3 * v for k, v in sorted(s.timings.items())})
         return snap
 

@@ -1,0 +1,99 @@
+"""The ``radar_enhancer`` node's ROS parameters and QoS profiles (declared by ``ros.node``).
+
+The input-side parameters take their defaults from ``ingest.NodeConfig``, the typed config
+that ``enhance-bag`` uses too, so the two cannot drift apart; ``config/enhancer.yaml``
+mirrors this table (a test checks it).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from radar_diffusion_ros.errors import ConfigError
+from radar_diffusion_ros.ingest import NodeConfig
+
+__all__ = ["PARAMETERS", "QOS_CHOICES", "RUNTIME_PARAMETERS", "describe", "make_qos"]
+
+QOS_CHOICES = ("sensor_data", "best_effort", "reliable")
+# Parameters applied while running; every other parameter is read-only after start-up.
+RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold")
+
+
+def make_qos(name: str, depth: int) -> QoSProfile:
+    """QoS profile by name, keep-last ``depth``, volatile: ``sensor_data`` and ``best_effort``
+    (best effort: matches any publisher, never blocks) or ``reliable``."""
+    if name not in QOS_CHOICES:
+        raise ConfigError(f"QoS {name!r} is not one of {', '.join(QOS_CHOICES)}")
+    if depth < 1:
+        raise ConfigError(f"QoS depth must be >= 1, got {depth}")
+    reliability = (
+        ReliabilityPolicy.RELIABLE if name == "reliable" else ReliabilityPolicy.BEST_EFFORT
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=reliability,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def describe(text: str, read_only: bool = True, **ranges: Any) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, read_only=read_only, **ranges)
+
+
+def _input(name: str, text: str) -> tuple[Any, str, bool, dict[str, Any]]:
+    """A read-only input-side parameter; its default is NodeConfig's (one definition)."""
+    return getattr(NodeConfig(), name), text, True, {}
+
+
+# name -> (default, description, read_only, extra descriptor fields)
+PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
+    "model_path": ("", "exported model (.ts); empty: the shipped model", True, {}),
+    "device": ("auto", "auto, cpu or cuda", True, {}),
+    "sampling_steps": (
+        0,
+        "reverse-SDE steps, 1..T of the model; 0: the model's default",
+        False,
+        {"integer_range": [IntegerRange(from_value=0, to_value=100000, step=1)]},
+    ),
+    "seed": (0, "sampling noise seed (same input + seed -> same output)", False, {}),
+    "threshold": (
+        0.0,
+        "output grey level (1..255) at or above which a pixel becomes a point; 0: model's",
+        False,
+        {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=255.0)]},
+    ),
+    "num_frames": _input("num_frames", "radar frames aggregated into one BEV (pose-aligned)"),
+    "radar_frame": _input(
+        "radar_frame", "frame_id of the output; empty: the input cloud's frame_id"
+    ),
+    "odom_frame": _input("odom_frame", "expected odometry header.frame_id; empty: accept any"),
+    "base_frame": _input("base_frame", "expected odometry child_frame_id; empty: accept any"),
+    "radar_to_base": (
+        list(NodeConfig().radar_to_base),
+        "radar pose in the base frame (T_base_radar): x y z [m] roll pitch yaw [rad]",
+        True,
+        {},
+    ),
+    "use_odometry": _input(
+        "use_odometry", "align frames with odometry; false: assume a static radar"
+    ),
+    "odom_tolerance": _input("odom_tolerance", "seconds to wait for / extrapolate odometry"),
+    "max_frame_age": _input(
+        "max_frame_age", "frames older than this (s) before the newest are not used"
+    ),
+    "max_points": _input("max_points", "radar clouds with more points are skipped"),
+    "torch_threads": (0, "torch intra-op threads; 0: torch's default", True, {}),
+    "radar_qos": ("sensor_data", "radar subscription QoS: " + ", ".join(QOS_CHOICES), True, {}),
+    "radar_qos_depth": (5, "radar subscription queue depth", True, {}),
+    "odom_qos": ("sensor_data", "odometry subscription QoS", True, {}),
+    "odom_qos_depth": (50, "odometry subscription queue depth", True, {}),
+    "output_qos": ("reliable", "enhanced cloud / debug image publisher QoS", True, {}),
+    "output_qos_depth": (5, "publisher queue depth", True, {}),
+    "publish_bev": (False, "also publish radar/enhanced_bev (mono8, input | output)", True, {}),
+    "diagnostics_period": (1.0, "seconds between /diagnostics messages", True, {}),
+    "warmup_runs": (2, "inferences on a synthetic frame at start-up (JIT warm-up)", True, {}),
+}
