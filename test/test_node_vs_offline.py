@@ -55,8 +55,10 @@ def test_node_and_enhance_bag_give_the_same_clouds(bag: Path, tmp_path: Path) ->
     import torch
 
     from radar_diffusion_ros.bags.enhance_bag import enhance_bag
-    from radar_diffusion_ros.bags.live import ENHANCED_TOPIC, enhance_live, last_diagnostics
+    from radar_diffusion_ros.bags.reader import last_diagnostics
     from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.ros.live import enhance_live
+    from radar_diffusion_ros.topics import ENHANCED_TOPIC
 
     assert torch.get_num_threads() == 1
     live = enhance_live(

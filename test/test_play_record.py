@@ -156,8 +156,8 @@ def test_sigint_mid_stream_leaves_a_valid_bag(bag: Path, tmp_path: Path) -> None
 def test_in_process_timing_loop_and_qos(bag: Path) -> None:
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    from radar_diffusion_ros.bags.play import BagPlayer, playback_qos, ros_node
-    from radar_diffusion_ros.bags.record import subscription_qos
+    from radar_diffusion_ros.ros.play import BagPlayer, playback_qos, ros_node
+    from radar_diffusion_ros.ros.record import subscription_qos
 
     os.environ["ROS_DOMAIN_ID"] = DOMAIN  # read by rclpy.init in ros_node
     with ros_node("test_player") as node:

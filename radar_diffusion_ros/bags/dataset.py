@@ -17,9 +17,6 @@ from typing import Any
 import numpy as np
 
 from radar_diffusion_ros.bags.reader import (
-    CLOUD_TYPE,
-    ODOM_TYPE,
-    TF_TYPE,
     FrameInfo,
     RadarReplay,
     cloud_points,
@@ -34,11 +31,19 @@ from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.datasets.base import Frame
 from radar_diffusion_ros.errors import DatasetError
 from radar_diffusion_ros.ingest import NodeConfig
+from radar_diffusion_ros.topics import (
+    CLOUD_TYPE,
+    ENHANCED_FIELDS,
+    LIDAR_FIELDS,
+    LIDAR_TOPIC,
+    ODOM_TOPIC,
+    ODOM_TYPE,
+    RADAR_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TYPE,
+)
 
 __all__ = ["BagDataset", "frame_name"]
-
-LIDAR_FIELDS = ("x", "y", "z", "reflectance")
-ENHANCED_FIELDS = ("x", "y", "z", "value")
 
 
 def frame_name(sec: int, nanosec: int) -> str:
@@ -58,10 +63,11 @@ class BagDataset:
     def __init__(
         self,
         bag: str | Path,
-        radar_topic: str = "/radar/points",
-        lidar_topic: str | None = "/lidar/points",
-        odom_topic: str | None = "/odom",
+        radar_topic: str = RADAR_TOPIC,
+        lidar_topic: str | None = LIDAR_TOPIC,
+        odom_topic: str | None = ODOM_TOPIC,
         enhanced_topic: str | None = None,
+        enhanced_bag: str | Path | None = None,
         options: NodeConfig | None = None,
         lidar_tolerance: float = 0.05,
         progress: bool = False,
@@ -77,10 +83,11 @@ class BagDataset:
             radar = topic_connections(r, radar_topic, CLOUD_TYPE, path)
             odom = topic_connections(r, odom_topic, ODOM_TYPE, path) if odom_topic else []
             lidar = topic_connections(r, lidar_topic, CLOUD_TYPE, path) if lidar_topic else []
+            own_enhanced = enhanced_topic and enhanced_bag is None
             enhanced = (
-                topic_connections(r, enhanced_topic, CLOUD_TYPE, path) if enhanced_topic else []
+                topic_connections(r, enhanced_topic, CLOUD_TYPE, path) if own_enhanced else []
             )
-            tf = [c for c in r.connections if c.topic == "/tf_static" and c.msgtype == TF_TYPE]
+            tf = [c for c in r.connections if c.topic == TF_STATIC_TOPIC and c.msgtype == TF_TYPE]
             kind = {
                 c.id: k
                 for k, cs in (
@@ -131,14 +138,15 @@ class BagDataset:
                     s = msg.header.stamp
                     lidar_index.append((s.sec * 10**9 + s.nanosec, t, conn, msg.header.frame_id))
                 elif k == "enhanced":
-                    s = msg.header.stamp
-                    self._enhanced[s.sec * 10**9 + s.nanosec] = cloud_points(msg, ENHANCED_FIELDS)
+                    self._add_enhanced(msg)
                 else:
                     tf_msgs.append(msg)
             take(replay.finish())
             bar.close()
             if not self._infos:
                 raise DatasetError(f"{path}: no usable radar frame on {radar_topic}")
+            if enhanced_topic and enhanced_bag is not None:
+                self._read_enhanced(Path(enhanced_bag), enhanced_topic)
             self._match_lidar(lidar_index, tf_msgs, lidar_tolerance)
             breaks = [k > 0 and k - 1 not in self._history.get(k, []) for k in range(len(self))]
             self._sequences = np.cumsum(breaks, dtype=np.int64)
@@ -147,6 +155,20 @@ class BagDataset:
             raise
 
     # -- construction ---------------------------------------------------------------------
+
+    def _add_enhanced(self, msg: Any) -> None:
+        s = msg.header.stamp
+        self._enhanced[s.sec * 10**9 + s.nanosec] = cloud_points(msg, ENHANCED_FIELDS)
+
+    def _read_enhanced(self, bag: Path, topic: str) -> None:
+        """The clouds of ``topic`` in another bag (a recording of the node), by stamp."""
+        reader = open_bag(bag)
+        try:
+            conns = topic_connections(reader, topic, CLOUD_TYPE, bag)
+            for conn, t, raw in iter_messages(reader, conns, bag):
+                self._add_enhanced(deserialize(self._ts, raw, conn, t, bag))
+        finally:
+            reader.close()
 
     def _add_frame(self, frame: Any) -> None:
         info: FrameInfo = frame.token

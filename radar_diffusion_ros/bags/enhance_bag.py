@@ -18,9 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from radar_diffusion_ros.bags.messages import cloud_message, header_message
 from radar_diffusion_ros.bags.reader import (
-    CLOUD_TYPE,
-    ODOM_TYPE,
     RadarReplay,
     deserialize,
     iter_messages,
@@ -28,16 +27,20 @@ from radar_diffusion_ros.bags.reader import (
     topic_connections,
     typestore,
 )
-from radar_diffusion_ros.bags.vod2bag import _cloud, _header
-from radar_diffusion_ros.bags.writing import AtomicBag
+from radar_diffusion_ros.bags.writing import AtomicBag, copy_connection
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import DatasetError, InputError
 from radar_diffusion_ros.ingest import NodeConfig
+from radar_diffusion_ros.topics import (
+    CLOUD_TYPE,
+    ENHANCED_FIELDS,
+    ENHANCED_TOPIC,
+    ODOM_TOPIC,
+    ODOM_TYPE,
+    RADAR_TOPIC,
+)
 
 __all__ = ["ENHANCED_TOPIC", "EnhanceBagSummary", "enhance_bag", "enhanced_message"]
-
-ENHANCED_TOPIC = "/radar/enhanced_points"
-ENHANCED_FIELDS = ("x", "y", "z", "value")  # ros.pointcloud2.make_cloud's default
 
 
 @dataclass
@@ -66,16 +69,17 @@ def enhanced_message(ts: Any, points: np.ndarray, batch: Batch) -> bytes:
     frame id the node uses. Serialised by rosbags, which zeroes CDR padding (rclpy leaves
     it uninitialised), so the same seed gives the same bytes."""
     info = batch.newest.token
-    header = _header(ts, info.stamp_ns, batch.newest.frame_id)
-    return bytes(ts.serialize_cdr(_cloud(ts, header, points, ENHANCED_FIELDS), CLOUD_TYPE))
+    header = header_message(ts, info.stamp_ns, batch.newest.frame_id)
+    msg = cloud_message(ts, header, points, ENHANCED_FIELDS)
+    return bytes(ts.serialize_cdr(msg, CLOUD_TYPE))
 
 
 def enhance_bag(
     enhancer: Any,
     bag: str | Path,
     out: str | Path,
-    radar_topic: str = "/radar/points",
-    odom_topic: str | None = "/odom",
+    radar_topic: str = RADAR_TOPIC,
+    odom_topic: str | None = ODOM_TOPIC,
     enhanced_topic: str = ENHANCED_TOPIC,
     storage: str = "mcap",
     options: NodeConfig | None = None,
@@ -111,7 +115,7 @@ def enhance_bag(
         enhancer.warm_up(warmup_runs)
 
         with target as writer:
-            conns = {c.id: _copy_connection(writer, c, ts) for c in reader.connections}
+            conns = {c.id: copy_connection(writer, c, ts) for c in reader.connections}
             enhanced_conn = writer.add_connection(enhanced_topic, CLOUD_TYPE, typestore=ts)
             total = sum(c.msgcount for c in radar_conns)
             bar = tqdm(total=total, desc="enhance-bag", unit="frame", disable=not progress)
@@ -153,27 +157,3 @@ def enhance_bag(
     summary.skipped = dict(replay.skipped)
     summary.odom_skipped = dict(replay.odom_skipped)
     return summary
-
-
-def _copy_connection(writer: Any, conn: Any, ts: Any) -> Any:
-    """The same topic, type, definition, hash, format and offered QoS in the new bag (a
-    bag without stored definitions gets them from the typestore)."""
-    ext = conn.ext
-    msgdef = conn.msgdef.data if conn.msgdef and conn.msgdef.data else None
-    rihs01 = conn.digest if conn.digest and conn.digest.startswith("RIHS01_") else None
-    if msgdef is None or rihs01 is None:
-        if conn.msgtype not in ts.types:
-            raise DatasetError(
-                f"topic {conn.topic}: type {conn.msgtype} has no stored definition and is not "
-                "a ROS 2 Jazzy type; cannot copy it"
-            )
-        msgdef = rihs01 = None
-    return writer.add_connection(
-        conn.topic,
-        conn.msgtype,
-        typestore=ts,
-        msgdef=msgdef,
-        rihs01=rihs01,
-        serialization_format=getattr(ext, "serialization_format", "cdr"),
-        offered_qos_profiles=getattr(ext, "offered_qos_profiles", ()),
-    )

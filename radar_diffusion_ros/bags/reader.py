@@ -30,6 +30,7 @@ import numpy as np
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.core.geometry import invert
 from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.topics import CLOUD_TYPE, DIAGNOSTICS_TOPIC, ODOM_TYPE, TF_TYPE
 
 try:
     from radar_diffusion_ros.ingest import Ingest, NodeConfig
@@ -51,15 +52,12 @@ __all__ = [
     "cloud_points",
     "deserialize",
     "iter_messages",
+    "last_diagnostics",
     "open_bag",
     "static_transform",
     "topic_connections",
     "typestore",
 ]
-
-CLOUD_TYPE = "sensor_msgs/msg/PointCloud2"
-ODOM_TYPE = "nav_msgs/msg/Odometry"
-TF_TYPE = "tf2_msgs/msg/TFMessage"
 
 
 def typestore() -> Any:
@@ -253,3 +251,18 @@ class RadarReplay:
     def finish(self) -> list[tuple[int, Batch]]:
         """End of the bag: a frame still waiting for odometry is taken as if timed out."""
         return self._ready(self._arrival_ns + self._tol_ns, final=True)
+
+
+def last_diagnostics(bag: str | Path, name_prefix: str = "radar_enhancer") -> dict[str, str]:
+    """Key-values of the last /diagnostics status of the node in a recorded bag ({} if none)."""
+    from rosbags.highlevel import AnyReader
+
+    values: dict[str, str] = {}
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            for status in msg.status:
+                if status.name.startswith(name_prefix):
+                    values = {kv.key: kv.value for kv in status.values}
+    return values

@@ -16,8 +16,20 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from radar_diffusion_ros.bags.messages import cloud_message, header_message
 from radar_diffusion_ros.bags.writing import AtomicBag
 from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.topics import (
+    CLOUD_TYPE,
+    LIDAR_FIELDS,
+    LIDAR_TOPIC,
+    ODOM_TOPIC,
+    ODOM_TYPE,
+    RADAR_FIELDS,
+    RADAR_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TYPE,
+)
 
 __all__ = [
     "BASE_STAMP_NS",
@@ -31,16 +43,14 @@ __all__ = [
     "parse_frames",
 ]
 
-RADAR_FIELDS = ("x", "y", "z", "RCS", "v_r", "v_r_compensated", "time")
-LIDAR_FIELDS = ("x", "y", "z", "reflectance")
 FRAME_PERIOD_NS = 100_000_000  # 10 Hz
 SEQUENCE_GAP_NS = 5_000_000_000  # added at each sequence break
 BASE_STAMP_NS = 1_600_000_000 * 1_000_000_000  # fixed, so conversions are reproducible
 TOPICS = {
-    "radar": ("/radar/points", "sensor_msgs/msg/PointCloud2"),
-    "lidar": ("/lidar/points", "sensor_msgs/msg/PointCloud2"),
-    "odom": ("/odom", "nav_msgs/msg/Odometry"),
-    "tf_static": ("/tf_static", "tf2_msgs/msg/TFMessage"),
+    "radar": (RADAR_TOPIC, CLOUD_TYPE),
+    "lidar": (LIDAR_TOPIC, CLOUD_TYPE),
+    "odom": (ODOM_TOPIC, ODOM_TYPE),
+    "tf_static": (TF_STATIC_TOPIC, TF_TYPE),
 }
 
 
@@ -85,39 +95,6 @@ def frame_stamps(sequences: np.ndarray) -> np.ndarray:
     )
 
 
-def _cloud(ts: Any, header: Any, points: np.ndarray, names: tuple[str, ...]) -> Any:
-    """PointCloud2 of float32 fields from an (N, len(names)) array, via a structured array."""
-    T = ts.types
-    points = np.asarray(points, dtype=np.float32)
-    dtype = np.dtype([(n, "<f4") for n in names])
-    rec = np.empty(points.shape[0], dtype=dtype)
-    for k, n in enumerate(names):
-        rec[n] = points[:, k]
-    PointField = T["sensor_msgs/msg/PointField"]
-    fields = [
-        PointField(name=n, offset=4 * k, datatype=PointField.FLOAT32, count=1)
-        for k, n in enumerate(names)
-    ]
-    return T["sensor_msgs/msg/PointCloud2"](
-        header=header,
-        height=1,
-        width=int(rec.size),
-        fields=fields,
-        is_bigendian=False,
-        point_step=dtype.itemsize,
-        row_step=dtype.itemsize * int(rec.size),
-        data=np.frombuffer(rec.tobytes(), dtype=np.uint8),
-        is_dense=bool(np.isfinite(points).all()),
-    )
-
-
-def _header(ts: Any, stamp_ns: int, frame_id: str) -> Any:
-    T = ts.types
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
-    return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
-
-
 def _pose_parts(ts: Any, M: np.ndarray) -> tuple[Any, Any]:
     """(Vector3/Point-like translation fields, Quaternion) of a 4x4 rigid transform."""
     T = ts.types
@@ -134,7 +111,7 @@ def _odometry(ts: Any, stamp_ns: int, T_odom_radar: np.ndarray) -> Any:
     )
     zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
     return T["nav_msgs/msg/Odometry"](
-        header=_header(ts, stamp_ns, "odom"),
+        header=header_message(ts, stamp_ns, "odom"),
         child_frame_id="radar",
         pose=T["geometry_msgs/msg/PoseWithCovariance"](
             pose=pose, covariance=np.zeros(36, dtype=np.float64)
@@ -153,7 +130,7 @@ def _tf_static(ts: Any, stamp_ns: int, T_radar_lidar: np.ndarray) -> Any:
         translation=T["geometry_msgs/msg/Vector3"](x=p[0], y=p[1], z=p[2]), rotation=q
     )
     stamped = T["geometry_msgs/msg/TransformStamped"](
-        header=_header(ts, stamp_ns, "radar"), child_frame_id="lidar", transform=tr
+        header=header_message(ts, stamp_ns, "radar"), child_frame_id="lidar", transform=tr
     )
     return T["tf2_msgs/msg/TFMessage"](transforms=[stamped])
 
@@ -215,8 +192,16 @@ def convert_vod_to_bag(
             if not tf_written:  # once, at the start: the extrinsic is static
                 put("tf_static", stamps[0], _tf_static(ts, int(stamps[0]), T_radar_lidar))
                 tf_written = True
-            put("radar", stamp, _cloud(ts, _header(ts, stamp, "radar"), radar, RADAR_FIELDS))
-            put("lidar", stamp, _cloud(ts, _header(ts, stamp, "lidar"), lidar, LIDAR_FIELDS))
+            put(
+                "radar",
+                stamp,
+                cloud_message(ts, header_message(ts, stamp, "radar"), radar, RADAR_FIELDS),
+            )
+            put(
+                "lidar",
+                stamp,
+                cloud_message(ts, header_message(ts, stamp, "lidar"), lidar, LIDAR_FIELDS),
+            )
             if pose is None:
                 summary.missing_pose += 1
             else:

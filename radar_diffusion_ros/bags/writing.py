@@ -14,10 +14,10 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from radar_diffusion_ros.errors import InputError
+from radar_diffusion_ros.errors import DatasetError, InputError
 from radar_diffusion_ros.io_utils import replace_into
 
-__all__ = ["STORAGES", "AtomicBag", "storage_plugin"]
+__all__ = ["STORAGES", "AtomicBag", "copy_connection", "storage_plugin"]
 
 STORAGES = ("mcap", "sqlite3")
 
@@ -87,3 +87,27 @@ class AtomicBag:
             self.commit()
         else:
             self.discard()
+
+
+def copy_connection(writer: Any, conn: Any, ts: Any) -> Any:
+    """The same topic, type, definition, hash, format and offered QoS in the new bag (a
+    bag without stored definitions gets them from the typestore)."""
+    ext = conn.ext
+    msgdef = conn.msgdef.data if conn.msgdef and conn.msgdef.data else None
+    rihs01 = conn.digest if conn.digest and conn.digest.startswith("RIHS01_") else None
+    if msgdef is None or rihs01 is None:
+        if conn.msgtype not in ts.types:
+            raise DatasetError(
+                f"topic {conn.topic}: type {conn.msgtype} has no stored definition and is not "
+                "a ROS 2 Jazzy type; cannot copy it"
+            )
+        msgdef = rihs01 = None
+    return writer.add_connection(
+        conn.topic,
+        conn.msgtype,
+        typestore=ts,
+        msgdef=msgdef,
+        rihs01=rihs01,
+        serialization_format=getattr(ext, "serialization_format", "cdr"),
+        offered_qos_profiles=getattr(ext, "offered_qos_profiles", ()),
+    )

@@ -37,8 +37,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from radar_diffusion_ros.bags.play import BagPlayer, ros_node
     from radar_diffusion_ros.commands.record import stop_on_signals
+    from radar_diffusion_ros.ros.play import BagPlayer, ros_node
 
     with stop_on_signals() as stop, ros_node("radar_diffusion_player") as node:
         player = BagPlayer(node, args.bag, topics=args.topics)

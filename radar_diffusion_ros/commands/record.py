@@ -45,9 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from radar_diffusion_ros.bags.play import ros_node
-    from radar_diffusion_ros.bags.record import BagRecorder, spin_until
     from radar_diffusion_ros.errors import InputError
+    from radar_diffusion_ros.ros.play import ros_node
+    from radar_diffusion_ros.ros.record import BagRecorder, spin_until
 
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0, got {args.duration}")

@@ -18,7 +18,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, help="output dataset folder (must be empty or absent)")
     p.add_argument("--frames", type=int, default=100, help="total number of frames (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--sim-seed",
+        "--seed",
+        dest="sim_seed",
+        type=int,
+        default=0,
+        help="simulator seed (default 0; --seed is the older name)",
+    )
     p.add_argument(
         "--clips",
         type=int,
@@ -48,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     summary = simulate(
         args.out,
         frames=args.frames,
-        seed=args.seed,
+        seed=args.sim_seed,
         clips=args.clips,
         config=cfg,
         overwrite=args.overwrite,

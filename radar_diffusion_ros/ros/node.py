@@ -33,6 +33,14 @@ from radar_diffusion_ros.ingest import Ingest, IngestResult, NodeConfig
 from radar_diffusion_ros.ros.messages import make_mono8
 from radar_diffusion_ros.ros.parameters import PARAMETERS, RUNTIME_PARAMETERS, describe, make_qos
 from radar_diffusion_ros.ros.pointcloud2 import make_cloud
+from radar_diffusion_ros.topics import (
+    DIAGNOSTICS_TOPIC,
+    ENHANCED_BEV_TOPIC,
+    ENHANCED_TOPIC,
+    ODOM_TOPIC,
+    RADAR_TOPIC,
+    relative,
+)
 
 __all__ = ["NODE_NAME", "PARAMETERS", "EnhancerNode", "main", "make_qos"]
 
@@ -103,19 +111,19 @@ class EnhancerNode(Node):
         self._stop = threading.Event()
 
         inputs = MutuallyExclusiveCallbackGroup()
-        self._pub = self.create_publisher(PointCloud2, "radar/enhanced_points", out_qos)
+        self._pub = self.create_publisher(PointCloud2, relative(ENHANCED_TOPIC), out_qos)
         self._bev_pub = (
-            self.create_publisher(Image, "radar/enhanced_bev", out_qos)
+            self.create_publisher(Image, relative(ENHANCED_BEV_TOPIC), out_qos)
             if p["publish_bev"]
             else None
         )
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_subscription(
-            PointCloud2, "radar/points", self._on_radar, radar_qos, callback_group=inputs
+            PointCloud2, relative(RADAR_TOPIC), self._on_radar, radar_qos, callback_group=inputs
         )
         if p["use_odometry"]:
             self.create_subscription(
-                Odometry, "odom", self._on_odom, odom_qos, callback_group=inputs
+                Odometry, relative(ODOM_TOPIC), self._on_odom, odom_qos, callback_group=inputs
             )
         self._diag_last = (time.monotonic(), collections.Counter())
         self.create_timer(

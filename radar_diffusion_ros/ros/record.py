@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from radar_diffusion_ros.bags.play import message_class
 from radar_diffusion_ros.bags.writing import AtomicBag
 from radar_diffusion_ros.errors import InputError
+from radar_diffusion_ros.ros.play import message_class
 
 __all__ = ["BagRecorder", "RecordSummary", "subscription_qos"]
 

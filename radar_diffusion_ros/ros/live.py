@@ -5,13 +5,12 @@ recorded, all over DDS on loopback, as a robot would run it.
 (SIGINT, then SIGTERM, then SIGKILL), also when the caller fails or is interrupted.
 ``enhance_live`` plays the radar and odometry of a bag into it (one in-process node holds the
 player's publishers and the recorder's subscriptions) and records its output topics.
-``with_topics`` then puts the recorded clouds beside the bag's own topics, the layout that
-``enhance-bag`` writes and ``evaluate --bag`` reads.
+``bags.dataset.BagDataset(bag, enhanced_bag=recording)`` then scores the recorded clouds
+against the bag's LiDAR, frame by frame, as ``evaluate --bag`` does for ``enhance-bag``.
 """
 
 from __future__ import annotations
 
-import heapq
 import os
 import signal
 import subprocess
@@ -23,7 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from radar_diffusion_ros.errors import ConfigError, DatasetError, InputError
+from radar_diffusion_ros.errors import ConfigError, InputError
+from radar_diffusion_ros.topics import DIAGNOSTICS_TOPIC, ENHANCED_TOPIC, ODOM_TOPIC, RADAR_TOPIC
 
 __all__ = [
     "DIAGNOSTICS_TOPIC",
@@ -31,12 +31,8 @@ __all__ = [
     "EnhancerProcess",
     "LiveSummary",
     "enhance_live",
-    "last_diagnostics",
-    "with_topics",
 ]
 
-ENHANCED_TOPIC = "/radar/enhanced_points"
-DIAGNOSTICS_TOPIC = "/diagnostics"
 READY_MARK = "ready: model"  # the node logs this once warmed up and subscribed
 
 
@@ -173,7 +169,7 @@ def enhance_live(
     domain_id: int,
     node_log: str | Path,
     rate: float = 0.25,
-    play_topics: Sequence[str] = ("/radar/points", "/odom"),
+    play_topics: Sequence[str] = (RADAR_TOPIC, ODOM_TOPIC),
     record_topics: Sequence[str] = (ENHANCED_TOPIC, DIAGNOSTICS_TOPIC),
     storage: str = "mcap",
     drain_timeout: float = 10.0,
@@ -191,8 +187,8 @@ def enhance_live(
     any machine and ``rate`` is only an upper bound. The first topic of ``play_topics`` is
     the radar. ``stop`` (e.g. set by a signal handler) interrupts cleanly.
     """
-    from radar_diffusion_ros.bags.play import BagPlayer, require_rclpy, ros_node
-    from radar_diffusion_ros.bags.record import BagRecorder
+    from radar_diffusion_ros.ros.play import BagPlayer, require_rclpy, ros_node
+    from radar_diffusion_ros.ros.record import BagRecorder
 
     require_rclpy()
     from rclpy.executors import SingleThreadedExecutor
@@ -269,58 +265,3 @@ def enhance_live(
     summary.node_exit = node_proc.returncode
     summary.seconds["total"] = time.monotonic() - t0
     return summary
-
-
-def last_diagnostics(bag: str | Path, name_prefix: str = "radar_enhancer") -> dict[str, str]:
-    """Key-values of the last /diagnostics status of the node in a recorded bag ({} if none)."""
-    from rosbags.highlevel import AnyReader
-
-    values: dict[str, str] = {}
-    with AnyReader([Path(bag)]) as reader:
-        conns = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
-        for conn, _, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
-            for status in msg.status:
-                if status.name.startswith(name_prefix):
-                    values = {kv.key: kv.value for kv in status.values}
-    return values
-
-
-def with_topics(
-    base: str | Path,
-    extra: str | Path,
-    out: str | Path,
-    topics: Sequence[str] = (ENHANCED_TOPIC,),
-    storage: str = "mcap",
-) -> Path:
-    """A copy of bag ``base`` plus ``topics`` of bag ``extra``, those stored at their header
-    stamps: a recording of the node becomes the bag ``enhance-bag`` would have written (the
-    input topics at their own times, each output cloud at its radar frame's time)."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
-    from radar_diffusion_ros.bags.enhance_bag import _copy_connection
-    from radar_diffusion_ros.bags.writing import AtomicBag
-
-    base, extra = Path(base), Path(extra)
-    target = AtomicBag(out, storage)
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    with AnyReader([base]) as rb, AnyReader([extra]) as rx, target as w:
-        clash = sorted({c.topic for c in rb.connections} & set(topics))
-        if clash:
-            raise DatasetError(f"{base}: already has {', '.join(clash)}")
-        extra_conns = [c for c in rx.connections if c.topic in topics]
-        missing = sorted(set(topics) - {c.topic for c in extra_conns})
-        if missing:
-            raise DatasetError(f"{extra}: no topic {', '.join(missing)}")
-        conns = {(0, c.id): _copy_connection(w, c, ts) for c in rb.connections}
-        conns.update({(1, c.id): _copy_connection(w, c, ts) for c in extra_conns})
-        added = []  # small (output clouds): sorted in memory, then merged by time
-        for conn, _, raw in rx.messages(connections=extra_conns):
-            s = rx.deserialize(raw, conn.msgtype).header.stamp
-            added.append((s.sec * 1_000_000_000 + s.nanosec, (1, conn.id), raw))
-        added.sort(key=lambda m: m[0])
-        own = ((t, (0, c.id), raw) for c, t, raw in rb.messages())
-        for t, key, raw in heapq.merge(own, added, key=lambda m: m[0]):
-            w.write(conns[key], t, raw)
-    return target.out

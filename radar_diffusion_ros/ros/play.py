@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.topics import TF_STATIC_TOPIC
 
 __all__ = [
     "BagPlayer",
@@ -29,7 +30,7 @@ __all__ = [
     "ros_node",
 ]
 
-LATCHED_TOPICS = ("/tf_static",)
+LATCHED_TOPICS = (TF_STATIC_TOPIC,)
 DEFAULT_DEPTH = 10
 
 
