@@ -65,8 +65,7 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 def _sequence(dataset: Dataset, i: int) -> int:
-    seq = getattr(dataset, "sequence", None)
-    return int(seq(i)) if callable(seq) else int(dataset[i].sequence)
+    return int(dataset.sequence(i))
 
 
 def registration_pairs(

@@ -41,14 +41,16 @@ def test_suite_tables_and_results_file(drive):
     hd_cfg = Config.from_dict({**ours.config.to_dict(), **hd})
     hd_path = export_model(build_network(hd_cfg.model).eval(), hd_cfg, root / "hd.ts")
     baseline = Enhancer.from_file(hd_path)
+    missing = root / "no_inception_weights.pth"  # so FID is unavailable on every machine
     result = run_paper_suite(
         ds, ours, baseline, ablations={"same model again": ours}, steps=(1, 2), every=3,
-        progress=False, log=lambda _m: None,
+        progress=False, log=lambda _m: None, fid_weights=str(missing),
     )  # fmt: skip
     assert result.frames == 5 and result.pairs >= 3
     for name in ("radar", "RadarHD baseline", "ours (1 steps)"):
         assert f"| {name} |" in result.table1
-    assert "unavailable" in result.table1  # no Inception weights here: said, not made up
+    assert "unavailable" in result.table1  # no Inception weights: said, not made up
+    assert str(missing) in result.table1 or "pytorch_fid" in result.table1  # and why
     # LiDAR registered with the ground-truth convention must mostly succeed
     assert result.registration["lidar"]["recall"] >= 0.6, result.registration["lidar"]
     assert math.isfinite(result.registration["radar"]["rte_all"])

@@ -37,8 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from radar_diffusion_ros.commands.record import stop_on_signals
-    from radar_diffusion_ros.ros.play import BagPlayer, ros_node
+    from radar_diffusion_ros.ros.play import BagPlayer, ros_node, stop_on_signals
 
     with stop_on_signals() as stop, ros_node("radar_diffusion_player") as node:
         player = BagPlayer(node, args.bag, topics=args.topics)

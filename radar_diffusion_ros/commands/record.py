@@ -3,24 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
-import signal
-import threading
-from collections.abc import Iterator
-
-
-@contextlib.contextmanager
-def stop_on_signals() -> Iterator[threading.Event]:
-    """An Event set by SIGINT or SIGTERM (instead of raising), so the work in progress can
-    finish cleanly; the previous handlers come back on exit."""
-    stop = threading.Event()
-    signums = (signal.SIGINT, signal.SIGTERM)
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in signums}
-    try:
-        yield stop
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from radar_diffusion_ros.errors import InputError
-    from radar_diffusion_ros.ros.play import ros_node
+    from radar_diffusion_ros.ros.play import ros_node, stop_on_signals
     from radar_diffusion_ros.ros.record import BagRecorder, spin_until
 
     if args.duration is not None and not args.duration > 0:

@@ -45,6 +45,10 @@ class Dataset(Protocol):
         """T_odom_radar of frame ``index`` alone, or None."""
         ...
 
+    def sequence(self, index: int) -> int:
+        """Segment id of frame ``index`` alone (``Frame.sequence``, no cloud read)."""
+        ...
+
     def history(self, index: int, num_frames: int) -> list[int]:
         """Indices of up to ``num_frames`` frames ending at ``index`` (oldest first), all of
         the same sequence and with valid poses; always includes ``index`` itself."""

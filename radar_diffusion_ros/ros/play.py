@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -28,6 +29,7 @@ __all__ = [
     "playback_qos",
     "require_rclpy",
     "ros_node",
+    "stop_on_signals",
 ]
 
 LATCHED_TOPICS = (TF_STATIC_TOPIC,)
@@ -73,6 +75,20 @@ def ros_node(name: str, domain_id: int | None = None) -> Iterator[Any]:
     finally:
         node.destroy_node()
         context.try_shutdown()
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[threading.Event]:
+    """An Event set by SIGINT or SIGTERM (instead of raising), so the work in progress can
+    finish cleanly; the previous handlers come back on exit."""
+    stop = threading.Event()
+    signums = (signal.SIGINT, signal.SIGTERM)
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in signums}
+    try:
+        yield stop
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 @dataclass
