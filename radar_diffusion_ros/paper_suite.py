@@ -336,7 +336,7 @@ def machine_description() -> str:
     """One line naming the CPU, its cores, the GPU, the torch build and threads (for reports)."""
     import torch
 
-    from radar_diffusion_ros.benchmark import machine_info
+    from radar_diffusion_ros.machine import machine_info
 
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     m = machine_info(device)
