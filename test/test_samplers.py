@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import pytest
 import torch
@@ -189,3 +190,110 @@ def test_make_denoiser_converts_every_parameterisation(sde, pair, prediction):
     den = make_denoiser(net, sde, prediction)
     out = sample_fewstep_posterior(den, sde, mu, 4, generator=torch.Generator().manual_seed(0))
     assert torch.allclose(out, x0, atol=1e-9)
+
+
+# --- the few-step updates against an independent reference ------------------------------------
+#
+# The oracle tests above cannot see the update rule: the oracle returns x0 at every step and
+# the last step returns the denoiser's output, so any x_s in between gives x0 again. Here the
+# denoiser is imperfect (a fixed linear map of x_t, mu and t) and the expected output is
+# rebuilt step by step from first principles: the forward process written out with the
+# schedule's thetabar and dt, and the bridge x_s | x_t, x0 from plain Gaussian conditioning
+# of that joint distribution, not from ``sde.posterior`` or ``sde.noise_from_output``.
+
+
+def _forward_terms(sde, t: int) -> tuple[float, float]:
+    """(a_t, sigmabar_t) of x_t = mu + a_t (x0 - mu) + sigmabar_t eps, from the schedule."""
+    tb = float(sde.thetas_cumsum[t]) * sde.dt
+    return math.exp(-tb), sde.lambda_ * math.sqrt(1.0 - math.exp(-2.0 * tb))
+
+
+def _reference(sde, den, mu, steps, eta, seed):
+    """The few-step sampler, written out: the same noise draws, in the same order."""
+    g = torch.Generator().manual_seed(seed)
+    x = mu + sde.lambda_ * torch.randn(mu.shape, generator=g, dtype=mu.dtype)  # x_T
+    ts = [round(k * sde.T / steps) for k in range(steps, -1, -1)]
+    for t, s in itertools.pairwise(ts):
+        x0_hat = den(x, mu, torch.full((x.shape[0],), t, dtype=torch.long))
+        if s == 0:
+            x = x0_hat
+            continue
+        a_t, sb_t = _forward_terms(sde, t)
+        a_s, sb_s = _forward_terms(sde, s)
+        if eta == 0.0:  # x0_hat re-noised to s with the noise it implies at t
+            eps_hat = (x - mu - a_t * (x0_hat - mu)) / sb_t
+            x = mu + a_s * (x0_hat - mu) + sb_s * eps_hat
+        else:  # x_s | x_t, x0 for x_s = m_s + sb_s e1, x_t = mu + A (x_s - mu) + N(0, q)
+            A = a_t / a_s
+            var_s, cov = sb_s**2, A * sb_s**2
+            var_t = A**2 * var_s + sde.lambda_**2 * (1.0 - A**2)
+            m_s, m_t = mu + a_s * (x0_hat - mu), mu + a_t * (x0_hat - mu)
+            mean = m_s + cov / var_t * (x - m_t)
+            std = math.sqrt(var_s - cov**2 / var_t)
+            x = mean + std * torch.randn(x.shape, generator=g, dtype=x.dtype)
+    return x
+
+
+def _imperfect(seed: int = 3):
+    g = torch.Generator().manual_seed(seed)
+    w = torch.rand(3, generator=g, dtype=torch.float64)
+
+    def denoiser(x_t, mu, t):  # pulls x_t towards mu, a little t-dependent: never exact
+        return (
+            (0.4 + 0.5 * w[0]) * x_t
+            + 0.3 * w[1] * mu
+            + 0.05 * w[2] * (t.double() / 100).view(-1, 1, 1, 1)
+        )
+
+    return denoiser
+
+
+@pytest.mark.parametrize("steps", [1, 2, 3, 7, 100])
+@pytest.mark.parametrize(
+    ("sampler", "eta"), [(sample_fewstep_posterior, 1.0), (sample_fewstep_deterministic, 0.0)]
+)
+def test_fewstep_updates_match_the_written_out_reference(sde, pair, steps, sampler, eta):
+    _, mu = pair
+    mu = mu.double()
+    den = _imperfect()
+    out = sampler(den, sde, mu, steps, generator=torch.Generator().manual_seed(11))
+    ref = _reference(sde, den, mu, steps, eta, seed=11)
+    torch.testing.assert_close(out, ref, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("sampler", "eta"), [(sample_fewstep_posterior, 1.0), (sample_fewstep_deterministic, 0.0)]
+)
+def test_one_update_from_a_known_state(sde, pair, sampler, eta):
+    """x_T given, 2 steps: the output is the denoiser applied to the single update at T/2,
+    so that update alone decides it (and must change it: x_T itself is not returned)."""
+    _, mu = pair
+    mu = mu.double()
+    den = _imperfect(5)
+    x_T = mu + 0.3
+    out = sampler(den, sde, mu, 2, generator=torch.Generator().manual_seed(0), x_T=x_T)
+    g = torch.Generator().manual_seed(0)
+    x0_hat = den(x_T, mu, torch.full((mu.shape[0],), 100, dtype=torch.long))
+    a_t, sb_t = _forward_terms(sde, 100)
+    a_s, sb_s = _forward_terms(sde, 50)
+    if eta == 0.0:
+        x_s = mu + a_s * (x0_hat - mu) + sb_s * (x_T - mu - a_t * (x0_hat - mu)) / sb_t
+    else:
+        A = a_t / a_s
+        var_t = A**2 * sb_s**2 + sde.lambda_**2 * (1.0 - A**2)
+        gain = A * sb_s**2 / var_t
+        mean = mu + a_s * (x0_hat - mu) + gain * (x_T - mu - a_t * (x0_hat - mu))
+        x_s = mean + math.sqrt(sb_s**2 - gain * A * sb_s**2) * torch.randn(
+            mu.shape, generator=g, dtype=mu.dtype
+        )
+    expected = den(x_s, mu, torch.full((mu.shape[0],), 50, dtype=torch.long))
+    torch.testing.assert_close(out, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_fewstep_at_T_is_the_T_step_posterior_sampler(sde, pair):
+    _, mu = pair
+    mu = mu.double()
+    den = _imperfect(7)
+    a = sample_fewstep_posterior(den, sde, mu, sde.T, generator=torch.Generator().manual_seed(4))
+    b = sample_posterior(den, sde, mu, sde.T, generator=torch.Generator().manual_seed(4))
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
