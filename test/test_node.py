@@ -6,6 +6,7 @@ every pixel in the FOV comes out occupied: outputs are dense and known without t
 
 from __future__ import annotations
 
+import collections
 import os
 import signal
 import subprocess
@@ -22,7 +23,7 @@ import yaml
 pytest.importorskip("rclpy")
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Pose
 from nav_msgs.msg import Odometry
 from rclpy.executors import MultiThreadedExecutor
@@ -35,7 +36,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from radar_diffusion_ros.core.geometry import make_pose, pose_from_xyzrpy, transform_points
 from radar_diffusion_ros.errors import ConfigError
 from radar_diffusion_ros.ros.messages import MessageError, pose_to_matrix, stamp_to_sec
-from radar_diffusion_ros.ros.node import PARAMETERS, EnhancerNode, make_qos
+from radar_diffusion_ros.ros.node import PARAMETERS, EnhancerNode, health, make_qos
 from radar_diffusion_ros.ros.pointcloud2 import make_cloud, read_points
 
 pytestmark = pytest.mark.ros
@@ -43,8 +44,10 @@ ROOT = Path(__file__).resolve().parents[1]
 RES = 30.0 / 64.0  # BEV resolution of the test model
 
 
-def export_test_model(path: Path) -> Path:
-    """Untrained tiny diffusion model, 64 x 64 BEV, T = 10, default 2 steps, fp32."""
+def export_test_model(path: Path, head_std: float = 0.0) -> Path:
+    """Untrained tiny diffusion model, 64 x 64 BEV, T = 10, default 2 steps, fp32.
+    ``head_std`` > 0 gives the output head random weights, so the output depends on the
+    sampling noise (and the seed), not only on the 0.5 bias."""
     import torch
 
     from radar_diffusion_ros.config import (
@@ -66,6 +69,8 @@ def export_test_model(path: Path) -> Path:
     torch.manual_seed(0)
     net = build_network(cfg.model)
     torch.nn.init.constant_(net.backbone.head.bias, 0.5)  # x0 = 0.5 everywhere
+    if head_std > 0:
+        torch.nn.init.normal_(net.backbone.head.weight, std=head_std)
     return export_model(net, cfg, path)
 
 
@@ -150,10 +155,11 @@ class Harness:
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
         self.t = 1000.0  # message stamps (s); tests move it forward
+        odometry = params.get("use_odometry", True)  # without it, the node has no odom sub
         wait_for(
             lambda: (
                 self.radar_pub.get_subscription_count() > 0
-                and self.odom_pub.get_subscription_count() > 0
+                and (not odometry or self.odom_pub.get_subscription_count() > 0)
             ),
             what="discovery",
         )
@@ -420,6 +426,116 @@ def test_missing_odometry_goes_on_with_the_newest_frame(harness):
     assert time.monotonic() - start >= 0.1  # it waited for the tolerance first
     assert h.snap()["frames_without_odometry"] == n + 1
     assert h.snap()["last_frames_aggregated"] == 1
+
+
+def test_odometry_after_the_radar_and_too_late(harness):
+    """Odometry reaching the radar stamp after the radar message, within odom_tolerance, still
+    gives the frame its pose; odometry later than that finds it enhanced alone, unposed."""
+    h = harness
+    n = h.snap()["frames_without_odometry"]
+    h.t += 0.077
+    h.odom(h.t - 0.02)
+    h.radar(random_radar(seed=1), h.t)  # odometry does not reach its stamp yet: it waits
+    h.odom(h.t + 0.02)  # ~10 ms after the radar, well within the 0.1 s tolerance
+    h.wait_output(h.t)
+    assert h.snap()["frames_without_odometry"] == n
+    assert h.snap()["last_frames_aggregated"] >= 2
+    h.t += 1.0  # far past the last odometry: no extrapolation either
+    h.radar(random_radar(seed=2), h.t)
+    h.wait_output(h.t)  # taken at the tolerance, without a pose
+    assert h.snap()["frames_without_odometry"] == n + 1
+    assert h.snap()["last_frames_aggregated"] == 1
+    outputs, odom_in = len(h.clouds), h.snap()["odom_in"]
+    h.odom(h.t + 0.01)  # the late odometry: counted, but the frame is gone
+    wait_for(lambda: h.snap()["odom_in"] == odom_in + 1, what="the late odometry")
+    time.sleep(0.2)
+    assert len(h.clouds) == outputs
+
+
+def test_odometry_frame_filters(ros, model_path):
+    h = Harness(model_path, namespace="filters", odom_frame="odom", base_frame="base_link")
+    try:
+        wrong_frame = odom_msg(h.t + 0.05, np.eye(4))
+        wrong_frame.header.frame_id = "map"
+        wrong_child = odom_msg(h.t + 0.06, np.eye(4))
+        wrong_child.child_frame_id = "imu_link"
+        h.odom_pub.publish(wrong_frame)
+        h.odom_pub.publish(wrong_child)
+        h.wait_output(h.frame())  # odom -> base_link passes: the frame has its pose
+        expected = {"odom_skipped.wrong_frame": 1, "odom_skipped.wrong_child_frame": 1}
+        wait_for(lambda: all(h.snap().get(k) == v for k, v in expected.items()), what="skips")
+        snap = h.snap()
+        assert snap["odom_skipped"] == 2 and snap["frames_without_odometry"] == 0
+        assert snap["odom_in"] == 4  # the two filtered and the two around the frame
+    finally:
+        h.close()
+
+
+def test_health_levels():
+    zero = {k: 0 for k in ("inference_errors", "frames_skipped", "odom_skipped",
+                           "frames_without_odometry", "frames_dropped")}  # fmt: skip
+    cases = [
+        ({"frames_in": 3}, DiagnosticStatus.OK, "enhancing"),
+        ({"frames_in": 3, "frames_dropped": 1}, DiagnosticStatus.OK, "dropping"),
+        ({"frames_in": 0}, DiagnosticStatus.WARN, "no radar input"),
+        ({"frames_in": 3, "frames_skipped": 1}, DiagnosticStatus.WARN, "bad input"),
+        ({"frames_in": 3, "odom_skipped": 1}, DiagnosticStatus.WARN, "bad input"),
+        ({"frames_in": 3, "frames_without_odometry": 1}, DiagnosticStatus.WARN, "odometry"),
+        ({"frames_in": 0, "inference_errors": 1}, DiagnosticStatus.ERROR, "inference failing"),
+    ]
+    for delta, level, text in cases:
+        got_level, message = health(collections.Counter({**zero, **delta}))
+        assert got_level == level and text in message, delta
+
+
+def test_seed_threshold_and_diagnostics_at_runtime(ros, tmp_path):
+    """One static frame (no odometry, num_frames 1) enhanced again and again: the runtime seed
+    changes the output and back gives it again bit for bit; a higher threshold keeps fewer
+    points; /diagnostics goes OK -> WARN for bad input -> WARN without input."""
+    model = export_test_model(tmp_path / "noisy.ts", head_std=0.3)
+    h = Harness(
+        model, namespace="runtime", use_odometry=False, num_frames=1, diagnostics_period=0.3
+    )
+    pts = random_radar(seed=3)
+
+    def enhance() -> np.ndarray:
+        h.t += 0.1
+        h.radar(pts, h.t)
+        return read_points(h.wait_output(h.t), ("x", "y", "z", "value"))
+
+    # What this node publishes on /diagnostics (the status name carries no namespace, so
+    # the topic alone cannot tell it from the module's other node).
+    reports: list[DiagnosticArray] = []
+    publish = h.node._diag_pub.publish
+    h.node._diag_pub.publish = lambda msg: (reports.append(msg), publish(msg))
+
+    def status(level, text: str, since: int = 0) -> None:
+        def seen() -> bool:
+            return any(
+                s.level == level and text in s.message for m in reports[since:] for s in m.status
+            )
+
+        wait_for(seen, what=f"diagnostics {text!r}")
+
+    try:
+        a = enhance()
+        status(DiagnosticStatus.OK, "enhancing")
+        assert h.set_params(seed=5)[0].successful
+        b = enhance()
+        assert h.set_params(seed=0)[0].successful
+        c = enhance()
+        assert np.array_equal(a, c) and not np.array_equal(a, b)
+        assert h.set_params(threshold=200.0)[0].successful
+        fewer = enhance()
+        assert fewer.shape[0] < a.shape[0]
+        assert h.set_params(threshold=0.0)[0].successful  # back to the model's
+        assert np.array_equal(enhance(), a)
+        since = len(reports)
+        h.radar(np.zeros((0, 3), np.float32), h.t + 0.05)  # empty: skipped
+        status(DiagnosticStatus.WARN, "bad input skipped", since)
+        status(DiagnosticStatus.WARN, "no radar input", len(reports))
+    finally:
+        h.close()
 
 
 def test_latest_frame_wins_without_backlog(harness):

@@ -42,7 +42,7 @@ from radar_diffusion_ros.topics import (
     relative,
 )
 
-__all__ = ["NODE_NAME", "PARAMETERS", "EnhancerNode", "main", "make_qos"]
+__all__ = ["NODE_NAME", "PARAMETERS", "EnhancerNode", "health", "main", "make_qos"]
 
 NODE_NAME = "radar_enhancer"
 
@@ -322,17 +322,7 @@ class EnhancerNode(Node):
         self._diag_last = (now, counters)
         snap["input_rate_hz"] = delta["frames_in"] / dt
         snap["output_rate_hz"] = delta["frames_out"] / dt
-        level, message = DiagnosticStatus.OK, "enhancing"
-        if delta["inference_errors"]:
-            level, message = DiagnosticStatus.ERROR, "inference failing"
-        elif delta["frames_in"] == 0:
-            level, message = DiagnosticStatus.WARN, "no radar input"
-        elif delta["frames_skipped"] or delta["odom_skipped"]:
-            level, message = DiagnosticStatus.WARN, "bad input skipped"
-        elif delta["frames_without_odometry"]:
-            level, message = DiagnosticStatus.WARN, "odometry missing or late"
-        elif delta["frames_dropped"]:
-            message = "enhancing (dropping frames to keep up)"
+        level, message = health(delta)
         status = DiagnosticStatus(
             level=level,
             name=f"{self.get_name()}: radar enhancement",
@@ -353,6 +343,23 @@ class EnhancerNode(Node):
         if hasattr(self, "_worker") and self._worker.is_alive():
             self._worker.join(timeout=10.0)
         super().destroy_node()
+
+
+def health(delta: collections.Counter[str]) -> tuple[bytes, str]:
+    """(DiagnosticStatus level, message) from the counters' change since the last report:
+    ERROR when inference failed; WARN without radar input, when input was skipped, or when
+    the newest frame had no odometry; else OK (noting dropped frames)."""
+    if delta["inference_errors"]:
+        return DiagnosticStatus.ERROR, "inference failing"
+    if delta["frames_in"] == 0:
+        return DiagnosticStatus.WARN, "no radar input"
+    if delta["frames_skipped"] or delta["odom_skipped"]:
+        return DiagnosticStatus.WARN, "bad input skipped"
+    if delta["frames_without_odometry"]:
+        return DiagnosticStatus.WARN, "odometry missing or late"
+    if delta["frames_dropped"]:
+        return DiagnosticStatus.OK, "enhancing (dropping frames to keep up)"
+    return DiagnosticStatus.OK, "enhancing"
 
 
 def _fmt(value: Any) -> str:
