@@ -18,9 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import statistics
-import subprocess
 import sys
 import tempfile
 import threading
@@ -118,82 +116,63 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=0, help="node torch threads (0: default)")
     args = parser.parse_args()
 
-    import rclpy
+    from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import PointCloud2
 
     from radar_diffusion_ros.enhancer import default_model_path
+    from radar_diffusion_ros.ros.live import EnhancerProcess
+    from radar_diffusion_ros.ros.play import ros_node
+    from radar_diffusion_ros.topics import ENHANCED_TOPIC, ODOM_TOPIC, RADAR_TOPIC
 
-    tmp = tempfile.TemporaryDirectory()
-    model = args.model or default_model_path()
-    untrained = not model.is_file()
-    if untrained:
-        model = _untrained_model(Path(tmp.name) / "untrained_tiny.ts")
-    cmd = [
-        sys.executable, "-m", "radar_diffusion_ros.ros.node", "--ros-args",
-        "-r", "__ns:=/bench", "-p", f"model_path:={model}",
-        "-p", f"sampling_steps:={args.steps}", "-p", f"torch_threads:={args.threads}",
-    ]  # fmt: skip
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    node_proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                 text=True)  # fmt: skip
-    rclpy.init()
-    peer = rclpy.create_node("bench_peer", namespace="bench")
-    received: dict = {}
-    sent: dict = {}
-    reliable = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    with tempfile.TemporaryDirectory() as tmp:
+        model = args.model or default_model_path()
+        untrained = not model.is_file()
+        if untrained:
+            model = _untrained_model(Path(tmp) / "untrained_tiny.ts")
+        params = {
+            "model_path": str(model),
+            "sampling_steps": args.steps,
+            "torch_threads": args.threads,
+        }
+        # The node as its own process, started, awaited and stopped by the library's harness
+        # (the one the demo and the node-vs-offline test use).
+        node_proc = EnhancerProcess(params, domain, Path(tmp) / "node.log")
+        with node_proc, ros_node("bench_peer", domain) as peer:
+            received: dict = {}
+            sent: dict = {}
+            reliable = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
 
-    def on_out(msg: PointCloud2) -> None:
-        received[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.monotonic()
+            def on_out(msg: PointCloud2) -> None:
+                received[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.monotonic()
 
-    peer.create_subscription(PointCloud2, "radar/enhanced_points", on_out, reliable)
-    from nav_msgs.msg import Odometry
-
-    pubs = (
-        peer.create_publisher(PointCloud2, "radar/points", reliable),
-        peer.create_publisher(Odometry, "odom", reliable),
-    )
-    executor = SingleThreadedExecutor()
-    executor.add_node(peer)
-    spin = threading.Thread(target=executor.spin, daemon=True)
-    spin.start()
-    log_lines: list[str] = []
-    reader = threading.Thread(
-        target=lambda: log_lines.extend(iter(node_proc.stdout.readline, "")), daemon=True
-    )
-    reader.start()
-    code = 0
-    try:
-        end = time.monotonic() + 120
-        while not any("ready:" in line for line in log_lines):
-            if node_proc.poll() is not None or time.monotonic() > end:
-                sys.stderr.write("".join(log_lines))
-                return 1
-            time.sleep(0.1)
-        while pubs[0].get_subscription_count() == 0:
-            time.sleep(0.05)
-        ready = next(line for line in log_lines if "ready:" in line).strip()
-        for rate in args.rates:
-            result = run_rate(rate, args.duration, peer, pubs, received, sent)
-            result.update(
-                rate_hz=rate,
-                model=str(model) + (" (untrained, same architecture)" if untrained else ""),
-                node=ready.split("ready: ", 1)[-1],
+            peer.create_subscription(PointCloud2, ENHANCED_TOPIC, on_out, reliable)
+            pubs = (
+                peer.create_publisher(PointCloud2, RADAR_TOPIC, reliable),
+                peer.create_publisher(Odometry, ODOM_TOPIC, reliable),
             )
-            print(json.dumps(result), flush=True)
-    finally:
-        node_proc.send_signal(signal.SIGINT)
-        try:
-            node_proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            node_proc.kill()
-            code = 1
-        executor.shutdown(timeout_sec=2.0)
-        peer.destroy_node()
-        rclpy.try_shutdown()
-        tmp.cleanup()
-    return code
+            executor = SingleThreadedExecutor(context=peer.context)
+            executor.add_node(peer)
+            spin = threading.Thread(target=executor.spin, daemon=True)
+            spin.start()
+            try:
+                while pubs[0].get_subscription_count() == 0:
+                    time.sleep(0.05)
+                ready = next(ln for ln in node_proc.log_text().splitlines() if "ready:" in ln)
+                for rate in args.rates:
+                    result = run_rate(rate, args.duration, peer, pubs, received, sent)
+                    result.update(
+                        rate_hz=rate,
+                        model=str(model) + (" (untrained, same architecture)" if untrained else ""),
+                        node=ready.split("ready: ", 1)[-1],
+                    )
+                    print(json.dumps(result), flush=True)
+            finally:
+                executor.shutdown(timeout_sec=2.0)
+                spin.join(timeout=5.0)
+    return 0 if node_proc.returncode in (0, None) else 1
 
 
 if __name__ == "__main__":

@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from radar_diffusion_ros.datasets import simulator as sim
+from radar_diffusion_ros.datasets.simulator import labels as L
 
-from radar_diffusion_ros.datasets import simulator as sim  # noqa: E402
-from radar_diffusion_ros.datasets.simulator import labels as L  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 REAL_VOD = ROOT.parent / "shared" / "data" / "vod_example_set"
 RANGE_BINS = [0, 2, 4, 6, 8, 10, 15, 20, 30, 40, 60, 80, 100]
