@@ -1,4 +1,4 @@
-"""The paper's training objective (section III-D; method-notes section 3).
+"""The paper's training objective (section III-D).
 
 ``J = J_target + w * J_blank`` with masks from the LiDAR BEV x0: ``M = [x0 > 0]`` (target
 pixels) and ``Mbar = [x0 == 0]`` (blank pixels), each part a masked L1. ``objective =

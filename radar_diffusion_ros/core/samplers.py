@@ -1,4 +1,4 @@
-"""Reverse-time samplers of the mean-reverting SDE (method-notes section 2), k-diffusion style.
+"""Reverse-time samplers of the mean-reverting SDE (paper section III-C), k-diffusion style.
 
 Every sampler has the same signature::
 

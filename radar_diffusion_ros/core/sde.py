@@ -1,4 +1,4 @@
-"""Mean-reverting SDE (IR-SDE) of the paper, section III-B..D; method-notes section 2.
+"""Mean-reverting SDE (IR-SDE) of the paper, sections III-B to III-D.
 
 Forward process ``dx = theta_t (mu - x) dt + sigma_t dw`` with ``sigma_t^2 / theta_t = 2 lambda^2``
 on images in [0, 1]: ``x(0)`` is the LiDAR BEV, ``mu`` the radar BEV, and ``x(T)`` is ``mu`` plus

@@ -3,7 +3,7 @@
 Reading goes through a structured dtype built from the message's fields and ``point_step``
 (and ``row_step`` for padded rows), so the raw buffer is viewed, never copied, until the
 wanted columns are gathered. Writing assigns ``bytes`` to ``data``: rclpy converts bytes
-about 60x faster than a numpy array (method-notes section 8).
+about 60x faster than a numpy array.
 """
 
 from __future__ import annotations
