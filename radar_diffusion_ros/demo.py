@@ -50,12 +50,12 @@ class DemoResult:
     model_path: Path
     config: Any
     domain_id: int
-    rows: list[dict[str, Any]]
-    diagnostics: dict[str, str]
-    played: int
-    recorded: int
-    frames_in: int
-    left_out: int
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    diagnostics: dict[str, str] = field(default_factory=dict)
+    played: int = 0  # radar messages played into the node
+    recorded: int = 0  # enhanced clouds recorded from it
+    frames_in: int = 0  # radar frames of the drive
+    left_out: int = 0  # of those, frames the node gave no cloud (not scored)
     pictures: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -224,20 +224,11 @@ def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: 
         for signum, handler in old.items():
             signal.signal(signum, handler)
     timings["total"] = time.monotonic() - t_all
-    result = DemoResult(
-        settings=s,
-        model_path=model_path,
-        config=cfg,
-        domain_id=domain,
-        rows=rows,
-        diagnostics=diag,
-        played=live.played.get(RADAR_TOPIC, 0),
-        recorded=live.recorded.get(ENHANCED_TOPIC, 0),
-        frames_in=frames_in,
-        left_out=left_out,
-        pictures=pictures,
-        timings=timings,
-    )
+    result = DemoResult(settings=s, model_path=model_path, config=cfg, domain_id=domain)
+    result.rows, result.diagnostics, result.pictures, result.timings = rows, diag, pictures, timings
+    result.played = live.played.get(RADAR_TOPIC, 0)
+    result.recorded = live.recorded.get(ENHANCED_TOPIC, 0)
+    result.frames_in, result.left_out = frames_in, left_out
     write_report(result)
     return result
 

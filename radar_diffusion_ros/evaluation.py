@@ -19,7 +19,7 @@ import numpy as np
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.metrics import cloud_metrics
 from radar_diffusion_ros.datasets.base import Dataset
-from radar_diffusion_ros.io_utils import atomic_path
+from radar_diffusion_ros.io_utils import atomic_path, save_figure
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
 __all__ = ["METRICS", "evaluate_dataset", "summary_table", "write_cdf_plot", "write_csv"]
@@ -123,9 +123,5 @@ def write_cdf_plot(rows: list[dict[str, Any]], path: str | Path, dims: int = 2) 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=90)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path)
     return path

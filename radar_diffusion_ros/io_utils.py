@@ -15,8 +15,9 @@ import os
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "replace_into"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "replace_into", "save_figure"]
 
 
 def _remove(path: Path) -> None:
@@ -69,4 +70,16 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; returns ``path``."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+    return Path(path)
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = 90) -> Path:
+    """Save a matplotlib figure to ``path`` atomically and close it (also on failure)."""
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi)
+    finally:
+        plt.close(fig)
     return Path(path)

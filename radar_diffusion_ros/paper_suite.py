@@ -30,7 +30,7 @@ from radar_diffusion_ros.core.registration import register, registration_summary
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import InputError
 from radar_diffusion_ros.evaluation import METRICS
-from radar_diffusion_ros.io_utils import atomic_path, atomic_write_text
+from radar_diffusion_ros.io_utils import atomic_write_text, save_figure
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
 __all__ = ["SuiteResult", "registration_pairs", "run_paper_suite", "write_frontier_plot"]
@@ -188,11 +188,7 @@ def write_frontier_plot(rows: Sequence[dict[str, Any]], default_steps: int, path
     ax2.set_yscale("log")
     ax1.set_title(f"quality vs steps (red: default N={default_steps})", fontsize=9)
     fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=90)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path)
     return path
 
 

@@ -7,16 +7,7 @@ import pytest
 import torch
 from _synthetic import TINY_NET
 
-from radar_diffusion_ros.benchmark import (
-    DEFAULT_VARIANTS,
-    STAGES,
-    VARIANTS,
-    Tolerance,
-    agreement,
-    eager_network_from_script,
-    fastest_correct,
-    summarise,
-)
+from radar_diffusion_ros.benchmark import eager_network_from_script, stats
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.commands import benchmark as command
 from radar_diffusion_ros.config import Config, ModelConfig
@@ -53,13 +44,13 @@ def test_agreement_counts_flipped_pixels_and_height_errors():
     out = ref.copy()
     out[0, 0] = 0.0  # one pixel lost
     out[0, 1] = 104 / 255  # one height off by 4 grey levels
-    a = agreement(ref, out, threshold=3.0)
+    a = stats.agreement(ref, out, threshold=3.0)
     assert a["occupancy_mismatch"] == pytest.approx(1 / 4)
     assert a["max_abs_diff"] == pytest.approx(100, abs=1e-3)
     assert a["mean_abs_diff"] == pytest.approx(104 / 4, abs=1e-3)
-    assert agreement(ref, ref, 3.0)["occupancy_mismatch"] == 0.0
-    tol = Tolerance(occupancy_mismatch=0.3, mean_abs_diff=30)
-    assert tol.accepts(a) and not Tolerance().accepts(a)
+    assert stats.agreement(ref, ref, 3.0)["occupancy_mismatch"] == 0.0
+    tol = stats.Tolerance(occupancy_mismatch=0.3, mean_abs_diff=30)
+    assert tol.accepts(a) and not stats.Tolerance().accepts(a)
 
 
 def _row(variant, ms, correct, default=False):
@@ -80,18 +71,18 @@ def test_fastest_is_never_an_incorrect_variant():
         _row("torchscript-bf16-cl", 100.0, False),
         _row("torchscript", 380.0, True),
     ]
-    (best,) = fastest_correct(rows)
+    (best,) = stats.fastest_correct(rows)
     assert best["fastest_correct"] == "torchscript-bf16"
     assert best["speedup_vs_fp32_eager"] == pytest.approx(1.6)
     assert best["incorrect"] == ["torchscript-bf16-cl"]
     assert best["enhancer_default_is_fastest"]
-    assert summarise([1.0, 2.0, 3.0, 4.0, 100.0])["median_ms"] == 3.0
+    assert stats.summarise([1.0, 2.0, 3.0, 4.0, 100.0])["median_ms"] == 3.0
 
 
 def test_command_names_match_the_library():
-    assert tuple(VARIANTS) == command.VARIANT_NAMES
-    assert command.DEFAULT_VARIANTS == DEFAULT_VARIANTS
-    tol = Tolerance()
+    assert tuple(stats.VARIANTS) == command.VARIANT_NAMES
+    assert command.DEFAULT_VARIANTS == stats.DEFAULT_VARIANTS
+    tol = stats.Tolerance()
     assert (
         tol.occupancy_mismatch,
         tol.mean_abs_diff,
@@ -114,10 +105,10 @@ def test_tiny_run_writes_json_with_every_stage_and_a_png(tmp_path, capsys):
     assert (out / "benchmark.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     m = result["machine"]
     assert m["cpu_model"] and m["torch"] == torch.__version__ and m["device"] == "cpu"
-    assert [r["variant"] for r in result["results"]] == list(DEFAULT_VARIANTS)
+    assert [r["variant"] for r in result["results"]] == list(stats.DEFAULT_VARIANTS)
     for r in result["results"]:
-        assert set(r["stages"]) == set(STAGES)
-        for stage in STAGES:
+        assert set(r["stages"]) == set(stats.STAGES)
+        for stage in stats.STAGES:
             assert r["stages"][stage]["n"] == 2, stage
             assert len(r["samples_ms"][stage]) == 2
         assert r["memory"]["rss_peak_mib"] > 0

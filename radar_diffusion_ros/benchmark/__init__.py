@@ -20,10 +20,10 @@ Memory (what is measured, per configuration, in one untimed frame after warm-up)
   tracemalloc; torch tensors are not seen), from a second untimed frame.
 - on CUDA ``cuda_max_allocated_mib``: ``torch.cuda.max_memory_allocated`` over the frame.
 
-Layout: ``stats`` (variants, stages, tolerance, agreement and summaries: pure), ``eager``
-(the eager network of a frozen TorchScript file), ``memory`` (peak-memory probes), ``run``
-(the measurement loop), ``report`` (markdown table, JSON) and ``plot`` (the figure); what the
-machine is comes from ``radar_diffusion_ros.machine``.
+Layout: ``stats`` (variants, stages, tolerance, agreement and summaries: pure; import
+them from there), ``eager`` (the eager network of a frozen TorchScript file), ``memory``
+(peak-memory probes), ``run`` (the measurement loop), ``report`` (markdown table, JSON) and
+``plot`` (the figure); what the machine is comes from ``radar_diffusion_ros.machine``.
 """
 
 from __future__ import annotations
@@ -36,30 +36,14 @@ from radar_diffusion_ros.benchmark.run import (
     run_benchmark,
     synthetic_windows,
 )
-from radar_diffusion_ros.benchmark.stats import (
-    DEFAULT_VARIANTS,
-    STAGES,
-    VARIANTS,
-    Tolerance,
-    agreement,
-    fastest_correct,
-    summarise,
-)
 from radar_diffusion_ros.machine import machine_info
 
 __all__ = [
-    "DEFAULT_VARIANTS",
-    "STAGES",
-    "VARIANTS",
-    "Tolerance",
-    "agreement",
     "eager_network_from_script",
     "enhancer_default_variant",
-    "fastest_correct",
     "format_table",
     "machine_info",
     "run_benchmark",
-    "summarise",
     "synthetic_windows",
     "write_json",
     "write_plot",

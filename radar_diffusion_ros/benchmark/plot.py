@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from radar_diffusion_ros.io_utils import atomic_path
+from radar_diffusion_ros.io_utils import save_figure
 
 __all__ = ["write_plot"]
 
@@ -61,9 +61,5 @@ def write_plot(result: dict[str, Any], path: str | Path) -> Path:
         fontsize=8,
     )
     fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=90)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path)
     return path

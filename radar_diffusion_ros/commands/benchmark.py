@@ -69,13 +69,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from radar_diffusion_ros.benchmark import (
-        Tolerance,
-        format_table,
-        run_benchmark,
-        write_json,
-        write_plot,
-    )
+    from radar_diffusion_ros.benchmark import format_table, run_benchmark, write_json, write_plot
+    from radar_diffusion_ros.benchmark.stats import Tolerance
 
     result = run_benchmark(
         model=args.model,

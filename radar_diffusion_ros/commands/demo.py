@@ -19,19 +19,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default="demo_output", help="output folder")
     p.add_argument("--frames", type=int, default=150, help="frames to simulate (10 Hz)")
-    p.add_argument(
-        "--sim-seed", type=int, default=7, help="simulator seed (held out of training; default 7)"
-    )
+    p.add_argument("--sim-seed", type=int, default=7, help="simulator seed, held out of training")
     p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--steps", type=int, default=0, help="sampling steps (0: the model's)")
-    p.add_argument(
-        "--seed",
-        "--sample-seed",
-        dest="seed",
-        type=int,
-        default=0,
-        help="the node's sampling seed (default 0)",
-    )
+    p.add_argument("--seed", "--sample-seed", type=int, default=0, help="the node's sampling seed")
     p.add_argument(
         "--rate",
         type=float,

@@ -23,7 +23,7 @@ import torch.distributed as dist
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
-from radar_diffusion_ros.io_utils import atomic_path
+from radar_diffusion_ros.io_utils import atomic_path, save_figure
 
 __all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]
 
@@ -143,11 +143,7 @@ def plot_log(log_path: Path, png_path: Path) -> None:
     ax2.set_xlabel("iteration")
     ax2.set_ylabel("occupied output / occupied LiDAR")
     fig.tight_layout()
-    try:
-        with atomic_path(png_path) as tmp:
-            fig.savefig(tmp, dpi=90)
-    finally:
-        plt.close(fig)
+    save_figure(fig, png_path)
 
 
 def train(
