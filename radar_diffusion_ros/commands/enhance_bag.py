@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from radar_diffusion_ros.topics import ODOM_TOPIC, RADAR_TOPIC
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
@@ -33,9 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="torch threads; give the node's torch_threads for bit-identical output (bf16 "
         "convolutions split their sums by thread, so other counts change a few pixels)",
     )
-    p.add_argument("--radar-topic", default="/radar/points", help="input radar PointCloud2")
+    p.add_argument("--radar-topic", default=RADAR_TOPIC, help="input radar PointCloud2")
     p.add_argument(
-        "--odom-topic", default="/odom", help="nav_msgs/Odometry of the radar; '' for none"
+        "--odom-topic", default=ODOM_TOPIC, help="nav_msgs/Odometry of the radar; '' for none"
     )
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="default mcap")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
