@@ -62,7 +62,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="correct: worst-frame mean |diff| in grey levels on occupied pixels "
         "(default %(default)s)",
     )
-    p.add_argument("--no-progress", dest="progress", action="store_false")
+    p.add_argument(
+        "--quiet",
+        "--no-progress",
+        dest="progress",
+        action="store_false",
+        help="no progress bar (--quiet, as in the other commands)",
+    )
     p.set_defaults(func=run)
 
 
