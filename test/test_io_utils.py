@@ -99,7 +99,18 @@ def _writers():
             "a.png",
             lambda p: write_frontier_plot(frontier, 1, p),
         ),
+        "training.plot_log": ("a.png", lambda p: train.plot_log(_train_log(p), p)),
+        "io_utils.atomic_write_text (summary.md, report.md, results.md)": (
+            "a.md",
+            lambda p: atomic_write_text(p, "# new\n"),
+        ),
     }
+
+
+def _train_log(png: Path) -> Path:
+    log = png.parent.parent / "log.csv"  # outside the folder the test lists
+    log.write_text("step,loss,j_target,j_blank,occupancy_ratio\n1,1.0,0.5,0.5,1.0\n")
+    return log
 
 
 @pytest.mark.parametrize("name", sorted(_writers()))
@@ -110,6 +121,8 @@ def test_a_failing_writer_leaves_the_old_file_and_no_temporary(
     file must be intact and nothing else left, which only holds if it wrote through the
     helper. The same call without the failure replaces the file."""
     filename, write = _writers()[name]
+    tmp_path = tmp_path / "out"
+    tmp_path.mkdir()
     target = tmp_path / filename
     target.write_bytes(OLD)
 
