@@ -20,6 +20,7 @@ __all__ = [
     "RADAR_TOPIC",
     "TF_STATIC_TOPIC",
     "TF_TYPE",
+    "XYZ",
     "relative",
 ]
 
@@ -35,9 +36,10 @@ CLOUD_TYPE = "sensor_msgs/msg/PointCloud2"
 ODOM_TYPE = "nav_msgs/msg/Odometry"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 
-RADAR_FIELDS = ("x", "y", "z", "RCS", "v_r", "v_r_compensated", "time")  # VoD radar
-LIDAR_FIELDS = ("x", "y", "z", "reflectance")
-ENHANCED_FIELDS = ("x", "y", "z", "value")  # float32, what the node publishes
+XYZ = ("x", "y", "z")  # the fields every cloud must have
+RADAR_FIELDS = (*XYZ, "RCS", "v_r", "v_r_compensated", "time")  # VoD radar
+LIDAR_FIELDS = (*XYZ, "reflectance")
+ENHANCED_FIELDS = (*XYZ, "value")  # float32, what the node publishes
 
 
 def relative(topic: str) -> str:

@@ -30,7 +30,7 @@ import numpy as np
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.core.geometry import invert
 from radar_diffusion_ros.errors import DatasetError, InputError
-from radar_diffusion_ros.topics import CLOUD_TYPE, DIAGNOSTICS_TOPIC, ODOM_TYPE, TF_TYPE
+from radar_diffusion_ros.topics import CLOUD_TYPE, DIAGNOSTICS_TOPIC, ODOM_TYPE, TF_TYPE, XYZ
 
 try:
     from radar_diffusion_ros.ingest import Ingest, NodeConfig
@@ -129,7 +129,7 @@ def cloud_points(msg: Any, fields: Sequence[str]) -> np.ndarray:
     """(N, len(fields)) float32 of a PointCloud2; fields the cloud lacks are zero-filled
     (e.g. a LiDAR without reflectance), x, y, z are required; invalid points are dropped."""
     have = {f.name for f in msg.fields}
-    present = [f for f in fields if f in have or f in ("x", "y", "z")]
+    present = [f for f in fields if f in have or f in XYZ]
     pts = read_points(msg, fields=present)
     if len(present) == len(fields):
         return pts

@@ -16,6 +16,7 @@ from std_msgs.msg import Header
 
 from radar_diffusion_ros.errors import InputError
 from radar_diffusion_ros.ros.messages import MessageError
+from radar_diffusion_ros.topics import ENHANCED_FIELDS, XYZ
 
 __all__ = [
     "POINTFIELD_DTYPES",
@@ -124,7 +125,7 @@ def structured_view(msg: PointCloud2) -> np.ndarray:
 
 def read_points(
     msg: PointCloud2,
-    fields: Sequence[str] = ("x", "y", "z"),
+    fields: Sequence[str] = XYZ,
     drop_invalid: bool = True,
     max_points: int | None = None,
 ) -> np.ndarray:
@@ -160,7 +161,7 @@ def make_cloud(
     points: np.ndarray,
     frame_id: str = "",
     stamp: object | None = None,
-    field_names: Sequence[str] = ("x", "y", "z", "value"),
+    field_names: Sequence[str] = ENHANCED_FIELDS,
     header: Header | None = None,
 ) -> PointCloud2:
     """Unorganised little-endian PointCloud2 of float32 columns (one per field name).
