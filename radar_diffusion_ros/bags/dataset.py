@@ -58,6 +58,8 @@ class BagDataset:
     its tolerance, or replaced by a newer frame first), so the evaluation skips them;
     ``pose(j)`` is the pose a history used for frame j. Use as a context manager (or call
     ``close``): LiDAR clouds are read from the open bag when a frame is requested.
+    ``enhanced_topic`` is read from ``bag``, or from ``enhanced_bag`` when given (e.g. a
+    recording of the live node, scored against the bag it was fed).
     """
 
     def __init__(
