@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.classical import dilate, outlier_filter_dilate
 from radar_diffusion_ros.core.metrics import cloud_metrics
 from radar_diffusion_ros.datasets.base import Dataset
+from radar_diffusion_ros.io_utils import atomic_path, save_figure
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
 __all__ = [
@@ -155,13 +155,10 @@ def summary_table(rows: list[dict[str, Any]], dims: Sequence[int] = (2, 3)) -> s
 
 def write_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", newline="") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["frame"])
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(tmp, path)
     return path
 
 
@@ -184,8 +181,5 @@ def write_cdf_plot(rows: list[dict[str, Any]], path: str | Path, dims: int = 2) 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path)
     return path

@@ -15,7 +15,6 @@ Every enhanced cloud is computed once per frame and reused by all tables; models
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ from radar_diffusion_ros.core.registration import register, registration_summary
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import InputError
 from radar_diffusion_ros.evaluation import CLASSICAL, METRICS
+from radar_diffusion_ros.io_utils import atomic_write_text, save_figure
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
 __all__ = ["SuiteResult", "registration_pairs", "run_paper_suite", "write_frontier_plot"]
@@ -65,8 +65,7 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 def _sequence(dataset: Dataset, i: int) -> int:
-    seq = getattr(dataset, "sequence", None)
-    return int(seq(i)) if callable(seq) else int(dataset[i].sequence)
+    return int(dataset.sequence(i))
 
 
 def registration_pairs(
@@ -195,11 +194,7 @@ def write_frontier_plot(rows: Sequence[dict[str, Any]], default_steps: int, path
     ax2.set_yscale("log")
     ax1.set_title(f"quality vs steps (red: default N={default_steps})", fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path)
     return path
 
 
@@ -345,7 +340,7 @@ def machine_description() -> str:
     """One line naming the CPU, its cores, the GPU, the torch build and threads (for reports)."""
     import torch
 
-    from radar_diffusion_ros.benchmark import machine_info
+    from radar_diffusion_ros.machine import machine_info
 
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     m = machine_info(device)
@@ -397,7 +392,4 @@ included), the upper bound.
 
 {result.frontier}
 """
-    tmp = out / f".results.md.tmp{os.getpid()}"
-    tmp.write_text(text)
-    os.replace(tmp, out / "results.md")
-    return out / "results.md"
+    return atomic_write_text(out / "results.md", text)

@@ -62,20 +62,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="correct: worst-frame mean |diff| in grey levels on occupied pixels "
         "(default %(default)s)",
     )
-    p.add_argument("--no-progress", dest="progress", action="store_false")
+    p.add_argument(
+        "--quiet",
+        "--no-progress",
+        dest="progress",
+        action="store_false",
+        help="no progress bar (--quiet, as in the other commands)",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from radar_diffusion_ros.benchmark import (
-        Tolerance,
-        format_table,
-        run_benchmark,
-        write_json,
-        write_plot,
-    )
+    from radar_diffusion_ros.benchmark import format_table, run_benchmark, write_json, write_plot
+    from radar_diffusion_ros.benchmark.stats import Tolerance
 
     result = run_benchmark(
         model=args.model,
