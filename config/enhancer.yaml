@@ -28,6 +28,10 @@
     odom_frame: ""          # expected odometry header.frame_id; empty: accept any
     base_frame: ""          # expected odometry child_frame_id; empty: accept any
     radar_to_base: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # Height of the radar above the ground [m]. Models with a ground-referenced BEV window
+    # (bev.z_reference: ground, the default model) cut the same slice of the world on any car
+    # with it; 0: the mount the model was made for (its bev.radar_height).
+    radar_height: 0.0
 
     # QoS: sensor_data | best_effort | reliable (a best-effort subscriber matches any publisher).
     radar_qos: sensor_data

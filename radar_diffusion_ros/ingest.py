@@ -51,6 +51,9 @@ class NodeConfig:
     odom_frame: str = ""
     base_frame: str = ""
     radar_to_base: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    # The radar's height above the ground (m), for models with a ground-referenced BEV
+    # window (bev.z_reference: ground); 0: the mount the model was made for (bev.radar_height).
+    radar_height: float = 0.0
 
     def __post_init__(self) -> None:
         for key in ("odom_tolerance", "max_frame_age"):
@@ -63,6 +66,10 @@ class NodeConfig:
             raise ConfigError(f"parameter max_points must be >= 1, got {self.max_points}")
         if self.num_frames < 1:
             raise ConfigError(f"parameter num_frames must be >= 1, got {self.num_frames}")
+        if not (math.isfinite(self.radar_height) and self.radar_height >= 0):
+            raise ConfigError(
+                f"parameter radar_height must be a finite number >= 0 (m), got {self.radar_height}"
+            )
         vals = tuple(float(v) for v in self.radar_to_base)
         if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
             raise ConfigError(
@@ -75,6 +82,11 @@ class NodeConfig:
     def from_parameters(cls, params: Mapping[str, Any]) -> NodeConfig:
         """The fields present in ``params`` (e.g. every node parameter); others default."""
         return cls(**{f.name: params[f.name] for f in fields(cls) if f.name in params})
+
+    @property
+    def mount_height(self) -> float | None:
+        """``radar_height`` as the Enhancer takes it (None: the model's own mount)."""
+        return float(self.radar_height) if self.radar_height > 0 else None
 
     @property
     def T_base_radar(self) -> np.ndarray:

@@ -211,3 +211,35 @@ def test_replay_follows_the_node_buffer() -> None:
     assert r.radar(900 * ms, cloud(900 * ms)) == []
     ((when, b),) = r.finish()  # no odometry within 0.1 s: the node sends it alone, unposed
     assert when == 1000 * ms and not b.newest_has_pose
+
+
+def test_radar_height_reaches_a_ground_referenced_model(bag: Path, tmp_path: Path) -> None:
+    """enhance-bag hands the node's radar_height to the Enhancer: a ground-referenced model's
+    points move down with a higher mount (the window is the same slice above the ground)."""
+    import torch
+    from _synthetic import TINY_NET
+
+    from radar_diffusion_ros.config import Config
+    from radar_diffusion_ros.core.networks import build_network
+    from radar_diffusion_ros.export import export_model
+
+    bev = {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3, "radar_height": 0.5}
+    cfg = Config.from_dict({"bev": bev, "model": TINY_NET,
+                            "inference": {"steps": 1, "threshold": 1.0}})  # fmt: skip
+    net = build_network(cfg.model)
+    torch.manual_seed(0)
+    torch.nn.init.normal_(net.backbone.head.weight, std=0.5)
+    torch.nn.init.constant_(net.backbone.head.bias, 0.3)
+    model = export_model(net, cfg, tmp_path / "ground.ts")
+    z = {}
+    for h in (0.5, 1.5):
+        out = tmp_path / f"h{h}"
+        assert main(["enhance-bag", str(bag), str(out), "--model", str(model), "--quiet",
+                     "--radar-height", str(h)]) == 0  # fmt: skip
+        ts = typestore()
+        msgs = _raw(out)[ENHANCED_TOPIC]
+        clouds = [ts.deserialize_cdr(m, "sensor_msgs/msg/PointCloud2") for _, m in msgs]
+        z[h] = np.concatenate([_fields(c, ("z",))[:, 0] for c in clouds if c.width])
+    assert len(z[0.5]) > 0
+    # the window sits 1 m lower in the radar frame: every decoded height is 1 m lower
+    assert z[1.5].max() <= z[0.5].max() - 0.9 and z[1.5].min() <= z[0.5].min() - 0.9

@@ -42,10 +42,13 @@ def test_node_config_validates_like_the_node():
         "max_points": {"max_points": 0},
         "num_frames": {"num_frames": 0},
         "radar_to_base": {"radar_to_base": (0.0, 0.0)},
+        "radar_height": {"radar_height": -0.5},
     }
     for key, kwargs in bad.items():
         with pytest.raises(ConfigError, match=key):
             NodeConfig(**kwargs)
+    # radar_height 0 leaves the mount to the model; any other value is passed on
+    assert NodeConfig().mount_height is None and NodeConfig(radar_height=1.55).mount_height == 1.55
 
 
 def test_radar_checks_count_reasons_and_drop_nonfinite_points():

@@ -127,7 +127,7 @@ def enhance_bag(
                         summary.without_pose += 1
                         continue
                     try:
-                        res = enhancer.enhance(batch.clouds, batch.poses)
+                        res = enhancer.enhance(batch.clouds, batch.poses, options.mount_height)
                     except InputError:
                         summary.rejected += 1
                         continue

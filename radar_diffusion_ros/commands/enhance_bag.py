@@ -39,6 +39,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--odom-topic", default=ODOM_TOPIC, help="nav_msgs/Odometry of the radar; '' for none"
     )
+    p.add_argument(
+        "--radar-height",
+        type=float,
+        default=0.0,
+        help="radar height above the ground in m, as the node's radar_height (0: the model's)",
+    )
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="default mcap")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -49,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
     from radar_diffusion_ros.bags.enhance_bag import enhance_bag
     from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.ingest import NodeConfig
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -61,6 +68,11 @@ def run(args: argparse.Namespace) -> int:
         args.out,
         radar_topic=args.radar_topic,
         odom_topic=args.odom_topic or None,
+        options=NodeConfig(
+            num_frames=enh.num_frames,
+            use_odometry=bool(args.odom_topic),
+            radar_height=args.radar_height,
+        ),
         storage=args.storage,
         progress=not args.quiet,
     )

@@ -76,6 +76,7 @@ class EnhancerNode(Node):
         self._params = p
 
         node_cfg = NodeConfig.from_parameters(p)
+        self._radar_height = node_cfg.mount_height
         period = p["diagnostics_period"]
         if not (math.isfinite(period) and period > 0):
             raise ConfigError(
@@ -250,7 +251,7 @@ class EnhancerNode(Node):
         try:
             with self._enh_lock:
                 steps = int(self._enh.steps)
-                result = self._enh.enhance(batch.clouds, batch.poses)
+                result = self._enh.enhance(batch.clouds, batch.poses, self._radar_height)
         except InputError as exc:
             self._skip(stats.skipped, "rejected_by_enhancer", f"enhancer input: {exc}")
             return

@@ -72,6 +72,10 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     ),
     "odom_frame": _input("odom_frame", "expected odometry header.frame_id; empty: accept any"),
     "base_frame": _input("base_frame", "expected odometry child_frame_id; empty: accept any"),
+    "radar_height": _input(
+        "radar_height",
+        "radar height above the ground [m] for ground-referenced models; 0: the model's mount",
+    ),
     "radar_to_base": (
         list(NodeConfig().radar_to_base),
         "radar pose in the base frame (T_base_radar): x y z [m] roll pitch yaw [rad]",
