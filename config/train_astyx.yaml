@@ -16,6 +16,7 @@ model:
   preset: tiny
   prediction: x0
   occupancy_head: true
+  input_channels: [range]  # the network learns range-dependent behaviour from crops too
 loss:
   objective: masked
   space: x0

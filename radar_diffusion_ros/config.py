@@ -208,6 +208,11 @@ class ModelConfig:
     num_res_blocks: int | None = None
     attention: bool | None = None
     dropout: float = 0.0
+    # Extra input channels beside the radar BEV (see core.bev.extra_channels): ``range``,
+    # each pixel's distance from the radar / the farthest BEV corner. The network is
+    # translation-equivariant and trains on crops, so without it a crop does not tell it how
+    # far away it is, while radar noise, ghosts and LiDAR sparsity all grow with range.
+    input_channels: tuple[Literal["range"], ...] = ()
     # Diffusion models: a second output channel, the logit of "LiDAR occupies this pixel"
     # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches
     # inference.occupancy_threshold and takes their height from the sampled BEV.
@@ -238,6 +243,10 @@ class ModelConfig:
         _check(all(m >= 1 for m in net["ch_mult"]), f"{path}.ch_mult entries must be >= 1")
         _check(net["num_res_blocks"] >= 1, f"{path}.num_res_blocks must be >= 1")
         _check(0 <= self.dropout < 1, f"{path}.dropout must be in [0, 1)")
+        _check(
+            len(set(self.input_channels)) == len(self.input_channels),
+            f"{path}.input_channels has duplicates: {list(self.input_channels)}",
+        )
         _check(
             not (self.occupancy_head and self.kind == "radarhd"),
             f"{path}.occupancy_head is for diffusion models (radarhd always has one)",

@@ -45,10 +45,12 @@ def test_enhance_then_evaluate(model_and_data, capsys):
     assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
                  "--steps", "1", "2", "--enhanced", str(out), "--out", str(ev)]) == 0  # fmt: skip
     summary = (ev / "summary.md").read_text()
-    for label in ("radar", "model 1 steps", "model 2 steps", "enhanced (folder)"):
+    labels = ("radar", "dilation 3x3", "outlier removal + dilation", "dilation 5x5",
+              "model 1 steps", "model 2 steps", "enhanced (folder)")  # fmt: skip
+    for label in labels:
         assert f"| {label} |" in summary
     rows = (ev / "per_frame.csv").read_text().splitlines()
-    assert len(rows) == 1 + 6 * 4
+    assert len(rows) == 1 + 6 * len(labels)
     assert (ev / "cdf_2d.png").stat().st_size > 1000
     # The folder written by `enhance` (seed 0, 2 steps) and the in-process run agree.
     table = {line.split("|")[1].strip(): line for line in summary.splitlines() if "|" in line}

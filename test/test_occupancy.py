@@ -142,3 +142,34 @@ def test_training_with_the_soft_target_crops_it_with_the_pairs(tmp_path):
     cfg = dataclasses.replace(cfg, loss=dataclasses.replace(cfg.loss, occupancy_softness=0.3))
     result = fit(cfg, pairs, progress=False)
     assert result.step == 30
+
+
+def test_range_channel_tells_a_crop_where_it_is(tmp_path):
+    """model.input_channels = [range]: the network gets each pixel's range, cropped with the
+    pair in training and whole at inference, so it can learn range-dependent behaviour."""
+    from radar_diffusion_ros.config import BEVConfig
+    from radar_diffusion_ros.core.bev import extra_channels
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.training.train import PairBatcher
+
+    bev = BEVConfig()
+    r = extra_channels(["range"], bev)
+    assert r.shape == (1, 256, 256) and r.min() > 0 and r.max() <= 1
+    assert r[0, -1, 128] < 0.01 and r[0, 0, 0] == pytest.approx(1.0, abs=0.01)  # sensor / corner
+    np.testing.assert_allclose(r[0], r[0, :, ::-1])  # left-right symmetric: flips stay valid
+    pairs = synthetic_pairs(4)
+    small = extra_channels(["range"], occupancy_config("unused").bev)
+    cond, x0 = PairBatcher(pairs, 2, 32, False, seed=0, extra=small)()
+    assert cond.shape == (2, 2, 32, 32) and x0.shape == (2, 1, 32, 32)
+    cfg = occupancy_config(str(tmp_path / "r"), iterations=20, log_every=10)
+    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, input_channels=("range",)))
+    net = build_network(cfg.model)
+    assert net.backbone.stem.in_channels == 3  # x_t - mu, mu, range
+    result = fit(cfg, pairs, progress=False)
+    path, _ = export_checkpoint(result.last_checkpoint, tmp_path / "r.ts")
+    enh = Enhancer.from_file(path)
+    out = enh.enhance_bev(pairs.mu[0])
+    assert out.shape == pairs.mu[0].shape and np.isfinite(out).all()
+    with pytest.raises(ConfigError, match="duplicates"):
+        Config.from_dict({"model": {"input_channels": ["range", "range"]}})

@@ -18,6 +18,7 @@ from radar_diffusion_ros.errors import InputError
 __all__ = [
     "aggregate",
     "decode",
+    "extra_channels",
     "fov_image_mask",
     "fov_mask",
     "grey_to_heights",
@@ -48,6 +49,23 @@ def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
     x = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
     y = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
     return np.abs(np.degrees(np.arctan2(y, x))) <= cfg.fov_deg
+
+
+def extra_channels(names: Sequence[str], cfg: BEVConfig) -> np.ndarray:
+    """(C, H, W) float32 images in [0, 1], the model's extra inputs (``model.input_channels``).
+
+    ``range``: distance of each pixel centre from the radar over the farthest corner's.
+    """
+    rows, cols = np.mgrid[0 : cfg.height, 0 : cfg.width]
+    x = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
+    y = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
+    far = np.hypot(max(abs(v) for v in cfg.x_range), max(abs(v) for v in cfg.y_range))
+    out = []
+    for name in names:
+        if name != "range":
+            raise InputError(f"unknown input channel {name!r}")
+        out.append(np.hypot(x, y) / far)
+    return np.stack(out).astype(np.float32) if out else np.zeros((0, *x.shape), np.float32)
 
 
 def heights_to_grey(z: np.ndarray, cfg: BEVConfig) -> np.ndarray:

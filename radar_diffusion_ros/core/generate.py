@@ -12,10 +12,20 @@ import torch
 from torch import Tensor
 
 from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.bev import extra_channels
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 
-__all__ = ["compose_bev", "generate", "generate_bev"]
+__all__ = ["compose_bev", "generate", "generate_bev", "with_extra_channels"]
+
+
+def with_extra_channels(mu: Tensor, cfg: Config) -> Tensor:
+    """``mu`` (B, 1, H, W) of the whole BEV with the model's extra input channels appended."""
+    names = cfg.model.input_channels
+    if not names:
+        return mu
+    extra = torch.from_numpy(extra_channels(names, cfg.bev)).to(mu.device, mu.dtype)
+    return torch.cat([mu, extra[None].expand(mu.shape[0], -1, -1, -1)], dim=1)
 
 
 def generate(
@@ -36,11 +46,12 @@ def generate(
     evaluations (the occupancy is the last evaluation's); the RadarHD baseline is one pass.
     """
     use_bf16 = cfg.inference.bf16 if bf16 is None else bf16
+    cond = with_extra_channels(mu, cfg)
     amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=use_bf16)
     occupancy: Tensor | None = None
     with torch.inference_mode(), amp:
         if cfg.model.kind == "radarhd":
-            out = net(mu).float()
+            out = net(cond).float()
             occupancy = torch.sigmoid(out[:, :1])
             x0 = out[:, 1:2]
         else:
@@ -48,7 +59,7 @@ def generate(
             last: list[Tensor] = []
 
             def fp32_net(x_t: Tensor, m: Tensor, t: Tensor) -> Tensor:
-                out = net(x_t, m, t).float()
+                out = net(x_t, cond, t).float()  # m is mu: the sampler passes it back
                 if not cfg.model.occupancy_head:
                     return out
                 last[:] = [out[:, -1:]]  # the newest evaluation's occupancy logit

@@ -269,6 +269,7 @@ class ConditionalUNet(nn.Module):
         dropout: float = 0.0,
         in_channels: int = 1,
         occupancy_head: bool = False,
+        extra_channels: int = 0,
     ) -> None:
         super().__init__()
         emb_dim = 4 * nf
@@ -277,8 +278,16 @@ class ConditionalUNet(nn.Module):
             SinusoidalEmbedding(nf), nn.Linear(nf, emb_dim), nn.SiLU(), nn.Linear(emb_dim, emb_dim)
         )
         out_channels = in_channels + (1 if occupancy_head else 0)
+        self.in_channels = in_channels
         self.backbone = UNetBackbone(
-            2 * in_channels, out_channels, nf, ch_mult, num_res_blocks, attention, dropout, emb_dim
+            2 * in_channels + extra_channels,
+            out_channels,
+            nf,
+            ch_mult,
+            num_res_blocks,
+            attention,
+            dropout,
+            emb_dim,
         )
         nn.init.zeros_(self.backbone.head.weight)
         nn.init.zeros_(self.backbone.head.bias)
@@ -292,7 +301,9 @@ class ConditionalUNet(nn.Module):
         if t.dim() == 0 or t.numel() == 1:
             t = t.reshape(1).expand(x_t.shape[0])
         emb = self.time_embed(t)
-        x = pad_to_multiple(torch.cat([x_t - mu, mu], dim=1), self.multiple)
+        # mu may carry extra input channels after the radar BEV (model.input_channels)
+        x = torch.cat([x_t - mu[:, : self.in_channels], mu], dim=1)
+        x = pad_to_multiple(x, self.multiple)
         # float32 out: the SDE maths on the prediction must not run in bf16 under autocast.
         return self.backbone(x, emb)[:, :, :h, :w].float()
 
@@ -342,10 +353,13 @@ def build_network(model_cfg: ModelConfig) -> nn.Module:
         "attention": bool(net["attention"]),
         "dropout": float(model_cfg.dropout),
     }
+    extra = len(model_cfg.input_channels)
     if model_cfg.kind == "diffusion":
-        return ConditionalUNet(**kwargs, occupancy_head=model_cfg.occupancy_head)
+        return ConditionalUNet(
+            **kwargs, occupancy_head=model_cfg.occupancy_head, extra_channels=extra
+        )
     if model_cfg.kind == "radarhd":
-        return RadarHDUNet(**kwargs)
+        return RadarHDUNet(**kwargs, in_channels=1 + extra)
     raise ConfigError(f"model.kind: unknown network kind {model_cfg.kind!r}")
 
 

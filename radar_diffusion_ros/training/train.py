@@ -59,9 +59,10 @@ class PairBatcher:
         flip: bool,
         seed: int,
         target: np.ndarray | None = None,
+        extra: np.ndarray | None = None,
     ):
         self.pairs, self.batch_size, self.crop, self.flip = pairs, batch_size, crop, flip
-        self.target = target
+        self.target, self.extra = target, extra
         self.rng = np.random.default_rng(seed)
 
     def __call__(self) -> tuple[torch.Tensor, ...]:
@@ -83,9 +84,20 @@ class PairBatcher:
                 t = self.target[i, y : y + c, x : x + c]
                 soft[k, 0] = t[:, ::-1] if f else t
         to = lambda a: torch.from_numpy(a).float().div_(255.0)  # noqa: E731
+        mu_t = to(mu)
+        if self.extra is not None:  # position channels: cropped (and mirrored) with the pair
+            ex = np.stack(
+                [
+                    self.extra[:, y : y + c, x : x + c][:, :, ::-1]
+                    if f
+                    else self.extra[:, y : y + c, x : x + c]
+                    for y, x, f in zip(ys, xs, flips, strict=True)
+                ]
+            )
+            mu_t = torch.cat([mu_t, torch.from_numpy(np.ascontiguousarray(ex))], dim=1)
         if soft is None:
-            return to(mu), to(x0)
-        return to(mu), to(x0), torch.from_numpy(soft)
+            return mu_t, to(x0)
+        return mu_t, to(x0), torch.from_numpy(soft)
 
 
 def _dist_info() -> tuple[int, int]:
@@ -219,8 +231,19 @@ def fit(
 
         # From the full BEVs, so that LiDAR just outside a crop still counts.
         soft = soft_occupancy(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_softness)
+    extra = None
+    if cfg.model.input_channels:
+        from radar_diffusion_ros.core.bev import extra_channels
+
+        extra = extra_channels(cfg.model.input_channels, cfg.bev)
     batcher = PairBatcher(
-        pairs, tc.batch_size, tc.crop, tc.flip, seed=tc.seed * 1000 + rank, target=soft
+        pairs,
+        tc.batch_size,
+        tc.crop,
+        tc.flip,
+        seed=tc.seed * 1000 + rank,
+        target=soft,
+        extra=extra,
     )
 
     net = build_network(cfg.model).to(device)
@@ -274,12 +297,13 @@ def fit(
     t_last = time.perf_counter()
     model.train()
     while step < end:
-        mu, x0, *target = (a.to(device, non_blocking=True) for a in batcher())
+        cond, x0, *target = (a.to(device, non_blocking=True) for a in batcher())
+        mu = cond[:, :1]  # the radar BEV; cond adds the model's extra input channels
         t = sde.sample_t(mu.shape[0], generator=gen).to(device)
         noise = torch.randn(mu.shape, generator=gen).to(device)
         x_t = sde.q_sample(x0, mu, t, noise)
         with amp:
-            output = model(mu) if cfg.model.kind == "radarhd" else model(x_t, mu, t)
+            output = model(cond) if cfg.model.kind == "radarhd" else model(x_t, cond, t)
         loss, stats = training_loss(
             cfg, sde, output.float(), x_t, x0, mu, t, noise, target[0] if target else None
         )
