@@ -157,7 +157,7 @@ def test_interrupt_leaves_nothing(bag: Path, tmp_path: Path, enhancer, monkeypat
     calls = []
     real = enhancer.enhance
 
-    def interrupted(clouds, poses):
+    def interrupted(clouds, poses, radar_height=None):
         calls.append(1)
         if len(calls) == 3:
             raise KeyboardInterrupt

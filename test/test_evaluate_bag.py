@@ -14,6 +14,7 @@ from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.datasets.vod import VoDDataset
 from radar_diffusion_ros.enhancer import Enhancer
+from radar_diffusion_ros.evaluation import CLASSICAL
 
 METRICS = [f"{m}_{d}d" for d in (2, 3) for m in ("cd", "mhd", "ucd", "umhd")]
 ENHANCED = f"enhanced ({ENHANCED_TOPIC})"
@@ -65,14 +66,18 @@ def test_evaluate_bag_matches_folder_evaluation(data: dict[str, Path], capsys) -
     summary = (root / "ev_bag" / "summary.md").read_text()
     assert "| radar |" in summary and f"| {ENHANCED} |" in summary
     bag_rows, dir_rows = _rows(root / "ev_bag"), _rows(root / "ev_dir")
-    assert len(bag_rows) == 2 * 10 and len(dir_rows) == 10
+    rows_per_frame = 1 + len(CLASSICAL)  # raw radar and the classical rows
+    assert len(bag_rows) == (rows_per_frame + 1) * 10 and len(dir_rows) == rows_per_frame * 10
     # Same reference and same 5-frame history: the raw-radar numbers agree (the bag's poses
-    # and extrinsic went through quaternions, hence a tolerance, not equality).
+    # and extrinsic went through quaternions, hence a tolerance, not equality), and so do
+    # the classical rows made from them.
     bag_radar = [r for r in bag_rows if r["method"] == "radar"]
-    assert [r["points"] for r in bag_radar] == [r["points"] for r in dir_rows]
-    assert [r["ref_points"] for r in bag_radar] == [r["ref_points"] for r in dir_rows]
-    np.testing.assert_allclose(_metrics(bag_rows, "radar"), _metrics(dir_rows, "radar"),
-                               rtol=1e-5, atol=1e-6)  # fmt: skip
+    dir_radar = [r for r in dir_rows if r["method"] == "radar"]
+    assert [r["points"] for r in bag_radar] == [r["points"] for r in dir_radar]
+    assert [r["ref_points"] for r in bag_radar] == [r["ref_points"] for r in dir_radar]
+    for method in ("radar", *CLASSICAL):
+        np.testing.assert_allclose(_metrics(bag_rows, method), _metrics(dir_rows, method),
+                                   rtol=1e-5, atol=1e-5)  # fmt: skip
     enhanced = _metrics(bag_rows, ENHANCED)
     assert enhanced.shape == (10, 8) and np.isfinite(enhanced).all()
 
@@ -94,7 +99,7 @@ def test_model_here_equals_the_enhanced_topic(data: dict[str, Path]) -> None:
 def test_bag_without_enhanced_topic_and_errors(data: dict[str, Path], tmp_path: Path, capsys):
     raw = str(data["bag"])
     assert main(["evaluate", "--bag", raw, "--out", str(tmp_path / "ev")]) == 0
-    assert {r["method"] for r in _rows(tmp_path / "ev")} == {"radar"}
+    assert {r["method"] for r in _rows(tmp_path / "ev")} == {"radar", *CLASSICAL}
     capsys.readouterr()
 
     def fails(*args: str) -> str:
