@@ -25,6 +25,7 @@ COMMANDS = (
     "play",
     "record",
     "enhance_bag",
+    "realism",
 )
 
 

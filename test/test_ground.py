@@ -16,8 +16,13 @@ from radar_diffusion_ros.errors import ConfigError, InputError
 CFG = GroundConfig()
 
 
-def _scans(terrain: str, seed: int) -> list[sim.SimulatedFrame]:
-    cfg = sim.SimConfig(scene=sim.SceneConfig(terrain=terrain))
+def _scans(
+    terrain: str, seed: int, lidar: sim.LidarConfig | None = None
+) -> list[sim.SimulatedFrame]:
+    # The HDL-64-like rig (no per-clip sensor draws) unless another LiDAR is given.
+    cfg = sim.SimConfig(
+        scene=sim.SceneConfig(terrain=terrain), lidar=lidar or sim.LidarConfig(), sensors=None
+    )
     # Two clips (two scenes), two frames each.
     return list(sim.iter_frames(4, seed, clips=2, config=cfg))
 
@@ -45,7 +50,8 @@ def _rates(f: sim.SimulatedFrame, cfg: GroundConfig = CFG) -> tuple[float, float
     in_range = (r >= cfg.min_range) & (r <= cfg.max_range)
     ground = f.ground_mask & in_range
     objects = f.object_mask
-    assert ground.sum() > 20_000 and objects.sum() > 5_000
+    scale = 1 if f.lidar_beams == 64 else 8  # a VLP-16 scan has ~1/5 of the points
+    assert ground.sum() > 20_000 // scale and objects.sum() > 5_000 // scale
     return float(np.mean(~keep[ground])), float(np.mean(~keep[objects]))
 
 
@@ -55,6 +61,15 @@ def test_removes_ground_keeps_objects(scene: str, request) -> None:
         ground_removed, objects_removed = _rates(f)
         assert ground_removed >= 0.95, (scene, f.index, ground_removed)
         assert objects_removed <= 0.05, (scene, f.index, objects_removed)
+
+
+def test_removes_ground_on_16_beam_scans() -> None:
+    """VLP-16-like scans (the Astyx-like clips): Patchwork++ on 16 sparse rings."""
+    from radar_diffusion_ros.datasets.simulator.lidar import vlp16
+
+    rates = [_rates(f) for t in ("flat", "hilly") for f in _scans(t, 303, vlp16())]
+    assert min(g for g, _ in rates) >= 0.85  # measured 0.90-0.97 (64 beams: >= 0.95)
+    assert max(o for _, o in rates) <= 0.1  # measured 2.6-5.6 % (64 beams: <= 5 %)
 
 
 def _far_residual(f: sim.SimulatedFrame) -> float:

@@ -14,7 +14,7 @@ from radar_diffusion_ros.datasets.simulator import labels as L
 from radar_diffusion_ros.datasets.simulator.writer import split_frames
 from radar_diffusion_ros.errors import DatasetError, InputError
 
-FRAMES, CLIPS, SEED = 6, 2, 3
+FRAMES, CLIPS, SEED = 6, 2, 4  # seed 4: a VoD-like clip, then an Astyx-like one
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -102,8 +102,10 @@ def test_layout_and_binary_sizes(dataset: Path) -> None:
 def test_calib_files_parse_and_chain(dataset: Path) -> None:
     lid = _read_calib(dataset / "lidar/training/calib/00000.txt")
     rad = _read_calib(dataset / "radar/training/calib/00000.txt")
+    keys = ["P0", "P1", "P2", "P3", "R0_rect", "Tr_velo_to_cam", "Tr_imu_to_velo"]
+    assert list(lid) == keys
+    assert list(rad) == [*keys, "radar_height"]  # the mount, which the VoD reader reads
     for c in (lid, rad):
-        assert list(c) == ["P0", "P1", "P2", "P3", "R0_rect", "Tr_velo_to_cam", "Tr_imu_to_velo"]
         assert all(c[f"P{i}"].size == 12 for i in range(4))
         np.testing.assert_allclose(c["R0_rect"].reshape(3, 3), np.eye(3))
         assert is_valid_pose(_T(c["Tr_velo_to_cam"]))
@@ -114,9 +116,25 @@ def test_calib_files_parse_and_chain(dataset: Path) -> None:
     T_radar_lidar = invert(T_cam_radar) @ T_cam_lidar
     shift = np.linalg.norm(T_radar_lidar[:3, 3])
     angle = np.degrees(np.arccos((np.trace(T_radar_lidar[:3, :3]) - 1) / 2))
-    assert 1.0 < shift < 3.0  # radar low at the front, LiDAR on the roof
-    assert 0.1 < angle < 3.0  # a real calibration is never exactly aligned
-    assert T_radar_lidar[2, 3] > 1.0  # the LiDAR sits above the radar
+    # Per-clip mounts: a low radar in the bumper (VoD-like) or a high one near the LiDAR
+    # (Astyx-like); either way the LiDAR is 1.73 m up and a real calibration is never
+    # exactly aligned.
+    height = rad["radar_height"].item()
+    assert 0.3 <= height <= 1.65
+    assert 0.2 < shift < 3.0
+    assert 0.05 < angle < 5.0
+    assert T_radar_lidar[2, 3] == pytest.approx(1.73 - height, abs=0.1)
+
+
+def test_calib_radar_height_is_read_per_clip(dataset: Path) -> None:
+    from radar_diffusion_ros.datasets import open_dataset
+
+    ds = open_dataset(dataset)
+    clip = [sim.SimConfig().clip_sensors(SEED, c).rig.radar_height for c in range(CLIPS)]
+    heights = [ds.radar_height(i) for i in range(FRAMES)]
+    per_clip = FRAMES // CLIPS
+    for i, h in enumerate(heights):
+        assert h == pytest.approx(clip[i // per_clip], abs=1e-4)
 
 
 def test_calib_keys_match_real_vod(dataset: Path, real_vod_root: Path) -> None:
@@ -124,7 +142,8 @@ def test_calib_keys_match_real_vod(dataset: Path, real_vod_root: Path) -> None:
         real = next((real_vod_root / sensor / "training" / "calib").glob("*.txt"))
         keys = [line.split(":")[0] for line in real.read_text().splitlines() if line.strip()]
         ours = _read_calib(dataset / sensor / "training" / "calib" / "00000.txt")
-        assert list(ours) == keys
+        # The simulator adds the radar's mount height as one extra key.
+        assert list(ours) == keys + (["radar_height"] if sensor == "radar" else [])
 
 
 def test_pose_files_are_json_lines(dataset: Path) -> None:
@@ -160,7 +179,8 @@ def test_poses_map_camera_points_into_the_world(dataset: Path, frames) -> None:
 
     d, _ = cKDTree(world(2)).query(world(0))
     d_wrong, _ = cKDTree(world(2, wrong=True)).query(world(0, wrong=True))
-    assert np.median(d) < 0.1
+    # A 16-beam scan is sparser: its nearest neighbours in another scan lie further away.
+    assert np.median(d) < (0.1 if frames[0].lidar_beams == 64 else 0.25)
     assert np.median(d_wrong) > 5 * np.median(d)
 
 
@@ -205,11 +225,14 @@ def test_radar_counts_fov_and_columns(frames) -> None:
     for f in frames:
         r = f.radar
         assert r.dtype == np.float32 and r.shape[1] == 7
-        assert 100 <= len(r) <= 400
+        # Per-clip profiles: a sparse VoD-like radar or a dense Astyx-like 4D radar.
+        lo, hi = (60, 700) if f.profile == "vod" else (300, 3700)
+        assert lo <= len(r) <= hi, (f.profile, len(r))
         rng = np.linalg.norm(r[:, :3], axis=1)
         az = np.degrees(np.arctan2(r[:, 1], r[:, 0]))
         el = np.degrees(np.arcsin(r[:, 2] / rng))
-        assert np.all(np.abs(az) <= 60.0 + 1e-3) and np.all(np.abs(el) <= 15.0 + 1e-3)
+        el_fov = 15.0 if f.profile == "vod" else 10.0
+        assert np.all(np.abs(az) <= 60.0 + 1e-3) and np.all(np.abs(el) <= el_fov + 1e-3)
         assert rng.max() <= 100.0 + 1e-3 and np.all(r[:, 6] == 0)
         assert len(f.radar_kind) == len(r) == len(f.radar_label)
     all_r = np.concatenate([np.linalg.norm(f.radar[:, :3], axis=1) for f in frames])
@@ -243,13 +266,19 @@ def test_lidar_scan_and_labels(frames) -> None:
     for f in frames:
         p = f.lidar
         assert p.dtype == np.float32 and p.shape[1] == 4 and len(p) == len(f.lidar_label)
-        assert 60_000 < len(p) <= 64 * 2000
+        # Per clip an HDL-64-like (VoD) or a VLP-16-like (Astyx) LiDAR.
+        if f.lidar_beams == 64:
+            assert 60_000 < len(p) <= 64 * 3100
+            el_lo, el_hi, per_octant = -25.2, 2.4, 1000
+        else:
+            assert f.lidar_beams == 16 and 10_000 < len(p) <= 16 * 1800
+            el_lo, el_hi, per_octant = -15.3, 15.3, 300
         rng = np.linalg.norm(p[:, :3], axis=1)
         el = np.degrees(np.arcsin(p[:, 2] / rng))
-        assert rng.max() < 100.1 and el.min() > -25.2 and el.max() < 2.4
+        assert rng.max() < 100.1 and el.min() > el_lo and el.max() < el_hi
         assert p[:, 3].min() >= 1.0 and p[:, 3].max() <= 255.0
         az = np.degrees(np.arctan2(p[:, 1], p[:, 0]))
-        assert np.histogram(az, bins=8, range=(-180, 180))[0].min() > 1000  # all around
+        assert np.histogram(az, bins=8, range=(-180, 180))[0].min() > per_octant  # all around
         present = set(np.unique(f.lidar_label).tolist())
         assert {L.GROUND, L.SIDEWALK, L.CURB} <= present
         assert len(present & set(L.OBJECT_CLASSES)) >= 4

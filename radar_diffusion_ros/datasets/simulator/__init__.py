@@ -7,6 +7,7 @@ dataset that the VoD reader loads like the real thing. Deterministic per seed.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -19,6 +20,11 @@ from radar_diffusion_ros.datasets.simulator import labels
 from radar_diffusion_ros.datasets.simulator.lidar import LidarConfig, scan_lidar
 from radar_diffusion_ros.datasets.simulator.radar import RadarConfig, scan_radar
 from radar_diffusion_ros.datasets.simulator.scene import Scene, SceneConfig, generate_scene
+from radar_diffusion_ros.datasets.simulator.sensors import (
+    ClipSensors,
+    SensorRandomisation,
+    draw_sensors,
+)
 from radar_diffusion_ros.datasets.simulator.writer import (
     VodWriter,
     calib_text,
@@ -28,9 +34,11 @@ from radar_diffusion_ros.datasets.simulator.writer import (
 from radar_diffusion_ros.errors import InputError
 
 __all__ = [
+    "ClipSensors",
     "LidarConfig",
     "RadarConfig",
     "SceneConfig",
+    "SensorRandomisation",
     "SensorRig",
     "SimConfig",
     "SimulatedFrame",
@@ -53,9 +61,10 @@ def _pose(xyz, rpy_deg) -> np.ndarray:
 class SensorRig:
     """Mounting of the sensors on the ego (base frame: ground under the rear axle, x forward).
 
-    The LiDAR sits 1.73 m above the ground (``GroundConfig.sensor_height``); the radar is
-    low at the front (0.5 m), offset ~2.2 m from the LiDAR and slightly rotated, like a
-    real calibration. The camera only defines the VoD calib/pose frames.
+    The LiDAR sits 1.73 m above the ground (``GroundConfig.sensor_height``); by default the
+    radar is low at the front (0.5 m), offset ~2.2 m from the LiDAR and slightly rotated,
+    like a real calibration (per-clip draws move it, see ``sensors.py``). The camera only
+    defines the VoD calib/pose frames.
     """
 
     lidar_xyz: tuple[float, float, float] = (1.5, 0.0, 1.73)
@@ -64,6 +73,15 @@ class SensorRig:
     camera_in_lidar_xyz: tuple[float, float, float] = (0.9, 0.08, -0.35)
     camera_pitch_deg: float = 2.0  # looks slightly down
     intrinsics: tuple[float, float, float, float] = (1500.0, 1500.0, 960.0, 620.0)
+
+    @property
+    def radar_height(self) -> float:
+        """Height of the radar above the ground under the base (m)."""
+        return float(self.T_base_radar[2, 3])
+
+    @property
+    def T_base_radar(self) -> np.ndarray:
+        return self.T_base_lidar @ self.T_lidar_radar
 
     @property
     def T_base_lidar(self) -> np.ndarray:
@@ -99,10 +117,26 @@ class SensorRig:
 
 @dataclass(frozen=True)
 class SimConfig:
+    """Scene, sensors and their per-clip randomisation.
+
+    With ``sensors`` set (the default) every clip draws its own sensor setup around a
+    View-of-Delft-like or an Astyx-like profile (mount height, LiDAR type, radar error
+    model, see :class:`SensorRandomisation`); with ``sensors=None`` every clip uses
+    ``lidar``, ``radar`` and ``rig`` as given.
+    """
+
     scene: SceneConfig = field(default_factory=SceneConfig)
     lidar: LidarConfig = field(default_factory=LidarConfig)
     radar: RadarConfig = field(default_factory=RadarConfig)
     rig: SensorRig = field(default_factory=SensorRig)
+    sensors: SensorRandomisation | None = field(default_factory=SensorRandomisation)
+
+    def clip_sensors(self, seed: int, clip: int) -> ClipSensors:
+        """The sensor setup of clip ``clip`` (deterministic per seed and clip)."""
+        if self.sensors is None:
+            return ClipSensors("fixed", self.rig, self.lidar, self.radar)
+        rng = np.random.default_rng([seed, clip, 2_000_003])
+        return draw_sensors(rng, self.sensors, self.rig, self.radar)
 
 
 @dataclass(frozen=True)
@@ -129,6 +163,9 @@ class SimulatedFrame:
     T_radar_lidar: np.ndarray
     ego_velocity: np.ndarray  # (3,) world velocity of the radar, m/s
     hilly: bool
+    radar_height: float = 0.5  # radar above the ground under the ego (m)
+    profile: str = "fixed"  # sensor profile of the clip (vod / astyx / fixed)
+    lidar_beams: int = 64
 
     @property
     def frame_id(self) -> str:
@@ -178,9 +215,16 @@ def _odom_offset(rng: np.random.Generator) -> np.ndarray:
 
 
 def _frames_of_clip(
-    scene: Scene, clip: int, first_index: int, count: int, seed: int, cfg: SimConfig, offsets
+    scene: Scene,
+    clip: int,
+    first_index: int,
+    count: int,
+    seed: int,
+    cfg: SimConfig,
+    offsets,
+    sensors: ClipSensors,
 ) -> Iterator[SimulatedFrame]:
-    rig = cfg.rig
+    rig = sensors.rig
     T_base_lidar = rig.T_base_lidar
     T_lidar_radar = rig.T_lidar_radar
     T_base_radar = T_base_lidar @ T_lidar_radar
@@ -197,8 +241,8 @@ def _frames_of_clip(
         v_radar = (p_next - p_prev) / (2 * dt)
         prims = scene.primitives_at(t)
         key = (seed * 7919 + clip * 104729 + i) & 0x7FFFFFFF
-        lidar, lidar_label = scan_lidar(prims, scene.ground, T_scene_lidar, cfg.lidar, rng, key)
-        radar = scan_radar(prims, scene.ground, T_scene_radar, v_radar, cfg.radar, rng, key + 1)
+        lidar, lidar_label = scan_lidar(prims, scene.ground, T_scene_lidar, sensors.lidar, rng, key)
+        radar = scan_radar(prims, scene.ground, T_scene_radar, v_radar, sensors.radar, rng, key + 1)
         T_odom_lidar = T_odom_scene @ T_scene_lidar
         yield SimulatedFrame(
             index=first_index + i,
@@ -217,6 +261,9 @@ def _frames_of_clip(
             T_radar_lidar=np.linalg.inv(T_lidar_radar),
             ego_velocity=T_odom_scene[:3, :3] @ v_radar,
             hilly=scene.hilly,
+            radar_height=rig.radar_height,
+            profile=sensors.profile,
+            lidar_beams=sensors.lidar.beams,
         )
 
 
@@ -236,9 +283,11 @@ def iter_frames(
     for clip, count in enumerate(sizes):
         rng = np.random.default_rng([seed, clip, 1_000_003])
         duration = count * cfg.scene.frame_period
-        scene = generate_scene(rng, duration, cfg.scene)
+        sensors = cfg.clip_sensors(seed, clip)
+        scene_cfg = dataclasses.replace(cfg.scene, density=cfg.scene.density * sensors.density)
+        scene = generate_scene(rng, duration, scene_cfg)
         offsets = (_odom_offset(rng), T_map_odom, T_utm_map)
-        yield from _frames_of_clip(scene, clip, first, count, seed, cfg, offsets)
+        yield from _frames_of_clip(scene, clip, first, count, seed, cfg, offsets, sensors)
         first += count
 
 
@@ -254,16 +303,24 @@ def simulate(
     """Write a VoD-layout dataset of ``frames`` simulated frames into ``out_dir`` (atomically)."""
     cfg = config or SimConfig()
     sizes = clip_sizes(frames, clips)
-    rig = cfg.rig
-    calib = {
-        "lidar": calib_text(rig.P, rig.T_cam_lidar, np.linalg.inv(rig.T_base_lidar)),
-        "radar": calib_text(
-            rig.P, rig.T_cam_radar, np.linalg.inv(rig.T_base_lidar @ rig.T_lidar_radar)
-        ),
-    }
+
+    def calib_of(clip: int) -> dict[str, str]:
+        rig = cfg.clip_sensors(seed, clip).rig
+        return {
+            "lidar": calib_text(rig.P, rig.T_cam_lidar, np.linalg.inv(rig.T_base_lidar)),
+            "radar": calib_text(
+                rig.P,
+                rig.T_cam_radar,
+                np.linalg.inv(rig.T_base_radar),
+                radar_height=round(rig.radar_height, 4),
+            ),
+        }
+
+    calibs = {c: calib_of(c) for c in range(len(sizes))}
     t0 = time.perf_counter()
     with VodWriter(out_dir, overwrite=overwrite) as writer:
         for n, frame in enumerate(iter_frames(frames, seed, clips, cfg), start=1):
+            calib = calibs[frame.clip]
             T_map_cam = frame.T_map_odom @ frame.T_odom_cam
             pose = pose_text(frame.T_odom_cam, T_map_cam, frame.T_utm_map @ T_map_cam)
             writer.write_frame(frame.frame_id, frame.radar, frame.lidar, calib, pose)

@@ -1,4 +1,4 @@
-"""HDL-64-like spinning LiDAR: 64 beams, ~2000 azimuths, 360 degrees, 10 Hz."""
+"""Spinning LiDARs: HDL-64-like (64 beams, 2000 azimuths) or VLP-16-like (16 beams), 10 Hz."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from radar_diffusion_ros.datasets.simulator.primitives import Primitives
 from radar_diffusion_ros.datasets.simulator.raycast import GROUND_HIT, RayGrid, cast
 from radar_diffusion_ros.datasets.simulator.scene import Ground
 
-__all__ = ["LidarConfig", "lidar_grid", "scan_lidar"]
+__all__ = ["LidarConfig", "hdl64", "lidar_grid", "scan_lidar", "vlp16"]
 
 # Diffuse reflectivity per class (0..1), scaled to the 0..255 reflectance VoD stores.
 _ALBEDO = np.zeros(len(L.CLASS_NAMES))
@@ -34,7 +34,10 @@ for _c, _a in {
 
 @dataclass(frozen=True)
 class LidarConfig:
-    """Beam layout of an HDL-64E (two blocks of 32 lasers) and its error model."""
+    """Beam layout and error model; the default is an HDL-64E (two blocks of 32 lasers).
+
+    ``elevations_deg``, when given, replaces the two blocks (e.g. a VLP-16's 16 beams).
+    """
 
     upper_block: tuple[float, float] = (2.0, -8.33)  # degrees, first and last beam
     lower_block: tuple[float, float] = (-8.83, -24.8)
@@ -46,12 +49,36 @@ class LidarConfig:
     dropout: float = 0.01  # rays that return nothing, plus more at long range
     foliage_pass: float = 0.3  # rays that pass through a tree crown
     fence_pass: float = 0.25
+    elevations_deg: tuple[float, ...] | None = None
+
+    @property
+    def beams(self) -> int:
+        return len(self.elevations_deg) if self.elevations_deg else 2 * self.beams_per_block
+
+
+def hdl64() -> LidarConfig:
+    """Velodyne HDL-64E-like (View-of-Delft's LiDAR)."""
+    return LidarConfig()
+
+
+def vlp16() -> LidarConfig:
+    """Velodyne VLP-16-like (Astyx HiRes2019's LiDAR): 16 beams -15..+15 deg, 0.2 deg azimuth."""
+    return LidarConfig(
+        elevations_deg=tuple(float(e) for e in np.arange(-15.0, 15.1, 2.0)),
+        azimuths=1800,
+        range_noise=0.03,
+        min_range=1.0,
+        dropout=0.1,
+    )
 
 
 @lru_cache(maxsize=4)
 def lidar_grid(cfg: LidarConfig) -> RayGrid:
     n = cfg.beams_per_block
-    el = np.concatenate([np.linspace(*cfg.upper_block, n), np.linspace(*cfg.lower_block, n)])
+    if cfg.elevations_deg:
+        el = np.asarray(cfg.elevations_deg, dtype=np.float64)
+    else:
+        el = np.concatenate([np.linspace(*cfg.upper_block, n), np.linspace(*cfg.lower_block, n)])
     az = -np.pi + np.arange(cfg.azimuths) * (2 * np.pi / cfg.azimuths)
     return RayGrid.make(np.radians(np.sort(el)), az, wrap=True)
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from radar_diffusion_ros.datasets.simulator import labels as L
 from radar_diffusion_ros.datasets.simulator.primitives import Primitives
-from radar_diffusion_ros.datasets.simulator.raycast import NO_HIT, RayGrid, cast
+from radar_diffusion_ros.datasets.simulator.raycast import NO_HIT, RayGrid, _hash_uniform, cast
 from radar_diffusion_ros.datasets.simulator.scene import Ground
 
 __all__ = ["RadarConfig", "RadarScan", "radar_grid", "scan_radar"]
@@ -66,6 +66,7 @@ class RadarConfig:
     cell_az_deg: float = 3.0  # angle sectors that can hold separate peaks
     cell_el_deg: float = 4.0  # elevation beam width (footprint of wall returns)
     peaks_per_cell: int = 1
+    cell_el_sector_deg: float = 0.0  # > 0: elevation sectors that hold separate peaks
     cfar_wall_pass: float = 0.4  # detections CFAR keeps along facades, fences, crowns
     cfar_ground_pass: float = 0.08  # ... and on the road surface
     range_sigma: float = 0.08
@@ -82,6 +83,14 @@ class RadarConfig:
     wall_ghost_prob: float = 0.35
     ground_ghost_prob: float = 0.12
     clutter_rate: float = 12.0  # mean clutter points per scan
+    clutter_range_power: float = 1.6  # clutter range ~ u^power: > 1 piles it up near
+    stc_db: float = 0.0  # near-range sensitivity loss (STC, high mounts' beam) at 0 m...
+    stc_range: float = 15.0  # ...falling linearly to 0 dB at this range
+    through_scale: float = 1.0  # multiplies the per-class rates of returns behind objects
+    el_shrink: float = 0.0  # elevation estimates pulled towards boresight by this share
+    miss_prob: float = 0.0  # share of structure patches the radar never detects
+    miss_patch: float = 2.0  # patch size (m): facades miss in pieces, small objects whole
+    miss_seed: int = 0  # which ones (static structure misses the same patches all clip)
     min_points: int = 100
     max_points: int = 400
 
@@ -136,13 +145,23 @@ def scan_radar(
         & _BEHIND_OK[lab2]
         & (p1 >= 0)
         & (t2 > t1 + 1.5)  # well behind: not another part of the same object
-        & (rng.random(len(t1)) < _PENETRATE[lab1])
+        & (rng.random(len(t1)) < cfg.through_scale * _PENETRATE[lab1])
     )
     ray = np.concatenate([np.nonzero(first)[0], np.nonzero(behind)[0]])
     dist = np.concatenate([t1[first], t2[behind]])
     prim = np.concatenate([p1[first], p2[behind]])
     lab = labels_of[prim + 2]
     kind = np.concatenate([np.full(first.sum(), L.DIRECT), np.full(behind.sum(), L.THROUGH)])
+    if cfg.miss_prob > 0:
+        # Missed structures: specular facades, absorbing materials, objects off the beam.
+        # Patches of each primitive on a fixed world grid (static primitives keep their index
+        # within a clip, so a missed patch stays missed).
+        cell = np.floor((o[:2] + dirs_w[ray, :2] * dist[:, None]) / cfg.miss_patch)
+        cell = cell.astype(np.int64) & 0xFFFF
+        ids = (np.maximum(prim, 0).astype(np.int64) * 65536 + cell[:, 0]) * 65536 + cell[:, 1]
+        u = _hash_uniform(ids, cfg.miss_seed)
+        seen = (prim < 0) | (u >= cfg.miss_prob)
+        ray, dist, prim, lab, kind = ray[seen], dist[seen], prim[seen], lab[seen], kind[seen]
     # Extended surfaces: sigma0 times the cell footprint (flat ground: R dAz dR, weakened
     # at grazing incidence; walls: R dAz x R dEl).
     d_az, d_el = np.radians(cfg.az_step_deg), np.radians(cfg.cell_el_deg)
@@ -161,6 +180,7 @@ def scan_radar(
     el_ray = grid.elevation[ray // grid.shape[1]] / np.radians(cfg.el_fov_deg)
     az_ray = grid.azimuth[ray % grid.shape[1]] / np.radians(cfg.az_fov_deg)
     gain = -cfg.el_edge_loss_db * el_ray**2 - cfg.az_edge_loss_db * az_ray**2
+    gain = gain - cfg.stc_db * np.clip(1.0 - dist / cfg.stc_range, 0.0, 1.0)
     snr = _snr(rcs, dist, cfg) + gain
     pos_w = o + dirs_w[ray] * dist[:, None]
     vel_w = vel_of[prim + 2]
@@ -174,6 +194,12 @@ def scan_radar(
         v_true / cfg.cell_doppler + 100_000
     ).astype(np.int64)
     key = key_rv * 1000 + np.floor((az + np.pi) / np.radians(cfg.cell_az_deg)).astype(np.int64)
+    if cfg.cell_el_sector_deg > 0:  # 4D imaging radars also resolve elevation
+        el = grid.elevation[ray // grid.shape[1]]
+        key = (
+            key * 256
+            + np.floor((el + np.pi / 2) / np.radians(cfg.cell_el_sector_deg)).astype(np.int64) % 256
+        )
     best = _top_per_group(key, snr, 1)
     best = best[_top_per_group(key_rv[best], snr[best], cfg.peaks_per_cell)]
     # The cell's return fluctuates as a whole (Swerling-like), after selection.
@@ -216,7 +242,7 @@ def scan_radar(
     # Clutter: no scatterer behind it, near-static Doppler.
     n_clutter = rng.poisson(cfg.clutter_rate)
     if n_clutter:
-        r = 1.5 + (cfg.max_range * 0.8) * rng.random(n_clutter) ** 1.6
+        r = 1.5 + (cfg.max_range * 0.8) * rng.random(n_clutter) ** cfg.clutter_range_power
         a = np.radians(rng.uniform(-cfg.az_fov_deg, cfg.az_fov_deg, n_clutter))
         e = np.radians(np.clip(rng.normal(0.0, 5.0, n_clutter), -cfg.el_fov_deg, cfg.el_fov_deg))
         d_s = np.column_stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
@@ -275,7 +301,8 @@ def _measure(P, V, K, C, Q, T_world_radar, v_radar, cfg: RadarConfig, rng) -> Ra
     el_sig = np.where(
         rng.random(n) < cfg.el_outlier_frac, cfg.el_outlier_sigma_deg, cfg.el_sigma_deg
     )
-    el_m = el + np.radians(rng.normal(0.0, 1.0, n) * el_sig)
+    # A small vertical aperture biases elevation peaks towards boresight.
+    el_m = (1.0 - cfg.el_shrink) * el + np.radians(rng.normal(0.0, 1.0, n) * el_sig)
     u_s = np.column_stack([np.cos(el_m) * np.cos(az_m), np.cos(el_m) * np.sin(az_m), np.sin(el_m)])
     v_r = np.sum((V - v_radar) * u_w, axis=1) + rng.normal(0.0, cfg.vr_sigma, n)
     # Micro-Doppler of limbs and wheels.

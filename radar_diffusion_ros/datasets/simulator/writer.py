@@ -32,13 +32,21 @@ def _fmt(values: np.ndarray) -> str:
     return " ".join(repr(float(v)) for v in np.asarray(values, dtype=np.float64).ravel())
 
 
-def calib_text(P: np.ndarray, T_cam_sensor: np.ndarray, T_imu_to_sensor: np.ndarray | None) -> str:
-    """KITTI calib text: P0..P3 (3x4), R0_rect (3x3), Tr_velo_to_cam (sensor-to-camera 3x4)."""
+def calib_text(
+    P: np.ndarray,
+    T_cam_sensor: np.ndarray,
+    T_imu_to_sensor: np.ndarray | None,
+    radar_height: float | None = None,
+) -> str:
+    """KITTI calib text: P0..P3 (3x4), R0_rect (3x3), Tr_velo_to_cam (sensor-to-camera 3x4),
+    Tr_imu_to_velo, and (radar calibs of the simulator) ``radar_height: <m above ground>``."""
     lines = [f"P{i}: {_fmt(P[:3, :4])}" for i in range(4)]
     lines.append(f"R0_rect: {_fmt(np.eye(3))}")
     lines.append(f"Tr_velo_to_cam: {_fmt(T_cam_sensor[:3, :4])}")
     imu = "" if T_imu_to_sensor is None else _fmt(T_imu_to_sensor[:3, :4])
     lines.append(f"Tr_imu_to_velo: {imu}")
+    if radar_height is not None:
+        lines.append(f"radar_height: {float(radar_height)!r}")
     return "\n".join(lines) + "\n"
 
 
