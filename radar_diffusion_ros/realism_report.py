@@ -33,6 +33,7 @@ __all__ = [
     "DEFAULT_BEV",
     "dataset_stats",
     "matching_refs",
+    "parse_source",
     "report_markdown",
     "source_name",
     "write_report",
@@ -42,9 +43,21 @@ __all__ = [
 DEFAULT_BEV = BEVConfig(z_reference="ground", z_range=(-0.3, 2.2), gamma=-0.3, radar_height=0.47)
 
 
+def parse_source(source: str) -> tuple[str | None, str]:
+    """``NAME=PATH[#A:B]`` -> (NAME, PATH[#A:B]); without a name (no ``=`` before the
+    first ``/``) -> (None, source)."""
+    head, sep, rest = str(source).partition("=")
+    if sep and head and "/" not in head and rest:
+        return head, rest
+    return None, str(source)
+
+
 def source_name(source: str) -> str:
-    """A short name for ``PATH`` or ``PATH#A:B``: the folder name plus the range."""
-    path, sep, frames = str(source).partition("#")
+    """A short name for ``[NAME=]PATH[#A:B]``: NAME, or the folder name plus the range."""
+    name, source = parse_source(source)
+    if name:
+        return name
+    path, sep, frames = source.partition("#")
     name = Path(path.rstrip("/")).name or path
     return f"{name} {frames}" if sep else name
 
@@ -59,7 +72,7 @@ def dataset_stats(
     progress: bool = True,
     split_mount: float | None = None,
 ) -> list[RealismStats]:
-    """Aggregated statistics of the dataset ``source`` (``PATH`` or ``PATH#A:B``).
+    """Aggregated statistics of the dataset ``source`` (``[NAME=]PATH[#A:B]``).
 
     Each frame's radar cloud alone (no aggregation) and its ground-removed LiDAR reference,
     both cropped to ``bev`` at the frame's radar height. Frames without LiDAR are skipped.
@@ -72,10 +85,10 @@ def dataset_stats(
     from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference
 
     ground = ground or GroundConfig()
-    path, frames = split_source(source)
+    label = name or source_name(source)
+    path, frames = split_source(parse_source(source)[1])
     ds = open_dataset(path, frames=frames)
     idx = list(range(0, len(ds), max(int(every), 1)))[:limit]
-    label = name or source_name(source)
     rows, heights = [], []
     for i in tqdm(idx, desc=f"realism {label}", unit="frame", disable=not progress):
         frame = ds[i]

@@ -112,12 +112,13 @@ def test_cli_realism_writes_table_and_figure(sim_folder: Path, tmp_path: Path, c
     from radar_diffusion_ros.cli import main
 
     out = tmp_path / "report" / "realism.md"
-    args = ["realism", "--real", f"{sim_folder}#0:2", "--real", f"{sim_folder}#2:4"]
+    args = ["realism", "--real", f"first={sim_folder}#0:2", "--real", f"{sim_folder}#2:4"]
     args += ["--sim", str(sim_folder), "--split-mount", "1.0", "--out", str(out), "--quiet"]
     assert main(args) == 0
     printed = capsys.readouterr().out
     text = out.read_text()
     assert "| CD 2D (m) |" in text and "bracket" in text and "radar<1" in text
+    assert "| statistic | first | sim 2:4 |" in text
     assert "Made with `radar-diffusion realism" in text
     assert out.with_suffix(".png").stat().st_size > 1000
     assert text.split("![")[0].strip() in printed
@@ -127,6 +128,15 @@ def test_cli_realism_writes_table_and_figure(sim_folder: Path, tmp_path: Path, c
     assert (
         f"{len(STAT_KEYS)}/{len(STAT_KEYS)} statistics inside the band" in capsys.readouterr().out
     )
+
+
+def test_source_names() -> None:
+    from radar_diffusion_ros.realism_report import parse_source, source_name
+
+    assert source_name("/data/astyx#0:400") == "astyx 0:400"
+    assert source_name("Astyx=/data/astyx#0:400") == "Astyx"
+    assert parse_source("Astyx=/data/astyx#0:400") == ("Astyx", "/data/astyx#0:400")
+    assert parse_source("/data/a=b") == (None, "/data/a=b")
 
 
 def test_cli_realism_needs_both_sides(sim_folder: Path, capsys) -> None:

@@ -358,3 +358,24 @@ def test_bad_arguments(tmp_path: Path) -> None:
 def test_clip_sizes() -> None:
     assert sim.clip_sizes(10, 3) == [4, 3, 3]
     assert sim.clip_sizes(5, 1) == [5]
+
+
+def test_clip_sensors_are_randomised_and_deterministic(frames) -> None:
+    cfg = sim.SimConfig()
+    draws = [cfg.clip_sensors(s, c) for s in range(10) for c in range(4)]
+    assert draws[5] == cfg.clip_sensors(1, 1)  # the same (seed, clip) gives the same draw
+    vod = [d for d in draws if d.profile == "vod"]
+    astyx = [d for d in draws if d.profile == "astyx"]
+    assert len(vod) > 5 and len(astyx) > 5
+    # Mounts bracket View-of-Delft's 0.47 m and Astyx's 1.55 m; 64 / 16 LiDAR beams.
+    assert min(d.rig.radar_height for d in vod) < 0.47 < max(d.rig.radar_height for d in vod)
+    assert min(d.rig.radar_height for d in astyx) < 1.55 < max(d.rig.radar_height for d in astyx)
+    assert {d.lidar.beams for d in vod} == {64} and {d.lidar.beams for d in astyx} == {16}
+    assert len({d.radar.miss_seed for d in draws}) == len(draws)
+    assert len({round(d.radar.az_sigma_deg, 6) for d in draws}) > 10
+    # The test clips cover both profiles, and frames carry their clip's mount.
+    assert {f.profile for f in frames} == {"vod", "astyx"}
+    for f in frames:
+        assert f.radar_height == pytest.approx(cfg.clip_sensors(SEED, f.clip).rig.radar_height)
+    fixed = sim.SimConfig(sensors=None).clip_sensors(SEED, 0)
+    assert fixed.profile == "fixed" and fixed.rig.radar_height == pytest.approx(0.5)

@@ -23,11 +23,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--real",
         action="append",
         default=[],
-        metavar="PATH[#A:B]",
-        help="real reference dataset (repeatable); #A:B selects frames A..B-1",
+        metavar="[NAME=]PATH[#A:B]",
+        help="real reference dataset (repeatable); #A:B selects frames A..B-1, NAME= "
+        "names its column",
     )
     p.add_argument(
-        "--sim", action="append", default=[], metavar="PATH[#A:B]", help="simulated dataset"
+        "--sim",
+        action="append",
+        default=[],
+        metavar="[NAME=]PATH[#A:B]",
+        help="simulated dataset (repeatable)",
     )
     p.add_argument("--out", help="write the table to this markdown file (and a .png beside it)")
     p.add_argument("--tol", type=float, default=0.2, help="relative band (default 0.2)")

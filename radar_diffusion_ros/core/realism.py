@@ -65,7 +65,7 @@ STAT_LABELS: dict[str, str] = {
 # Scalars that need both clouds; the counts are defined for every frame.
 _PAIR_KEYS = ("cd", "mhd", "ucd", "radar_in_0.5", "radar_in_2", "lidar_in_1")
 RANGE_BINS = np.arange(0.0, 34.0 + 1e-9, 1.0)
-HEIGHT_BINS = np.arange(-3.0, 5.0 + 1e-9, 0.25)
+HEIGHT_BINS = np.arange(-0.5, 2.5 + 1e-9, 0.1)  # the ground window is -0.3..2.2 m
 
 
 def _xyz(points: np.ndarray) -> np.ndarray:

@@ -71,7 +71,7 @@ def _vod_radar(base: RadarConfig, rng: np.random.Generator) -> RadarConfig:
         base,
         az_sigma_deg=1.0,
         through_scale=_u(rng, (0.2, 0.6)),
-        cfar_ground_pass=_u(rng, (0.01, 0.04)),
+        cfar_ground_pass=_u(rng, (0.0, 0.02)),
         clutter_rate=_u(rng, (2.0, 8.0)),
         wall_ghost_prob=_u(rng, (0.05, 0.2)),
         ground_ghost_prob=_u(rng, (0.2, 0.4)),
