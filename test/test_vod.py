@@ -413,7 +413,10 @@ def test_reads_simulator_output(tmp_path: Path) -> None:
         assert h[-1] == i and {ds.sequence(j) for j in h} == {f.sequence}
         lidar_in_radar = transform_points(f.T_radar_lidar, f.lidar)
         d, _ = cKDTree(lidar_in_radar[:, :3]).query(f.radar[:, :3].astype(np.float64))
-        assert np.mean(d < 2.0) > 0.6
+        # Astyx-like clips (dense radar, clutter, VLP-16) overlap less: real Astyx frames
+        # 0-399 have 36-77 % of radar points within 2 m of LiDAR, VoD's 71-86 %.
+        assert np.mean(d < 2.0) > 0.3
+        assert 0.3 <= f.radar_height <= 1.65  # from the radar calib's radar_height key
     splits = {s: set(VoDDataset(out, split=s).frame_ids) for s in ("train", "test", "full")}
     assert not splits["train"] & splits["test"]
     assert splits["full"] == set(ds.frame_ids)

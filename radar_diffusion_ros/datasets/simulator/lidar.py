@@ -68,7 +68,7 @@ def vlp16() -> LidarConfig:
         azimuths=1800,
         range_noise=0.03,
         min_range=1.0,
-        dropout=0.1,
+        dropout=0.2,  # Astyx frames hold ~20k points (sky, dark and wet surfaces)
     )
 
 

@@ -48,7 +48,7 @@ class SensorRandomisation:
 
     astyx_share: float = 0.5
     lidar_swap: float = 0.0
-    vod_height: tuple[float, float] = (0.3, 0.6)
+    vod_height: tuple[float, float] = (0.3, 0.55)
     vod_pitch_deg: tuple[float, float] = (-3.0, 0.0)
     astyx_height: tuple[float, float] = (1.3, 1.65)
     astyx_pitch_deg: tuple[float, float] = (0.0, 3.0)
@@ -75,9 +75,9 @@ def _vod_radar(base: RadarConfig, rng: np.random.Generator) -> RadarConfig:
         clutter_rate=_u(rng, (2.0, 8.0)),
         wall_ghost_prob=_u(rng, (0.05, 0.2)),
         ground_ghost_prob=_u(rng, (0.2, 0.4)),
-        el_shrink=_u(rng, (0.2, 0.5)),
-        miss_prob=_u(rng, (0.25, 0.45)),
-        miss_patch=_u(rng, (3.0, 6.0)),
+        el_shrink=_u(rng, (0.4, 0.7)),
+        miss_prob=_u(rng, (0.4, 0.6)),
+        miss_patch=_u(rng, (1.0, 3.0)),
         min_points=130,
         max_points=450,
     )
@@ -98,16 +98,16 @@ def _astyx_radar(base: RadarConfig, rng: np.random.Generator) -> RadarConfig:
         cell_el_sector_deg=2.0,
         peaks_per_cell=8,
         cfar_wall_pass=0.9,
-        cfar_ground_pass=_u(rng, (0.08, 0.2)),
+        cfar_ground_pass=_u(rng, (0.15, 0.35)),
         clutter_rate=_u(rng, (60.0, 150.0)),
         clutter_range_power=1.0,
-        stc_db=_u(rng, (20.0, 35.0)),
+        stc_db=_u(rng, (40.0, 60.0)),
         stc_range=_u(rng, (20.0, 30.0)),
         az_sigma_deg=base.az_sigma_deg * 3.0,
         az_edge_loss_db=12.0,
         el_shrink=_u(rng, (0.45, 0.75)),
-        miss_prob=_u(rng, (0.5, 0.8)),
-        miss_patch=_u(rng, (3.0, 8.0)),
+        miss_prob=_u(rng, (0.45, 0.75)),
+        miss_patch=_u(rng, (6.0, 14.0)),
         min_points=300,
         max_points=2600,
     )
