@@ -86,6 +86,8 @@ def test_compare_band_and_bracket() -> None:
     out = {x.key: x for x in compare(_stats("sim", cd=1.25), [a, b])}["cd"]
     assert not out.in_bracket and not out.passed["A"]
     assert [x.key for x in compare(a, [b])] == list(STAT_KEYS)
+    share = {x.key: x for x in compare(_stats("sim", **{"radar_in_2": 0.99}), [a, b])}
+    assert share["radar_in_2"].bracket[1] == 1.0  # shares: the band is clipped at 100 %
 
 
 @pytest.fixture(scope="module")

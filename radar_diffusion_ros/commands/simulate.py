@@ -11,8 +11,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "simulate",
         help="write a simulated paired radar/LiDAR dataset (View-of-Delft layout)",
         description=(
-            "Procedural urban drives with an HDL-64-like LiDAR and an FRGen21-like radar, "
-            "written as DIR/{radar,lidar}/training/{velodyne,calib,pose} plus ImageSets. "
+            "Procedural urban drives, each clip with its own randomised sensors: a "
+            "View-of-Delft-like setup (radar 0.30-0.55 m up, FRGen21-like, HDL-64-like "
+            "LiDAR) or an Astyx-like one (radar 1.30-1.65 m up, dense 4D radar, VLP-16-like "
+            "LiDAR); the radar's mount height is written into its calib as radar_height. "
+            "Written as DIR/{radar,lidar}/training/{velodyne,calib,pose} plus ImageSets. "
             "Deterministic per seed; the folder appears only once complete."
         ),
     )

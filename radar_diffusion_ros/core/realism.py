@@ -64,6 +64,7 @@ STAT_LABELS: dict[str, str] = {
 }
 # Scalars that need both clouds; the counts are defined for every frame.
 _PAIR_KEYS = ("cd", "mhd", "ucd", "radar_in_0.5", "radar_in_2", "lidar_in_1")
+_SHARE_KEYS = ("radar_in_0.5", "radar_in_2", "lidar_in_1")
 RANGE_BINS = np.arange(0.0, 34.0 + 1e-9, 1.0)
 HEIGHT_BINS = np.arange(-0.5, 2.5 + 1e-9, 0.1)  # the ground window is -0.3..2.2 m
 
@@ -195,6 +196,8 @@ def compare(
         if finite and math.isfinite(v):
             lo, hi = min(finite), max(finite)
             band = (lo - tol * abs(lo), hi + tol * abs(hi))
+            if k in _SHARE_KEYS:  # a share cannot leave [0, 1]
+                band = (max(band[0], 0.0), min(band[1], 1.0))
             inside = band[0] - 1e-12 <= v <= band[1] + 1e-12
         else:
             band, inside = (math.nan, math.nan), False
