@@ -17,6 +17,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--raw", action="store_true", help="export the raw weights, not the EMA")
     p.add_argument("--steps", type=int, default=None, help="default sampling steps to embed")
     p.add_argument("--threshold", type=float, default=None, help="default output threshold")
+    p.add_argument(
+        "--occupancy-threshold",
+        type=float,
+        default=None,
+        help="default occupancy probability that becomes a point (models with an occupancy output)",
+    )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.set_defaults(func=run)
 
@@ -29,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
         for k, v in (
             ("steps", args.steps),
             ("threshold", args.threshold),
+            ("occupancy_threshold", args.occupancy_threshold),
             ("sampler", args.sampler),
         )
         if v is not None

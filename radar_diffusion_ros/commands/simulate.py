@@ -41,15 +41,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="random",
         help="ground shape per clip (default: random mix)",
     )
+    p.add_argument(
+        "--profile",
+        choices=("mixed", "vod", "astyx"),
+        default="mixed",
+        help="per-clip sensor profiles: a random mix (default), only View-of-Delft-like (low "
+        "radar, 64-beam LiDAR) or only Astyx-like (high radar, 16-beam LiDAR)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty folder")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from radar_diffusion_ros.datasets.simulator import SceneConfig, SimConfig, simulate
+    import dataclasses
 
-    cfg = SimConfig(scene=SceneConfig(terrain=args.terrain))
+    from radar_diffusion_ros.datasets.simulator import (
+        SceneConfig,
+        SensorRandomisation,
+        SimConfig,
+        simulate,
+    )
+
+    sensors = SensorRandomisation()
+    if args.profile != "mixed":
+        sensors = dataclasses.replace(sensors, astyx_share=1.0 if args.profile == "astyx" else 0.0)
+    cfg = SimConfig(scene=SceneConfig(terrain=args.terrain), sensors=sensors)
 
     def progress(done: int, total: int) -> None:
         if not args.quiet and (done == total or done % 25 == 0):
