@@ -20,11 +20,19 @@ import torch
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.errors import ConfigError, ModelError
 
-__all__ = ["FORMAT_VERSION", "LoadedModel", "export_model", "load_model"]
+__all__ = [
+    "CONFIG_KEY",
+    "FORMAT_VERSION",
+    "META_KEY",
+    "LoadedModel",
+    "export_model",
+    "load_model",
+    "validate_embedded",
+]
 
 FORMAT_VERSION = 1
-_CONFIG = "radar_diffusion/config.json"
-_META = "radar_diffusion/meta.json"
+_CONFIG = CONFIG_KEY = "radar_diffusion/config.json"
+_META = META_KEY = "radar_diffusion/meta.json"
 
 
 @dataclass(frozen=True)
@@ -88,11 +96,26 @@ def load_model(
         ) from exc
     if not extra[_CONFIG] or not extra[_META]:
         raise ModelError(f"{path}: TorchScript file without an embedded radar_diffusion config")
+    config, meta = validate_embedded(path, extra[_CONFIG], extra[_META], expect_kind, expect_bev)
+    return LoadedModel(module=module.eval(), config=config, meta=meta, path=path)
+
+
+def validate_embedded(
+    path: Path,
+    config_json: str,
+    meta_json: str,
+    expect_kind: str | None = None,
+    expect_bev: BEVConfig | None = None,
+) -> tuple[Config, dict[str, Any]]:
+    """The embedded (config, meta) of a model file, checked as :func:`load_model` checks
+    them (also used for the ONNX files of :mod:`radar_diffusion_ros.export_onnx`)."""
     try:
-        meta = json.loads(extra[_META])
-        config = Config.from_json(extra[_CONFIG])
+        meta = json.loads(meta_json)
+        config = Config.from_json(config_json)
     except (json.JSONDecodeError, ConfigError) as exc:
         raise ModelError(f"{path}: embedded config is invalid: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise ModelError(f"{path}: embedded meta is not a JSON object")
     if meta.get("format_version") != FORMAT_VERSION:
         raise ModelError(
             f"{path}: model format {meta.get('format_version')} is not supported "
@@ -104,4 +127,4 @@ def load_model(
         raise ModelError(
             f"{path}: model BEV geometry {config.bev} does not match the requested {expect_bev}"
         )
-    return LoadedModel(module=module.eval(), config=config, meta=meta, path=path)
+    return config, meta

@@ -1,4 +1,5 @@
-"""`radar-diffusion export CKPT OUT.ts`: frozen TorchScript of the EMA weights + config."""
+"""`radar-diffusion export CKPT OUT.ts [--format onnx]`: the EMA weights + config as frozen
+TorchScript (default) or ONNX."""
 
 from __future__ import annotations
 
@@ -8,12 +9,19 @@ import argparse
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "export",
-        help="export a training checkpoint to a self-describing TorchScript model",
+        help="export a training checkpoint to a self-describing TorchScript (or ONNX) model",
         description="Writes the EMA weights (or the raw weights with --raw) as frozen "
-        "TorchScript with the whole config embedded.",
+        "TorchScript (or, with --format onnx, as ONNX for onnxruntime/OpenVINO) with the "
+        "whole config embedded.",
     )
     p.add_argument("checkpoint", help="training checkpoint (out_dir/last.pt)")
-    p.add_argument("output", help="output model file (.ts)")
+    p.add_argument("output", help="output model file (.ts, or .onnx with --format onnx)")
+    p.add_argument(
+        "--format",
+        choices=("torchscript", "onnx"),
+        default="torchscript",
+        help="model file format (default torchscript; onnx needs the 'fast' extra)",
+    )
     p.add_argument("--raw", action="store_true", help="export the raw weights, not the EMA")
     p.add_argument("--steps", type=int, default=None, help="default sampling steps to embed")
     p.add_argument("--threshold", type=float, default=None, help="default output threshold")
@@ -34,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None
     }
     path, meta = export_checkpoint(
-        args.checkpoint, args.output, ema=not args.raw, inference=inference
+        args.checkpoint, args.output, ema=not args.raw, inference=inference, format=args.format
     )
     print(f"wrote {path} ({meta['kind']}, step {meta['step']}, {meta['parameters']:,} parameters)")
     return 0

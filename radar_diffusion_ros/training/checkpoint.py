@@ -11,7 +11,9 @@ import torch
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.errors import ModelError
 
-__all__ = ["export_checkpoint", "load_checkpoint_network"]
+__all__ = ["EXPORT_FORMATS", "export_checkpoint", "load_checkpoint_network"]
+
+EXPORT_FORMATS = ("torchscript", "onnx")
 
 
 def load_checkpoint_network(
@@ -45,12 +47,17 @@ def export_checkpoint(
     output: str | Path,
     ema: bool = True,
     inference: dict[str, Any] | None = None,
+    format: str = "torchscript",
 ) -> tuple[Path, dict[str, Any]]:
     """Export a checkpoint; ``inference`` overrides the embedded run-time defaults (the
-    steps, threshold and sampler chosen by measurement after training)."""
+    steps, threshold and sampler chosen by measurement after training). ``format`` is
+    ``torchscript`` (frozen, :func:`~radar_diffusion_ros.export.export_model`) or ``onnx``
+    (:func:`~radar_diffusion_ros.export_onnx.export_onnx_model`, needs the ``onnx`` extra)."""
     from radar_diffusion_ros.core.networks import count_parameters
     from radar_diffusion_ros.export import export_model
 
+    if format not in EXPORT_FORMATS:
+        raise ModelError(f"export format {format!r} unknown; valid: {', '.join(EXPORT_FORMATS)}")
     net, cfg, state = load_checkpoint_network(checkpoint, ema=ema)
     if cfg.model.kind == "radarhd":  # one pass: its only valid step count
         inference = {**(inference or {}), "steps": 1}
@@ -65,4 +72,8 @@ def export_checkpoint(
         "parameters": count_parameters(net),
         "val": state.get("val", {}),
     }
+    if format == "onnx":
+        from radar_diffusion_ros.export_onnx import export_onnx_model
+
+        return export_onnx_model(net, cfg, output, meta=meta), meta
     return export_model(net, cfg, output, meta=meta), meta

@@ -1,0 +1,543 @@
+"""Inference backends: one network callable, several runtimes.
+
+Every backend is a :class:`Backend` (an ``nn.Module`` without parameters, so it drops in
+where the loaded TorchScript module goes: ``Enhancer.net``, ``generate(net, ...)``) with the
+signature and output of the TorchScript module:
+
+- diffusion: ``backend(x_t, mu, t) -> Tensor`` with ``x_t``, ``mu`` (B, C, H, W) and ``t``
+  a (B,), (1,) or scalar step, integer or float;
+- radarhd: ``backend(mu) -> Tensor``;
+
+the output is a float32 CPU tensor (B, C', H, W) as the module returns it. Each backend
+runs at a fixed number of threads (``threads``), so comparisons are fair; each decides its
+own precision (a bf16 backend runs bf16 even without an outer autocast, an fp32 backend
+disables an outer one).
+
+========================  =================================================================
+name                      what runs
+========================  =================================================================
+``eager``                 the eager ``nn.Module`` (rebuilt from the model), fp32: reference
+``eager-bf16``            the same under bf16 autocast
+``torchscript``           the TorchScript module as loaded, fp32
+``torchscript-bf16``      the same under bf16 autocast (what ``generate`` does with
+                          ``inference.bf16``: today's Enhancer default)
+``compile``               ``torch.compile`` (inductor, weight freezing) of the eager network
+``compile-bf16``          the same under bf16 autocast
+``ort``                   onnxruntime CPU, fp32, all graph optimisations
+``ort-int8``              onnxruntime, static int8 (QDQ, per-channel weights) calibrated on
+                          simulated frames
+``openvino``              OpenVINO CPU, ``INFERENCE_PRECISION_HINT`` f32
+``openvino-bf16``         OpenVINO CPU, bf16 inference precision (AMX / AVX512-BF16 CPUs)
+``openvino-int8``         OpenVINO CPU after NNCF post-training int8 quantisation (needs
+                          ``nncf``)
+========================  =================================================================
+
+The ONNX-based backends (``ort*``, ``openvino*``) need the optional extra ``fast``
+(``onnx``, ``onnxruntime``, ``openvino``); they run on CPU only. They take the graph of
+:mod:`radar_diffusion_ros.export_onnx` (or export one from a TorchScript model on the fly),
+pad inputs to the network's size multiple like the network does, and crop the output.
+OpenVINO compiles the graph for each new input shape (static shapes are faster than
+dynamic ones in its CPU plugin) and keeps the last few compiled models.
+"""
+
+from __future__ import annotations
+
+import collections
+import copy
+import dataclasses
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.networks import pad_to_multiple
+from radar_diffusion_ros.errors import InputError, ModelError
+from radar_diffusion_ros.export import LoadedModel, load_model
+
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "CompiledBackend",
+    "ModelSource",
+    "OnnxRuntimeBackend",
+    "OpenVINOBackend",
+    "TorchBackend",
+    "available_backends",
+    "calibration_inputs",
+    "make_backend",
+    "open_backend",
+]
+
+BACKENDS: dict[str, str] = {
+    "eager": "eager nn.Module rebuilt from the model, fp32 (reference)",
+    "eager-bf16": "eager nn.Module, bf16 autocast",
+    "torchscript": "TorchScript module as loaded, fp32",
+    "torchscript-bf16": "TorchScript module as loaded, bf16 autocast (Enhancer default)",
+    "compile": "torch.compile (inductor, freezing) of the eager network, fp32",
+    "compile-bf16": "torch.compile (inductor, freezing) of the eager network, bf16 autocast",
+    "ort": "onnxruntime CPU, fp32",
+    "ort-int8": "onnxruntime CPU, static int8 QDQ (calibrated on simulated frames)",
+    "openvino": "OpenVINO CPU, f32 inference precision",
+    "openvino-bf16": "OpenVINO CPU, bf16 inference precision hint",
+    "openvino-int8": "OpenVINO CPU, NNCF post-training int8 (calibrated on simulated frames)",
+}
+
+
+def _check_threads(threads: int) -> int:
+    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+        raise InputError(f"backend threads must be a positive integer, got {threads!r}")
+    return int(threads)
+
+
+def _set_torch_threads(threads: int) -> None:
+    if torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)
+
+
+def _time_vector(t: Tensor | float | int, batch: int) -> Tensor:
+    """``t`` as the float32 (B,) vector the ONNX graph takes (the network uses t.float())."""
+    t = torch.as_tensor(t).detach().cpu().float().reshape(-1)
+    if t.numel() == 1:
+        return t.expand(batch).contiguous()
+    if t.numel() != batch:
+        raise InputError(f"t has {t.numel()} elements for a batch of {batch}")
+    return t
+
+
+class Backend(nn.Module):
+    """A network callable with the TorchScript module's signature and float32 output."""
+
+    name: str = "backend"
+
+    def __init__(self, kind: str, threads: int, config: Config | None = None) -> None:
+        super().__init__()
+        if kind not in ("diffusion", "radarhd"):
+            raise InputError(f"unknown model kind {kind!r}")
+        self.kind = kind
+        self.threads = _check_threads(threads)
+        self.config = config
+
+    def _check_args(self, args: Sequence[Any]) -> None:
+        want = 1 if self.kind == "radarhd" else 3
+        if len(args) != want:
+            sig = "(mu)" if self.kind == "radarhd" else "(x_t, mu, t)"
+            raise InputError(f"a {self.kind} backend is called as net{sig}, got {len(args)} args")
+
+    def extra_repr(self) -> str:
+        return f"name={self.name!r}, kind={self.kind!r}, threads={self.threads}"
+
+
+class TorchBackend(Backend):
+    """A torch module (TorchScript or eager) at a thread count, in fp32 or bf16 autocast."""
+
+    def __init__(
+        self,
+        module: nn.Module,
+        kind: str,
+        threads: int = 1,
+        bf16: bool = False,
+        name: str | None = None,
+        config: Config | None = None,
+    ) -> None:
+        super().__init__(kind, threads, config)
+        self.module = module.eval()
+        self.bf16 = bool(bf16)
+        self.name = name or ("torch-bf16" if bf16 else "torch")
+
+    def forward(self, *args: Tensor) -> Tensor:
+        self._check_args(args)
+        _set_torch_threads(self.threads)
+        device = args[0].device.type
+        with torch.inference_mode(), torch.autocast(device, torch.bfloat16, enabled=self.bf16):
+            return self.module(*args).float()
+
+
+class CompiledBackend(TorchBackend):
+    """``torch.compile`` of an eager network (inductor, ``freezing``: weights folded as
+    constants and prepacked for oneDNN). Compiles on the first call per input shape (tens
+    of seconds on 2 cores); ``dynamic=False`` so each shape gets a specialised kernel."""
+
+    def __init__(
+        self,
+        net: nn.Module,
+        kind: str,
+        threads: int = 1,
+        bf16: bool = False,
+        name: str | None = None,
+        config: Config | None = None,
+    ) -> None:
+        net = copy.deepcopy(net).float().eval()
+        for p in net.parameters():
+            p.requires_grad_(False)
+        compiled = torch.compile(net, dynamic=False, options={"freezing": True})
+        super().__init__(compiled, kind, threads, bf16, name or "compile", config)
+
+
+# --- ONNX-based backends --------------------------------------------------------------------
+
+
+class _OnnxBackend(Backend):
+    """Shared input handling: pad to the graph's size multiple, numpy feeds, crop."""
+
+    def __init__(self, onnx_model: Any, threads: int) -> None:
+        super().__init__(onnx_model.config.model.kind, threads, onnx_model.config)
+        self.multiple = onnx_model.multiple
+        self.input_names = onnx_model.inputs
+
+    def _feeds(self, args: Sequence[Tensor]) -> tuple[dict[str, np.ndarray], int, int]:
+        self._check_args(args)
+        images = args[:-1] if self.kind == "diffusion" else args
+        for a in images:
+            if a.device.type != "cpu":
+                raise InputError(f"the {self.name} backend runs on CPU; got a {a.device} tensor")
+            if a.dim() != 4:
+                raise InputError(f"expected (B, C, H, W) inputs, got shape {tuple(a.shape)}")
+        h, w = int(images[0].shape[-2]), int(images[0].shape[-1])
+        arrays = [
+            np.ascontiguousarray(pad_to_multiple(a.detach().float(), self.multiple).numpy())
+            for a in images
+        ]
+        if self.kind == "diffusion":
+            arrays.append(_time_vector(args[2], int(images[0].shape[0])).numpy())
+        return dict(zip(self.input_names, arrays, strict=True)), h, w
+
+    def _run(self, feeds: dict[str, np.ndarray]) -> np.ndarray:
+        raise NotImplementedError
+
+    def forward(self, *args: Tensor) -> Tensor:
+        feeds, h, w = self._feeds(args)
+        out = torch.from_numpy(np.asarray(self._run(feeds), dtype=np.float32))
+        return out[:, :, :h, :w]
+
+
+class OnnxRuntimeBackend(_OnnxBackend):
+    """onnxruntime's CPU execution provider at ``threads`` intra-op threads (one inter-op
+    thread, sequential execution), all graph optimisations. ``int8``: static post-training
+    quantisation (QDQ, int8 per-channel weights, uint8 activations, MinMax calibration on
+    ``calibration``), done once at construction."""
+
+    def __init__(
+        self,
+        onnx_model: Any,
+        threads: int = 1,
+        int8: bool = False,
+        calibration: Sequence[Sequence[Tensor]] | None = None,
+        spinning: bool = True,
+    ) -> None:
+        import onnxruntime as ort
+
+        super().__init__(onnx_model, threads)
+        self.name = "ort-int8" if int8 else "ort"
+        data = onnx_model.data
+        if int8:
+            data = self._quantise(data, calibration or calibration_inputs(onnx_model.config))
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = self.threads
+        opts.inter_op_num_threads = 1
+        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        if not spinning:  # kinder to other processes on a shared machine, slower per call
+            opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        self._session = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
+
+    def _quantise(self, data: bytes, calibration: Sequence[Sequence[Tensor]]) -> bytes:
+        from onnxruntime.quantization import (
+            CalibrationDataReader,
+            QuantFormat,
+            QuantType,
+            quantize_static,
+        )
+        from onnxruntime.quantization.shape_inference import quant_pre_process
+
+        feeds = [self._feeds(args)[0] for args in calibration]
+
+        class Reader(CalibrationDataReader):
+            def __init__(self) -> None:
+                self._it = iter(feeds)
+
+            def get_next(self) -> dict[str, np.ndarray] | None:
+                return next(self._it, None)
+
+        with tempfile.TemporaryDirectory(prefix="rd_ort_int8_") as tmp:
+            src, pre, dst = (Path(tmp) / n for n in ("fp32.onnx", "pre.onnx", "int8.onnx"))
+            src.write_bytes(data)
+            try:
+                quant_pre_process(str(src), str(pre), skip_symbolic_shape=True)
+            except Exception:  # pre-processing is an optimisation only
+                pre = src
+            quantize_static(
+                str(pre),
+                str(dst),
+                Reader(),
+                quant_format=QuantFormat.QDQ,
+                per_channel=True,
+                activation_type=QuantType.QUInt8,
+                weight_type=QuantType.QInt8,
+            )
+            return dst.read_bytes()
+
+    def _run(self, feeds: dict[str, np.ndarray]) -> np.ndarray:
+        return self._session.run(None, feeds)[0]
+
+
+class OpenVINOBackend(_OnnxBackend):
+    """OpenVINO's CPU plugin: ``precision`` ``f32`` or ``bf16`` (the
+    ``INFERENCE_PRECISION_HINT``; bf16 runs on AMX / AVX512-BF16), latency hint, one
+    stream, ``threads`` inference threads. ``int8``: NNCF post-training quantisation of the
+    graph first (calibrated on ``calibration``); needs the ``nncf`` package."""
+
+    def __init__(
+        self,
+        onnx_model: Any,
+        threads: int = 1,
+        precision: str = "bf16",
+        int8: bool = False,
+        calibration: Sequence[Sequence[Tensor]] | None = None,
+        cache_size: int = 4,
+        properties: dict[str, Any] | None = None,
+    ) -> None:
+        import openvino as ov
+
+        super().__init__(onnx_model, threads)
+        if precision not in ("f32", "bf16"):
+            raise InputError(f"OpenVINO precision must be f32 or bf16, got {precision!r}")
+        self.precision = precision
+        self.name = "openvino-int8" if int8 else f"openvino{'-bf16' if precision == 'bf16' else ''}"
+        self._core = ov.Core()
+        self._model = self._core.read_model(onnx_model.data)
+        if int8:
+            self._model = self._quantise(calibration or calibration_inputs(onnx_model.config))
+        self.properties = {
+            "INFERENCE_PRECISION_HINT": precision,
+            "INFERENCE_NUM_THREADS": self.threads,
+            "NUM_STREAMS": 1,
+            "PERFORMANCE_HINT": "LATENCY",
+            **(properties or {}),
+        }
+        self._compiled: collections.OrderedDict[tuple, Any] = collections.OrderedDict()
+        self._cache_size = max(1, int(cache_size))
+
+    def _quantise(self, calibration: Sequence[Sequence[Tensor]]) -> Any:
+        try:
+            import nncf
+        except ImportError as exc:
+            raise ModelError("openvino-int8 needs the 'nncf' package (pip install nncf)") from exc
+        feeds = [self._feeds(args)[0] for args in calibration]
+        return nncf.quantize(
+            self._model,
+            nncf.Dataset(feeds),
+            preset=nncf.QuantizationPreset.PERFORMANCE,
+            subset_size=len(feeds),
+        )
+
+    def _request(self, feeds: dict[str, np.ndarray]) -> Any:
+        key = tuple((n, a.shape) for n, a in feeds.items())
+        request = self._compiled.get(key)
+        if request is None:
+            model = self._model.clone()
+            model.reshape({n: list(a.shape) for n, a in feeds.items()})
+            compiled = self._core.compile_model(model, "CPU", self.properties)
+            request = compiled.create_infer_request()
+            self._compiled[key] = request
+            while len(self._compiled) > self._cache_size:
+                self._compiled.popitem(last=False)
+        else:
+            self._compiled.move_to_end(key)
+        return request
+
+    def _run(self, feeds: dict[str, np.ndarray]) -> np.ndarray:
+        request = self._request(feeds)
+        request.infer(feeds)
+        return request.get_output_tensor(0).data.copy()
+
+
+# --- models and the factory -----------------------------------------------------------------
+
+
+@dataclass
+class ModelSource:
+    """What the backends are built from: a TorchScript model and/or an ONNX graph, and the
+    eager network when it can be had (rebuilt from the frozen TorchScript graph, or from a
+    training checkpoint). Parts are made on demand and kept."""
+
+    config: Config
+    scripted: LoadedModel | None = None
+    onnx: Any = None  # export_onnx.OnnxModel
+    eager: nn.Module | None = None
+    checkpoint: Path | None = None
+
+    @classmethod
+    def open(cls, path: str | Path, checkpoint: str | Path | None = None) -> ModelSource:
+        """From an exported ``.ts`` or ``.onnx`` file (``checkpoint``: a training checkpoint
+        with the same weights, used for the eager network if the TorchScript graph cannot be
+        mapped back)."""
+        path = Path(path)
+        ckpt = Path(checkpoint) if checkpoint is not None else None
+        if path.suffix == ".onnx":
+            from radar_diffusion_ros.export_onnx import load_onnx_model
+
+            onnx_model = load_onnx_model(path)
+            return cls(config=onnx_model.config, onnx=onnx_model, checkpoint=ckpt)
+        loaded = load_model(path)
+        return cls(config=loaded.config, scripted=loaded, checkpoint=ckpt)
+
+    @property
+    def kind(self) -> str:
+        return self.config.model.kind
+
+    def eager_network(self) -> nn.Module:
+        if self.eager is None:
+            self.eager = self._rebuild_eager()
+        return self.eager
+
+    def _rebuild_eager(self) -> nn.Module:
+        errors = []
+        if self.scripted is not None:
+            try:
+                from radar_diffusion_ros.benchmark import eager_network_from_script
+
+                return eager_network_from_script(self.scripted.module, self.config.model)
+            except (ImportError, ModelError) as exc:
+                errors.append(str(exc))
+        if self.checkpoint is not None:
+            from radar_diffusion_ros.training.checkpoint import load_checkpoint_network
+
+            net, cfg, _ = load_checkpoint_network(self.checkpoint)
+            if cfg.model != self.config.model:
+                raise ModelError(f"{self.checkpoint}: its network differs from the model's")
+            return net
+        raise ModelError(
+            "no eager network: " + ("; ".join(errors) or "an ONNX model needs a checkpoint")
+        )
+
+    def torchscript(self) -> nn.Module:
+        if self.scripted is None:
+            raise ModelError("the torchscript backends need a TorchScript model (.ts)")
+        return self.scripted.module
+
+    def onnx_model(self) -> Any:
+        """The ONNX graph; exported from the eager network (in a temp folder) if needed."""
+        if self.onnx is None:
+            from radar_diffusion_ros.export_onnx import export_onnx_model, load_onnx_model
+
+            meta = dict(self.scripted.meta) if self.scripted is not None else {}
+            meta.pop("format_version", None)
+            with tempfile.TemporaryDirectory(prefix="rd_onnx_") as tmp:
+                path = export_onnx_model(
+                    self.eager_network(), self.config, Path(tmp) / "model.onnx", meta=meta
+                )
+                self.onnx = dataclasses.replace(load_onnx_model(path), path=Path("<memory>"))
+        return self.onnx
+
+
+def calibration_inputs(
+    config: Config, frames: int = 8, seed: int = 11, sim_seed: int = 5
+) -> list[tuple[Tensor, ...]]:
+    """Network inputs for int8 calibration from a simulated drive in the model's BEV
+    geometry: radar BEVs ``mu`` and, for diffusion models, ``x_t`` from the forward SDE of
+    the simulated LiDAR BEV (``q_sample``) at steps spread over ``[1, T]``, half of them
+    the prior at ``t = T`` (the sampler's first evaluation; with 1 step the only one)."""
+    from radar_diffusion_ros.core.sde import MeanRevertingSDE
+    from radar_diffusion_ros.datasets.simulator import iter_frames
+    from radar_diffusion_ros.pipeline import lidar_bev, radar_bev
+
+    def image(a: np.ndarray) -> Tensor:
+        return torch.from_numpy(a).float().div(255.0)[None, None]
+
+    n = config.bev.num_frames
+    sim = list(iter_frames(frames + n - 1, seed=sim_seed))
+    clouds, poses = [f.radar for f in sim], [f.T_odom_radar for f in sim]
+    mus = [image(radar_bev(clouds[i : i + n], poses[i : i + n], config.bev)) for i in range(frames)]
+    if config.model.kind == "radarhd":
+        return [(mu,) for mu in mus]
+    sde = MeanRevertingSDE(config.sde)
+    gen = torch.Generator().manual_seed(seed)
+    T = config.sde.T
+    out = []
+    for i, mu in enumerate(mus):
+        if i % 2 == 0:
+            t = torch.tensor([T])
+            x_t = sde.prior_sample(mu, gen)
+        else:
+            f = sim[i + n - 1]
+            x0 = image(lidar_bev(f.lidar, f.T_radar_lidar, config.bev, config.ground))
+            t = torch.tensor([max(1, round(T * i / frames))])
+            noise = torch.randn(mu.shape, generator=gen)
+            x_t = sde.q_sample(x0, mu, t, noise)
+        out.append((x_t, mu, t))
+    return out
+
+
+def available_backends() -> list[str]:
+    """Backend names whose runtime is importable here (not a promise that they compile)."""
+    import importlib.util
+
+    have = {m: importlib.util.find_spec(m) is not None for m in ("onnx", "onnxruntime", "openvino")}
+    have["nncf"] = importlib.util.find_spec("nncf") is not None
+    names = []
+    for name in BACKENDS:
+        if name.startswith("ort") and not (have["onnx"] and have["onnxruntime"]):
+            continue
+        if name.startswith("openvino") and not (have["onnx"] and have["openvino"]):
+            continue
+        if name == "openvino-int8" and not have["nncf"]:
+            continue
+        names.append(name)
+    return names
+
+
+def make_backend(
+    name: str,
+    source: ModelSource,
+    threads: int = 1,
+    calibration: Sequence[Sequence[Tensor]] | None = None,
+) -> Backend:
+    """The backend ``name`` (see :data:`BACKENDS`) of a model at ``threads`` threads."""
+    if name not in BACKENDS:
+        raise InputError(f"unknown backend {name!r}; valid: {', '.join(BACKENDS)}")
+    kind, cfg = source.kind, source.config
+    builders: dict[str, Callable[[], Backend]] = {
+        "eager": lambda: TorchBackend(source.eager_network(), kind, threads, False, name, cfg),
+        "eager-bf16": lambda: TorchBackend(source.eager_network(), kind, threads, True, name, cfg),
+        "torchscript": lambda: TorchBackend(source.torchscript(), kind, threads, False, name, cfg),
+        "torchscript-bf16": lambda: TorchBackend(
+            source.torchscript(), kind, threads, True, name, cfg
+        ),
+        "compile": lambda: CompiledBackend(source.eager_network(), kind, threads, False, name, cfg),
+        "compile-bf16": lambda: CompiledBackend(
+            source.eager_network(), kind, threads, True, name, cfg
+        ),
+        "ort": lambda: OnnxRuntimeBackend(source.onnx_model(), threads),
+        "ort-int8": lambda: OnnxRuntimeBackend(
+            source.onnx_model(), threads, int8=True, calibration=calibration
+        ),
+        "openvino": lambda: OpenVINOBackend(source.onnx_model(), threads, "f32"),
+        "openvino-bf16": lambda: OpenVINOBackend(source.onnx_model(), threads, "bf16"),
+        "openvino-int8": lambda: OpenVINOBackend(
+            source.onnx_model(), threads, "bf16", int8=True, calibration=calibration
+        ),
+    }
+    try:
+        return builders[name]()
+    except ImportError as exc:
+        raise ModelError(
+            f"backend {name!r} needs an optional package ({exc.name or exc}): "
+            "pip install 'radar_diffusion_ros[fast]'"
+        ) from exc
+
+
+def open_backend(
+    path: str | Path,
+    name: str = "torchscript-bf16",
+    threads: int = 1,
+    checkpoint: str | Path | None = None,
+) -> Backend:
+    """Load a model file (``.ts`` or ``.onnx``) and build one backend of it; the backend's
+    ``config`` is the model's embedded config."""
+    return make_backend(name, ModelSource.open(path, checkpoint), threads)

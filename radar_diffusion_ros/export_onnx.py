@@ -1,0 +1,239 @@
+"""ONNX model files that describe themselves, like the TorchScript ones of :mod:`.export`.
+
+An exported file is the network as an ONNX graph (opset 18) with the same two documents as
+the TorchScript archive in its ``metadata_props``: ``radar_diffusion/config.json`` (the whole
+:class:`Config`) and ``radar_diffusion/meta.json`` (format version, kind, step, ...; here
+also ``"format": "onnx"``, the input names and ``multiple``). :func:`load_onnx_model`
+validates both exactly as :func:`~radar_diffusion_ros.export.load_model` does.
+
+Graph signature (all float32, ``B``, ``H``, ``W`` dynamic):
+
+- diffusion: ``x_t (B, C, H, W)``, ``mu (B, C, H, W)``, ``t (B,)`` -> ``out (B, C', H, W)``
+  (``C' = C + 1`` with ``model.occupancy_head``: the last channel is the occupancy logit);
+- radarhd: ``mu (B, C, H, W)`` -> ``out (B, 2, H, W)``.
+
+``H`` and ``W`` must be multiples of ``meta["multiple"]`` (``2**depth``): the networks pad
+other sizes with a shape-dependent branch that a traced graph cannot keep, so the graph is
+traced on an unpadded size and :mod:`radar_diffusion_ros.backends` pads the inputs before
+the call and crops the output after it (the same reflect/replicate padding, so results are
+the same as the TorchScript module's at any size). ``t`` is a float (B,) vector: the
+backends convert an integer or one-element ``t`` (the network itself only uses ``t.float()``).
+
+Needs the optional ``onnx`` package (``pip install radar_diffusion_ros[fast]``).
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.errors import ModelError
+from radar_diffusion_ros.export import CONFIG_KEY, FORMAT_VERSION, META_KEY, validate_embedded
+
+__all__ = [
+    "OPSET",
+    "OnnxModel",
+    "export_onnx_model",
+    "input_names",
+    "load_onnx_model",
+    "network_multiple",
+]
+
+OPSET = 18
+
+
+@dataclass(frozen=True)
+class OnnxModel:
+    """A validated ONNX model file: its serialised graph and the config it was trained with."""
+
+    path: Path
+    config: Config
+    meta: dict[str, Any]
+    data: bytes  # the file's bytes, ready for onnxruntime / OpenVINO
+
+    @property
+    def multiple(self) -> int:
+        return int(self.meta.get("multiple", 1))
+
+    @property
+    def inputs(self) -> list[str]:
+        return list(self.meta.get("inputs", input_names(self.config.model.kind)))
+
+
+def input_names(kind: str) -> list[str]:
+    """Graph input names of a model kind, in call order."""
+    return ["mu"] if kind == "radarhd" else ["x_t", "mu", "t"]
+
+
+def network_multiple(net: torch.nn.Module) -> int:
+    """The size multiple a network pads its inputs to (``2**depth``)."""
+    return int(getattr(net, "multiple", 1))
+
+
+def _require_onnx() -> Any:
+    try:
+        import onnx
+    except ImportError as exc:
+        raise ModelError(
+            "ONNX export/loading needs the 'onnx' package: pip install 'radar_diffusion_ros[fast]'"
+        ) from exc
+    return onnx
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` (a module-level seam, so tests can fail it half-way)."""
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _trace_inputs(kind: str, channels: int, multiple: int) -> tuple[torch.Tensor, ...]:
+    """Batch 2 (so no batch-1 special case is traced), a size that needs no padding."""
+    size = max(64, 2 * multiple)
+    size += (-size) % multiple
+    gen = torch.Generator().manual_seed(0)
+    mu = torch.rand(2, channels, size, size, generator=gen)
+    if kind == "radarhd":
+        return (mu,)
+    x_t = torch.rand(2, channels, size, size, generator=gen)
+    return (x_t, mu, torch.tensor([37.0, 81.0]))
+
+
+def _onnx_bytes(net: torch.nn.Module, kind: str, channels: int) -> bytes:
+    multiple = network_multiple(net)
+    args = _trace_inputs(kind, channels, multiple)
+    names = input_names(kind)
+    image = {0: "batch", 2: "height", 3: "width"}
+    axes: dict[str, dict[int, str]] = {n: dict(image) for n in names if n != "t"}
+    if "t" in names:
+        axes["t"] = {0: "batch"}
+    axes["out"] = dict(image)
+    buf = io.BytesIO()
+    try:
+        with warnings.catch_warnings(), torch.no_grad():
+            warnings.simplefilter("ignore")  # TracerWarnings about shape branches: see above
+            torch.onnx.export(
+                net,
+                args,
+                buf,
+                dynamo=False,
+                input_names=names,
+                output_names=["out"],
+                dynamic_axes=axes,
+                opset_version=OPSET,
+                do_constant_folding=True,
+            )
+    except Exception as exc:  # the exporter raises many types; all mean the same here
+        raise ModelError(f"cannot export {type(net).__name__} to ONNX: {exc}") from exc
+    return buf.getvalue()
+
+
+def _check_against_torch(data: bytes, net: torch.nn.Module, kind: str, channels: int) -> None:
+    """Run the graph with onnxruntime (when installed) at another batch and size than the
+    traced one and compare with the network; a silent mis-export must not be written."""
+    try:
+        import onnxruntime as ort
+    except ImportError:
+        return
+    multiple = network_multiple(net)
+    gen = torch.Generator().manual_seed(1)
+    h, w = 3 * multiple, 5 * multiple
+    mu = torch.rand(3, channels, h, w, generator=gen)
+    args: tuple[torch.Tensor, ...] = (mu,)
+    if kind != "radarhd":
+        args = (torch.rand(3, channels, h, w, generator=gen), mu, torch.tensor([0.0, 5.0, 99.0]))
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    sess = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
+    feed = {n: a.numpy() for n, a in zip(input_names(kind), args, strict=True)}
+    got = torch.from_numpy(sess.run(None, feed)[0])
+    with torch.no_grad():
+        want = net(*args).float()
+    diff = (got - want).abs().max().item() if got.shape == want.shape else float("inf")
+    if not diff <= 1e-3:
+        raise ModelError(f"ONNX export differs from the network by {diff:.3g}")
+
+
+def export_onnx_model(
+    net: torch.nn.Module,
+    config: Config,
+    path: str | Path,
+    meta: dict[str, Any] | None = None,
+) -> Path:
+    """Export ``net`` (eval mode, fp32) to ONNX with its config, written atomically: a temp
+    file next to ``path`` renamed over it on success; nothing is left behind on failure."""
+    onnx = _require_onnx()
+    path = Path(path)
+    kind = config.model.kind
+    channels = 1  # the networks' default in_channels; build_network uses it
+    net = copy.deepcopy(net).float().eval()
+    data = _onnx_bytes(net, kind, channels)
+    _check_against_torch(data, net, kind, channels)
+    info = {
+        "format_version": FORMAT_VERSION,
+        "kind": kind,
+        **(meta or {}),
+        "format": "onnx",
+        "opset": OPSET,
+        "inputs": input_names(kind),
+        "multiple": network_multiple(net),
+    }
+    model = onnx.load_model_from_string(data)
+    for key, value in (
+        (CONFIG_KEY, config.to_json()),
+        (META_KEY, json.dumps(info, sort_keys=True)),
+    ):
+        prop = model.metadata_props.add()
+        prop.key, prop.value = key, value
+    model.producer_name = "radar_diffusion_ros"
+    data = model.SerializeToString()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        _write_file(tmp, data)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def load_onnx_model(
+    path: str | Path,
+    expect_kind: str | None = None,
+    expect_bev: BEVConfig | None = None,
+) -> OnnxModel:
+    """Load and validate an exported ONNX model; :class:`ModelError` with the reason when it
+    is unusable (missing, not ONNX, no or invalid embedded config, wrong kind or BEV)."""
+    onnx = _require_onnx()
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    data = path.read_bytes()
+    try:
+        model = onnx.load_model_from_string(data)
+        onnx.checker.check_model(model)
+    except Exception as exc:  # protobuf DecodeError, checker errors, ...
+        raise ModelError(f"{path}: not a readable ONNX model ({exc.__class__.__name__})") from exc
+    props = {p.key: p.value for p in model.metadata_props}
+    if not props.get(CONFIG_KEY) or not props.get(META_KEY):
+        raise ModelError(f"{path}: ONNX file without an embedded radar_diffusion config")
+    config, meta = validate_embedded(
+        path, props[CONFIG_KEY], props[META_KEY], expect_kind, expect_bev
+    )
+    graph_inputs = [i.name for i in model.graph.input]
+    if graph_inputs != input_names(config.model.kind):
+        raise ModelError(
+            f"{path}: graph inputs {graph_inputs} do not fit a {config.model.kind!r} model "
+            f"(expected {input_names(config.model.kind)})"
+        )
+    return OnnxModel(path=path, config=config, meta=meta, data=data)
