@@ -1,0 +1,249 @@
+"""Inference backends and the ONNX export: same outputs as TorchScript, config round trip,
+atomic writes. Backends whose runtime is not installed are skipped."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from _synthetic import TINY_NET, small_config
+
+from radar_diffusion_ros import export_onnx
+from radar_diffusion_ros.backends import (
+    BACKENDS,
+    ModelSource,
+    TorchBackend,
+    make_backend,
+    open_backend,
+)
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.core.networks import build_network
+from radar_diffusion_ros.errors import InputError, ModelError
+from radar_diffusion_ros.export import export_model, load_model
+
+pytest.importorskip("onnx")
+
+KINDS = ("diffusion", "occupancy", "radarhd")
+
+
+def _config(tmp_path, kind: str) -> Config:
+    cfg = small_config(str(tmp_path))
+    if kind == "diffusion":
+        return cfg
+    d = cfg.to_dict()
+    if kind == "occupancy":
+        d["model"] = {**TINY_NET, "occupancy_head": True}
+    else:
+        d["model"] = {**TINY_NET, "kind": "radarhd"}
+        d["inference"] = {**d["inference"], "steps": 1}
+    return Config.from_dict(d)
+
+
+def _random_network(cfg: Config) -> torch.nn.Module:
+    """The config's network with random weights everywhere (the head starts at zero)."""
+    torch.manual_seed(3)
+    net = build_network(cfg.model)
+    with torch.no_grad():
+        net.backbone.head.weight.normal_(0.0, 0.2)
+        net.backbone.head.bias.normal_(0.0, 0.2)
+    return net.eval()
+
+
+@pytest.fixture(scope="module", params=KINDS)
+def exported(request, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp(request.param)
+    cfg = _config(tmp, request.param)
+    net = _random_network(cfg)
+    meta = {"step": 5, "weights": "ema"}
+    ts = export_model(net, cfg, tmp / "model.ts", meta=meta)
+    onnx_path = export_onnx.export_onnx_model(net, cfg, tmp / "model.onnx", meta=meta)
+    return cfg, net, ts, onnx_path
+
+
+def _inputs(cfg: Config, batch: int, h: int, w: int, t: torch.Tensor) -> tuple:
+    g = torch.Generator().manual_seed(batch * 1000 + h + w)
+    mu = torch.rand(batch, 1, h, w, generator=g)
+    if cfg.model.kind == "radarhd":
+        return (mu,)
+    return (torch.rand(batch, 1, h, w, generator=g), mu, t)
+
+
+CASES = [  # (batch, H, W, t): the size that matters, a batch with a (B,) t, odd sizes
+    (1, 64, 64, torch.tensor([100])),
+    (2, 32, 48, torch.tensor([3, 77])),
+    (1, 30, 21, torch.tensor(50)),
+    (3, 17, 40, torch.tensor([12.0])),
+]
+
+
+def _source(ts, onnx_path) -> ModelSource:
+    src = ModelSource.open(ts)
+    return ModelSource(
+        config=src.config, scripted=src.scripted, onnx=export_onnx.load_onnx_model(onnx_path)
+    )
+
+
+def test_embedded_config_round_trips(exported):
+    cfg, _, ts, onnx_path = exported
+    model = export_onnx.load_onnx_model(onnx_path, expect_kind=cfg.model.kind)
+    assert model.config == cfg == load_model(ts).config
+    assert model.meta["kind"] == cfg.model.kind and model.meta["step"] == 5
+    assert model.meta["format"] == "onnx" and model.meta["multiple"] == 2
+    assert model.inputs == export_onnx.input_names(cfg.model.kind)
+    other = "radarhd" if cfg.model.kind == "diffusion" else "diffusion"
+    with pytest.raises(ModelError, match=f"expected {other!r}"):
+        export_onnx.load_onnx_model(onnx_path, expect_kind=other)
+    with pytest.raises(ModelError, match="does not match"):
+        export_onnx.load_onnx_model(onnx_path, expect_bev=BEVConfig())
+
+
+@pytest.mark.parametrize("name", ["ort", "openvino"])
+def test_fp32_backends_match_torchscript(exported, name):
+    pytest.importorskip("onnxruntime" if name == "ort" else "openvino")
+    cfg, net, ts, onnx_path = exported
+    src = _source(ts, onnx_path)
+    reference = make_backend("torchscript", src, threads=1)
+    backend = make_backend(name, src, threads=2)
+    assert backend.threads == 2 and backend.config == cfg
+    for batch, h, w, t in CASES:
+        args = _inputs(cfg, batch, h, w, t)
+        want = reference(*args)
+        got = backend(*args)
+        assert got.dtype == torch.float32 and got.shape == want.shape
+        assert want.shape[1] == (2 if cfg.model.kind == "radarhd" else 1 + cfg.model.occupancy_head)
+        torch.testing.assert_close(got, want, atol=1e-4, rtol=0)
+        with torch.no_grad():  # and the eager network itself
+            torch.testing.assert_close(got, net(*args), atol=1e-4, rtol=0)
+
+
+def test_bf16_backends_agree_loosely(exported):
+    pytest.importorskip("openvino")
+    cfg, _, ts, onnx_path = exported
+    src = _source(ts, onnx_path)
+    reference = make_backend("torchscript", src, threads=1)
+    args = _inputs(cfg, *CASES[0])
+    want = reference(*args)
+    scale = max(1.0, want.abs().max().item())
+    for name in ("openvino-bf16", "torchscript-bf16"):
+        got = make_backend(name, src, threads=1)(*args)
+        assert got.dtype == torch.float32 and got.shape == want.shape
+        assert (got - want).abs().max().item() <= 0.05 * scale, name
+        assert (got - want).abs().mean().item() <= 0.01 * scale, name
+
+
+def test_ort_int8_runs(exported):
+    pytest.importorskip("onnxruntime")
+    cfg, _, ts, onnx_path = exported
+    src = _source(ts, onnx_path)
+    args = _inputs(cfg, *CASES[0])
+    calibration = [_inputs(cfg, *CASES[0]), _inputs(cfg, 1, 64, 64, torch.tensor([7]))]
+    got = make_backend("ort-int8", src, threads=1, calibration=calibration)(*args)
+    want = make_backend("torchscript", src, threads=1)(*args)
+    assert got.shape == want.shape and torch.isfinite(got).all()
+    assert (got - want).abs().mean().item() <= 0.1 * max(1.0, want.abs().max().item())
+
+
+def test_threads_are_honoured(exported):
+    cfg, _, ts, onnx_path = exported
+    src = _source(ts, onnx_path)
+    before = torch.get_num_threads()
+    try:
+        b = make_backend("torchscript", src, threads=2)
+        b(*_inputs(cfg, *CASES[0]))
+        assert torch.get_num_threads() == 2
+        if pytest.importorskip("onnxruntime"):
+            ort_b = make_backend("ort", src, threads=2)
+            assert ort_b._session.get_session_options().intra_op_num_threads == 2
+    finally:
+        torch.set_num_threads(before)
+    with pytest.raises(InputError, match="threads"):
+        make_backend("torchscript", src, threads=0)
+
+
+def test_backend_is_a_drop_in_module(exported):
+    cfg, _, ts, _ = exported
+    b = open_backend(ts, "torchscript", threads=1)
+    assert isinstance(b, TorchBackend) and b.to("cpu") is b and b.config == cfg
+    wrong = (torch.zeros(1, 1, 8, 8),) * (3 if cfg.model.kind == "radarhd" else 1)
+    with pytest.raises(InputError, match="called as"):
+        b(*wrong)
+    with pytest.raises(InputError, match="unknown backend"):
+        make_backend("tensorrt", ModelSource.open(ts))
+    assert set(BACKENDS) >= {"torchscript-bf16", "ort", "openvino-bf16"}
+
+
+def test_onnx_backend_from_a_torchscript_file(exported):
+    """ORT from a .ts: the eager network is rebuilt from the frozen graph and exported."""
+    pytest.importorskip("onnxruntime")
+    cfg, _, ts, _ = exported
+    args = _inputs(cfg, *CASES[1])
+    want = open_backend(ts, "torchscript")(*args)
+    torch.testing.assert_close(open_backend(ts, "ort")(*args), want, atol=1e-4, rtol=0)
+
+
+def test_bad_onnx_files_are_rejected(tmp_path, exported):
+    import onnx
+
+    _, _, ts, onnx_path = exported
+    with pytest.raises(ModelError, match="not found"):
+        export_onnx.load_onnx_model(tmp_path / "nope.onnx")
+    junk = tmp_path / "junk.onnx"
+    junk.write_bytes(b"\x00not a model" * 100)
+    with pytest.raises(ModelError, match="not a readable ONNX model"):
+        export_onnx.load_onnx_model(junk)
+    with pytest.raises(ModelError, match="not a readable ONNX model"):
+        export_onnx.load_onnx_model(ts)
+    bare = onnx.load(str(onnx_path))
+    del bare.metadata_props[:]
+    plain = tmp_path / "plain.onnx"
+    onnx.save(bare, str(plain))
+    with pytest.raises(ModelError, match="without an embedded radar_diffusion config"):
+        export_onnx.load_onnx_model(plain)
+    tampered = onnx.load(str(onnx_path))
+    for p in tampered.metadata_props:
+        if p.key == export_onnx.META_KEY:
+            p.value = p.value.replace('"format_version": 1', '"format_version": 99')
+    bad = tmp_path / "tampered.onnx"
+    onnx.save(tampered, str(bad))
+    with pytest.raises(ModelError, match="format 99 is not supported"):
+        export_onnx.load_onnx_model(bad)
+
+
+def test_failed_onnx_export_leaves_nothing(tmp_path, monkeypatch):
+    cfg = _config(tmp_path, "diffusion")
+    net = _random_network(cfg)
+    out = tmp_path / "out"
+    out.mkdir()
+
+    def partial(path, data):
+        with open(path, "wb") as f:
+            f.write(data[: len(data) // 3])
+        raise OSError("disk full")
+
+    monkeypatch.setattr(export_onnx, "_write_file", partial)
+    with pytest.raises(OSError, match="disk full"):
+        export_onnx.export_onnx_model(net, cfg, out / "model.onnx")
+    assert list(out.iterdir()) == []
+    # an existing model is not touched by a failed export over it
+    (out / "model.onnx").write_bytes(b"old")
+    with pytest.raises(OSError, match="disk full"):
+        export_onnx.export_onnx_model(net, cfg, out / "model.onnx")
+    assert list(out.iterdir()) == [out / "model.onnx"]
+    assert (out / "model.onnx").read_bytes() == b"old"
+
+
+def test_export_command_writes_onnx(tmp_path):
+    cfg = _config(tmp_path, "occupancy")
+    net = _random_network(cfg)
+    weights = {f"module.{k}": v for k, v in net.state_dict().items()}
+    weights["n_averaged"] = torch.tensor(3)
+    ckpt = tmp_path / "last.pt"
+    torch.save({"config": cfg.to_dict(), "ema": weights, "net": net.state_dict(), "step": 9}, ckpt)
+    out = tmp_path / "m.onnx"
+    assert main(["export", str(ckpt), str(out), "--format", "onnx", "--threshold", "12"]) == 0
+    model = export_onnx.load_onnx_model(out)
+    assert model.config.inference.threshold == 12 and model.meta["step"] == 9
+    assert model.meta["weights"] == "ema"
+    ts_args = ["export", str(ckpt), str(tmp_path / "m.ts"), "--threshold", "12"]
+    assert main(ts_args) == 0  # torchscript is the default
+    assert load_model(tmp_path / "m.ts").config == model.config
