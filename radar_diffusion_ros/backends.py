@@ -72,6 +72,7 @@ __all__ = [
     "calibration_inputs",
     "make_backend",
     "open_backend",
+    "preferred_backend",
 ]
 
 BACKENDS: dict[str, str] = {
@@ -492,6 +493,17 @@ def available_backends() -> list[str]:
     return names
 
 
+def preferred_backend(config: Config, available: Sequence[str] | None = None) -> str:
+    """The backend to run a model with by default: ``openvino-bf16`` for models that run in
+    bf16 (``inference.bf16``) when OpenVINO is installed (the fastest correct backend
+    measured on the project's 2-core AMX CPU, ``docs/backends.md``), else today's
+    ``torchscript-bf16``; fp32 models keep ``torchscript``."""
+    names = available_backends() if available is None else list(available)
+    if not config.inference.bf16:
+        return "torchscript"
+    return "openvino-bf16" if "openvino-bf16" in names else "torchscript-bf16"
+
+
 def make_backend(
     name: str,
     source: ModelSource,
@@ -534,10 +546,11 @@ def make_backend(
 
 def open_backend(
     path: str | Path,
-    name: str = "torchscript-bf16",
+    name: str | None = None,
     threads: int = 1,
     checkpoint: str | Path | None = None,
 ) -> Backend:
-    """Load a model file (``.ts`` or ``.onnx``) and build one backend of it; the backend's
-    ``config`` is the model's embedded config."""
-    return make_backend(name, ModelSource.open(path, checkpoint), threads)
+    """Load a model file (``.ts`` or ``.onnx``) and build one backend of it (default:
+    :func:`preferred_backend`); the backend's ``config`` is the model's embedded config."""
+    source = ModelSource.open(path, checkpoint)
+    return make_backend(name or preferred_backend(source.config), source, threads)

@@ -14,6 +14,7 @@ from radar_diffusion_ros.backends import (
     TorchBackend,
     make_backend,
     open_backend,
+    preferred_backend,
 )
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.config import BEVConfig, Config
@@ -247,3 +248,12 @@ def test_export_command_writes_onnx(tmp_path):
     ts_args = ["export", str(ckpt), str(tmp_path / "m.ts"), "--threshold", "12"]
     assert main(ts_args) == 0  # torchscript is the default
     assert load_model(tmp_path / "m.ts").config == model.config
+
+
+def test_preferred_backend(tmp_path):
+    cfg = _config(tmp_path, "diffusion")
+    assert cfg.inference.bf16
+    assert preferred_backend(cfg, ["torchscript", "openvino-bf16"]) == "openvino-bf16"
+    assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript-bf16"
+    fp32 = Config.from_dict({**cfg.to_dict(), "inference": {"steps": 2, "bf16": False}})
+    assert preferred_backend(fp32, list(BACKENDS)) == "torchscript"
