@@ -26,8 +26,12 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check radar_diffusion_ros test launch
 	$(VENV)/bin/ruff format --check radar_diffusion_ros test launch
 
+# Real frames in the demo's report when the Astyx HiRes2019 data is on this machine (frames
+# 300-399: a validation block; 400-545 are the reserved test set and never used here).
+ASTYX ?= data/astyx/dataset_astyx_hires2019
 demo: $(STAMP)
-	$(VENV)/bin/radar-diffusion demo --out demo_output
+	$(VENV)/bin/radar-diffusion demo --out demo_output \
+	  $(if $(wildcard $(ASTYX)/dataset.json),--real '$(ASTYX)#300:400')
 
 # Table III models (config/train_ablation.yaml; needs data/sim, see models/README.md), then
 # export each: a reduced CPU budget, 500 iterations from the shipped run's checkpoint.

@@ -9,6 +9,7 @@ arguments, calls :func:`run_demo` and prints.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import signal
@@ -40,6 +41,9 @@ class DemoSettings:
     seed: int = 0
     rate: float = 1.0
     domain_id: int | None = None
+    # Real datasets (PATH or PATH#A:B) to score offline with the same model beside raw radar
+    # and the classical rows; empty: none (e.g. when no real data is on the machine).
+    real: tuple[str, ...] = ()
 
 
 @dataclass
@@ -51,6 +55,7 @@ class DemoResult:
     config: Any
     domain_id: int
     rows: list[dict[str, Any]] = field(default_factory=list)
+    real_rows: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
     diagnostics: dict[str, str] = field(default_factory=dict)
     played: int = 0  # radar messages played into the node
     recorded: int = 0  # enhanced clouds recorded from it
@@ -87,13 +92,14 @@ def latencies(recorded: Path, radar: str, enhanced: str) -> dict[str, float]:
     }
 
 
-def _pictures(ds: Any, cfg: Any, out: Path) -> list[str]:
+def _pictures(ds: Any, cfg: Any, out: Path, radar_height: float | None = None) -> list[str]:
     """BEV comparisons and top-down renders of four frames spread over the drive."""
     from radar_diffusion_ros.core.bev import rasterise
     from radar_diffusion_ros.pipeline import lidar_bev, lidar_reference, radar_bev
     from radar_diffusion_ros.pipeline import radar_input_points as radar_points
     from radar_diffusion_ros.viz import bev_panel, render_top_down, write_png
 
+    bev = cfg.bev.in_radar_frame(radar_height)
     n, pictures = len(ds), []
     for i in sorted({n // 4, n // 2, (3 * n) // 4, n - 1}):
         frame, enhanced = ds[i], ds.enhanced(i)
@@ -101,14 +107,14 @@ def _pictures(ds: Any, cfg: Any, out: Path) -> list[str]:
             continue
         hist = ds.history(i, cfg.bev.num_frames)
         clouds, poses = [ds.radar(j) for j in hist], [ds.pose(j) for j in hist]
-        lidar = lidar_reference(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground)
+        lidar = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
         panels = [
-            ("radar, 5 frames", radar_bev(clouds, poses, cfg.bev)),
-            ("enhanced (node)", rasterise(enhanced[:, :3], cfg.bev)),
-            ("LiDAR", lidar_bev(frame.lidar, frame.T_radar_lidar, cfg.bev, cfg.ground)),
+            ("radar, 5 frames", radar_bev(clouds, poses, bev)),
+            ("enhanced (node)", rasterise(enhanced[:, :3], bev)),
+            ("LiDAR", lidar_bev(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)),
         ]
         renders = [
-            ("radar, 5 frames", radar_points(clouds, poses, cfg.bev)),
+            ("radar, 5 frames", radar_points(clouds, poses, bev)),
             ("enhanced (node)", enhanced),
             ("LiDAR", lidar),
         ]
@@ -118,6 +124,29 @@ def _pictures(ds: Any, cfg: Any, out: Path) -> list[str]:
     return pictures
 
 
+def score_real(
+    model_path: Path, sources: tuple[str, ...], seed: int = 0
+) -> dict[str, list[dict[str, Any]]]:
+    """Per-frame rows of raw radar, the classical rows and the model on real dataset folders
+    (``PATH`` or ``PATH#A:B``), offline, with the model's own window at each frame's mount."""
+    from radar_diffusion_ros.datasets import open_dataset, split_source
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.evaluation import classical_methods, evaluate_dataset
+
+    enh = Enhancer.from_file(model_path, seed=seed)
+
+    def model(smp: Any) -> np.ndarray:
+        return enh.enhance(smp.clouds, smp.poses, smp.radar_height).points
+
+    out = {}
+    for source in sources:
+        path, frames = split_source(source)
+        ds = open_dataset(path, frames=frames)
+        methods = {**classical_methods(), f"model ({enh.steps} step)": model}
+        out[source] = evaluate_dataset(ds, enh.config, methods)
+    return out
+
+
 def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: None) -> DemoResult:
     """Run the whole demo into ``settings.out`` (see the module docstring); ``log`` gets
     one line per stage. SIGINT and SIGTERM unwind as KeyboardInterrupt while it runs, so
@@ -125,10 +154,15 @@ def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: 
     from radar_diffusion_ros.bags.dataset import BagDataset
     from radar_diffusion_ros.bags.reader import last_diagnostics
     from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
-    from radar_diffusion_ros.datasets.simulator import simulate
+    from radar_diffusion_ros.datasets.simulator import SensorRandomisation, SimConfig, simulate
     from radar_diffusion_ros.datasets.vod import VoDDataset
     from radar_diffusion_ros.enhancer import default_model_path
-    from radar_diffusion_ros.evaluation import evaluate_dataset, write_cdf_plot, write_csv
+    from radar_diffusion_ros.evaluation import (
+        classical_methods,
+        evaluate_dataset,
+        write_cdf_plot,
+        write_csv,
+    )
     from radar_diffusion_ros.export import load_model
     from radar_diffusion_ros.ingest import NodeConfig
     from radar_diffusion_ros.ros.live import enhance_live
@@ -154,15 +188,21 @@ def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: 
     try:
         log(f"[1/5] simulating {s.frames} frames (simulator seed {s.sim_seed}) -> {sim}")
         t = time.monotonic()
-        simulate(sim, frames=s.frames, seed=s.sim_seed)
+        # One car: a View-of-Delft-like rig (low radar, 64-beam LiDAR), its mount height
+        # handed to the node as radar_height.
+        sim_cfg = SimConfig(sensors=dataclasses.replace(SensorRandomisation(), astyx_share=0.0))
+        simulate(sim, frames=s.frames, seed=s.sim_seed, config=sim_cfg)
         log(f"[2/5] vod2bag -> {drive}")
-        convert_vod_to_bag(VoDDataset(sim), drive)
+        sim_ds = VoDDataset(sim)
+        radar_height = sim_ds.radar_height(0)
+        convert_vod_to_bag(sim_ds, drive)
         timings["simulate + vod2bag"] = time.monotonic() - t
 
         params = {
             "model_path": str(model_path.resolve()),
             "sampling_steps": int(s.steps),
             "seed": int(s.seed),
+            "radar_height": float(radar_height),
         }
         log(
             f"[3/5] enhancer node ({model_path.name}, ROS_DOMAIN_ID {domain}, loopback); "
@@ -191,7 +231,7 @@ def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: 
             drive,
             enhanced_topic=ENHANCED_TOPIC,
             enhanced_bag=recorded,
-            options=NodeConfig(num_frames=cfg.bev.num_frames),
+            options=NodeConfig(num_frames=cfg.bev.num_frames, radar_height=radar_height),
             progress=True,
         ) as ds:
             index = {fid: i for i, fid in enumerate(ds.frame_ids)}
@@ -201,7 +241,7 @@ def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: 
                 pts = ds.enhanced(index[s.frame_id])
                 return empty if pts is None else pts
 
-            rows = evaluate_dataset(ds, cfg, {label: node_cloud})
+            rows = evaluate_dataset(ds, cfg, {**classical_methods(), label: node_cloud})
             # Like `evaluate --bag`: frames the node gave no cloud (dropped) are left out.
             keep = {fid for fid, i in index.items() if ds.enhanced(i) is not None}
             left_out = len({r["frame"] for r in rows} - keep)
@@ -217,20 +257,49 @@ def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: 
 
             log("[5/5] pictures and report")
             t = time.monotonic()
-            pictures = _pictures(ds, cfg, out)
+            pictures = _pictures(ds, cfg, out, radar_height)
             frames_in = len(ds)
         timings["pictures"] = time.monotonic() - t
+        real_rows = {}
+        if s.real:
+            log(f"[+] scoring {model_path.name} on real frames: {', '.join(s.real)}")
+            t = time.monotonic()
+            real_rows = score_real(model_path, s.real, s.seed)
+            timings["real frames (offline)"] = time.monotonic() - t
     finally:
         for signum, handler in old.items():
             signal.signal(signum, handler)
     timings["total"] = time.monotonic() - t_all
     result = DemoResult(settings=s, model_path=model_path, config=cfg, domain_id=domain)
     result.rows, result.diagnostics, result.pictures, result.timings = rows, diag, pictures, timings
+    result.real_rows = real_rows
     result.played = live.played.get(RADAR_TOPIC, 0)
     result.recorded = live.recorded.get(ENHANCED_TOPIC, 0)
     result.frames_in, result.left_out = frames_in, left_out
     write_report(result)
     return result
+
+
+def _real_section(r: DemoResult) -> list[str]:
+    from radar_diffusion_ros.evaluation import summary_table
+
+    if not r.real_rows:
+        return [
+            "Real frames: none given (`demo --real PATH[#A:B]`, e.g. Astyx HiRes2019 frames "
+            "300-399, a validation block; `make demo` adds it when data/astyx exists).",
+            "",
+        ]
+    lines = []
+    for source, rows in r.real_rows.items():
+        lines += [
+            f"Real frames, `{source}`: the same model offline (`Enhancer`, single radar "
+            "frames at each dataset's own mount height) beside raw radar and the classical "
+            "rows, against the dataset's ground-removed LiDAR:",
+            "",
+            summary_table(rows),
+            "",
+        ]
+    return lines
 
 
 def write_report(result: DemoResult) -> Path:
@@ -266,6 +335,7 @@ def write_report(result: DemoResult) -> Path:
         f"Scored: {r.frames_in - r.left_out} of the {r.frames_in} radar frames (those "
         "without a cloud from the node are left out).",
         "",
+        *_real_section(r),
         "| stage | seconds |",
         "|---|---|",
         *(f"| {k} | {v:.1f} |" for k, v in r.timings.items()),

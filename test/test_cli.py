@@ -66,10 +66,16 @@ def test_errors_are_one_line_and_exit_2(tmp_path, capsys):
 
 def test_demo_runs_end_to_end(model_and_data, tmp_path):
     _, model = model_and_data
+    from test_astyx import write_astyx
+
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--frames", "6", "--model", str(model)]) == 0
+    real = write_astyx(tmp_path / "astyx", frames=3)
+    assert main(["demo", "--out", str(out), "--frames", "6", "--model", str(model),
+                 "--real", f"{real}#0:2"]) == 0  # fmt: skip
     report = (out / "report.md").read_text()
     assert "| radar |" in report and "| enhanced (" in report
+    # the classical rows beside the node, and the real frames' own table
+    assert report.count("| dilation 3x3 |") == 2 and f"Real frames, `{real}#0:2`" in report
     assert len(list(out.glob("bev_*.png"))) >= 1 and len(list(out.glob("topdown_*.png"))) >= 1
     assert np.isfinite(float(report.split("| radar |")[1].split("|")[0]))
     # every frame went through the node process and came back over DDS

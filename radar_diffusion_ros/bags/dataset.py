@@ -243,6 +243,7 @@ class BagDataset:
             T_radar_lidar=self._T[i].copy(),
             pose=self._poses[i] if usable else None,
             sequence=self.sequence(i),
+            radar_height=self.options.mount_height,
         )
 
     def __iter__(self) -> Iterator[Frame]:

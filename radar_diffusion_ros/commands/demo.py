@@ -36,6 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="ROS_DOMAIN_ID of the demo's DDS traffic (default: $ROS_DOMAIN_ID, else 42)",
     )
+    p.add_argument(
+        "--real",
+        action="append",
+        default=[],
+        metavar="PATH[#A:B]",
+        help="a real dataset folder (View-of-Delft or Astyx layout; #A:B picks frames) to score "
+        "the same model on offline, beside raw radar and the classical rows (repeatable)",
+    )
     p.set_defaults(func=run)
 
 
@@ -52,9 +60,13 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         rate=args.rate,
         domain_id=args.domain_id,
+        real=tuple(args.real),
     )
     result = run_demo(settings, log=print)
     print(summary_table(result.rows))
+    for source, rows in result.real_rows.items():
+        print(f"real frames {source}:")
+        print(summary_table(rows))
     print(
         f"{result.recorded} of {result.played} radar frames enhanced by the node; "
         f"{result.timings['total']:.0f} s in all"
