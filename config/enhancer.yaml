@@ -4,7 +4,9 @@
 #   /diagnostics (out).
 /**:
   ros__parameters:
-    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_tiny.ts.
+    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx.ts
+    # (trained on real Astyx HiRes2019 radar: CC BY-NC-SA 4.0, see models/README.md);
+    # models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""
     device: auto            # auto | cpu | cuda
     torch_threads: 0        # 0: torch's default

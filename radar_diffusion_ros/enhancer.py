@@ -27,12 +27,15 @@ from radar_diffusion_ros.pipeline import radar_input_points
 __all__ = [
     "BASELINE_MODEL_NAME",
     "DEFAULT_MODEL_NAME",
+    "SIM_MODEL_NAME",
     "EnhancedFrame",
     "Enhancer",
     "default_model_path",
 ]
 
-DEFAULT_MODEL_NAME = "radar_diffusion_tiny.ts"
+# The default: trained on real radar (Astyx HiRes2019, CC BY-NC-SA 4.0, models/README.md).
+DEFAULT_MODEL_NAME = "radar_diffusion_astyx.ts"
+SIM_MODEL_NAME = "radar_diffusion_tiny.ts"  # the simulator-only model
 BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
 
 
