@@ -16,7 +16,8 @@ $(STAMP): setup.py
 	$(PY) -m pip install -q --upgrade pip
 	# The CPU wheel of torch first: a plain `torch` requirement would pull a CUDA build.
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e '.[ros,dev]'
+	# fast: onnx, onnxruntime, openvino for radar_diffusion_ros.backends (optional at run time).
+	$(PY) -m pip install -q -e '.[ros,dev,fast]'
 	touch $(STAMP)
 
 test: $(STAMP)
