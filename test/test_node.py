@@ -530,6 +530,11 @@ def test_seed_threshold_and_diagnostics_at_runtime(ros, tmp_path):
         assert fewer.shape[0] < a.shape[0]
         assert h.set_params(threshold=0.0)[0].successful  # back to the model's
         assert np.array_equal(enhance(), a)
+        # occupancy_threshold: a probability; a model without an occupancy output ignores it
+        assert not h.set_params(occupancy_threshold=1.5)[0].successful
+        assert h.set_params(occupancy_threshold=0.5)[0].successful
+        assert h.node._enh.occupancy_threshold == 0.5 and np.array_equal(enhance(), a)
+        assert h.set_params(occupancy_threshold=0.0)[0].successful  # back to the model's
         since = len(reports)
         h.radar(np.zeros((0, 3), np.float32), h.t + 0.05)  # empty: skipped
         status(DiagnosticStatus.WARN, "bad input skipped", since)

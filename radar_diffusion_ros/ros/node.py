@@ -97,6 +97,7 @@ class EnhancerNode(Node):
         self._enh_lock = threading.Lock()
         self._default_steps = int(self._enh.steps)
         self._default_threshold = self._enh.threshold
+        self._default_occupancy = self._enh.occupancy_threshold
         self._apply_initial(p)
         self._enh.warm_up(int(p["warmup_runs"]))
         model_frames = int(self._enh.config.bev.num_frames)
@@ -166,6 +167,9 @@ class EnhancerNode(Node):
                     self._enh.seed = int(value)
                 elif name == "threshold":
                     self._enh.threshold = self._default_threshold if value == 0 else float(value)
+                elif name == "occupancy_threshold":
+                    occ = self._default_occupancy if value == 0 else float(value)
+                    self._enh.occupancy_threshold = occ
         except (InputError, ConfigError, ValueError, TypeError) as exc:
             return str(exc)
         return None

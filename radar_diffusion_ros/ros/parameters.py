@@ -19,7 +19,7 @@ __all__ = ["PARAMETERS", "QOS_CHOICES", "RUNTIME_PARAMETERS", "describe", "make_
 
 QOS_CHOICES = ("sensor_data", "best_effort", "reliable")
 # Parameters applied while running; every other parameter is read-only after start-up.
-RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold")
+RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold", "occupancy_threshold")
 
 
 def make_qos(name: str, depth: int) -> QoSProfile:
@@ -65,6 +65,13 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
         "output grey level (1..255) at or above which a pixel becomes a point; 0: model's",
         False,
         {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=255.0)]},
+    ),
+    "occupancy_threshold": (
+        0.0,
+        "occupancy probability (0..1) at or above which a pixel becomes a point, for models "
+        "with an occupancy output; 0: the model's",
+        False,
+        {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=1.0)]},
     ),
     "num_frames": _input("num_frames", "radar frames aggregated into one BEV (pose-aligned)"),
     "radar_frame": _input(
