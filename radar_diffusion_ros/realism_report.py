@@ -11,7 +11,6 @@ atomically. The command is ``radar-diffusion realism``.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from radar_diffusion_ros.core.realism import (
     compare,
     frame_stats,
 )
+from radar_diffusion_ros.io_utils import atomic_write_text, save_figure
 
 __all__ = [
     "DEFAULT_BEV",
@@ -193,12 +193,6 @@ def report_markdown(
     return "\n".join(lines)
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_histograms(stats: Sequence[RealismStats], path: str | Path) -> Path:
     """PNG: radar range and height-above-ground densities of every source (atomic)."""
     import matplotlib
@@ -219,11 +213,7 @@ def write_histograms(stats: Sequence[RealismStats], path: str | Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    return save_figure(fig, path, dpi=90)
 
 
 def write_report(
@@ -241,5 +231,5 @@ def write_report(
     write_histograms([*real, *sims], png)
     text = report_markdown(real, sims, tol, command, split_mount)
     text += f"\n![range and height histograms]({png.name})\n"
-    _atomic_write_text(out, text)
+    atomic_write_text(out, text)
     return out, png
