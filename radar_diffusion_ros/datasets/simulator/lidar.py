@@ -8,9 +8,9 @@ from functools import lru_cache
 import numpy as np
 
 from radar_diffusion_ros.datasets.simulator import labels as L
+from radar_diffusion_ros.datasets.simulator.ground import Ground
 from radar_diffusion_ros.datasets.simulator.primitives import Primitives
 from radar_diffusion_ros.datasets.simulator.raycast import GROUND_HIT, RayGrid, cast
-from radar_diffusion_ros.datasets.simulator.scene import Ground
 
 __all__ = ["LidarConfig", "hdl64", "lidar_grid", "scan_lidar", "vlp16"]
 

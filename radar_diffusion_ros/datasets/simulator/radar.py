@@ -17,9 +17,9 @@ from functools import lru_cache
 import numpy as np
 
 from radar_diffusion_ros.datasets.simulator import labels as L
+from radar_diffusion_ros.datasets.simulator.ground import Ground
 from radar_diffusion_ros.datasets.simulator.primitives import Primitives
 from radar_diffusion_ros.datasets.simulator.raycast import NO_HIT, RayGrid, _hash_uniform, cast
-from radar_diffusion_ros.datasets.simulator.scene import Ground
 
 __all__ = ["RadarConfig", "RadarScan", "radar_grid", "scan_radar"]
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from radar_diffusion_ros.datasets.simulator.ground import Ground
 from radar_diffusion_ros.datasets.simulator.primitives import Primitives
-from radar_diffusion_ros.datasets.simulator.scene import Ground
 
 __all__ = ["GROUND_HIT", "NO_HIT", "Hits", "RayGrid", "cast"]
 
