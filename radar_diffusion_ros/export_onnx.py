@@ -38,6 +38,7 @@ import torch
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.errors import ModelError
 from radar_diffusion_ros.export import CONFIG_KEY, FORMAT_VERSION, META_KEY, validate_embedded
+from radar_diffusion_ros.io_utils import atomic_path
 
 __all__ = [
     "OPSET",
@@ -197,13 +198,8 @@ def export_onnx_model(
         prop.key, prop.value = key, value
     model.producer_name = "radar_diffusion_ros"
     data = model.SerializeToString()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    with atomic_path(path) as tmp:
         _write_file(tmp, data)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 
