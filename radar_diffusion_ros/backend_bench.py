@@ -98,7 +98,9 @@ def simulated_mus(config: Config, frames: int = 4, sim_seed: int = 7) -> list[Te
     sim = list(iter_frames(frames + n - 1, seed=sim_seed))
     clouds, poses = [f.radar for f in sim], [f.T_odom_radar for f in sim]
     return [
-        torch.from_numpy(radar_bev(clouds[i : i + n], poses[i : i + n], config.bev))
+        torch.from_numpy(
+            radar_bev(clouds[i : i + n], poses[i : i + n], config.bev.in_radar_frame())
+        )
         .float()
         .div(255.0)[None, None]
         for i in range(frames)

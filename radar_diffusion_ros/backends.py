@@ -274,7 +274,8 @@ def calibration_inputs(
     n = config.bev.num_frames
     sim = list(iter_frames(frames + n - 1, seed=sim_seed))
     clouds, poses = [f.radar for f in sim], [f.T_odom_radar for f in sim]
-    mus = [image(radar_bev(clouds[i : i + n], poses[i : i + n], config.bev)) for i in range(frames)]
+    bev = config.bev.in_radar_frame()
+    mus = [image(radar_bev(clouds[i : i + n], poses[i : i + n], bev)) for i in range(frames)]
     if config.model.kind == "radarhd":
         return [(mu,) for mu in mus]
     sde = MeanRevertingSDE(config.sde)
@@ -287,7 +288,7 @@ def calibration_inputs(
             x_t = sde.prior_sample(mu, gen)
         else:
             f = sim[i + n - 1]
-            x0 = image(lidar_bev(f.lidar, f.T_radar_lidar, config.bev, config.ground))
+            x0 = image(lidar_bev(f.lidar, f.T_radar_lidar, bev, config.ground))
             t = torch.tensor([max(1, round(T * i / frames))])
             noise = torch.randn(mu.shape, generator=gen)
             x_t = sde.q_sample(x0, mu, t, noise)

@@ -21,10 +21,12 @@ INPUT_TOPICS = {"/radar/points", "/lidar/points", "/odom", "/tf_static"}
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from radar_diffusion_ros.datasets.simulator import simulate
+    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("enhance_bag")
-    simulate(root / "vod", frames=10, seed=3, clips=2)
+    simulate(
+        root / "vod", frames=10, seed=3, clips=2, config=SimConfig(sensors=None)
+    )  # one rig, two clips
     convert_vod_to_bag(VoDDataset(root / "vod"), root / "bag", storage="mcap")
     return root / "bag"
 

@@ -22,10 +22,12 @@ ENHANCED = f"enhanced ({ENHANCED_TOPIC})"
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    from radar_diffusion_ros.datasets.simulator import simulate
+    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("evaluate_bag")
-    simulate(root / "vod", frames=10, seed=5, clips=2)
+    simulate(
+        root / "vod", frames=10, seed=5, clips=2, config=SimConfig(sensors=None)
+    )  # one rig, two clips
     convert_vod_to_bag(VoDDataset(root / "vod"), root / "bag", storage="sqlite3")
     enhance_bag(Enhancer.from_file(None, seed=0), root / "bag", root / "enhanced", warmup_runs=0)
     return {"root": root, "vod": root / "vod", "bag": root / "bag", "enhanced": root / "enhanced"}
@@ -57,7 +59,9 @@ def test_bag_dataset_has_the_folder_history(data: dict[str, Path]) -> None:
 
 def test_evaluate_bag_matches_folder_evaluation(data: dict[str, Path], capsys) -> None:
     root = data["root"]
-    assert main(["evaluate", "--bag", str(data["enhanced"]), "--out", str(root / "ev_bag")]) == 0
+    # the simulator's fixed rig: radar 0.5 m above the ground (its calib says so; a bag does not)
+    assert main(["evaluate", "--bag", str(data["enhanced"]), "--radar-height", "0.5",
+                 "--out", str(root / "ev_bag")]) == 0  # fmt: skip
     assert main(["evaluate", "--dataset", str(data["vod"]), "--no-model", "--out",
                  str(root / "ev_dir")]) == 0  # fmt: skip
     for name in ("per_frame.csv", "summary.md", "cdf_2d.png"):

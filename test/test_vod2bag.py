@@ -27,10 +27,10 @@ TOPICS = {
 
 @pytest.fixture(scope="module")
 def sim_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from radar_diffusion_ros.datasets.simulator import simulate
+    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
 
     out = tmp_path_factory.mktemp("sim") / "vod"
-    simulate(out, frames=6, seed=3, clips=2)
+    simulate(out, frames=6, seed=3, clips=2, config=SimConfig(sensors=None))
     return out
 
 
@@ -172,3 +172,18 @@ def test_real_vod_frames(real_vod_root: Path, tmp_path: Path) -> None:
     stamps = [t for t, _, _ in got["/radar/points"]]
     assert (np.diff(stamps) > 0).all()
     assert len(got["/odom"]) == sum(ds.pose(i) is not None for i in range(len(ds)))
+
+
+def test_several_rigs_in_one_folder_are_refused(tmp_path):
+    """/tf_static holds one extrinsic: randomised simulator clips (one rig each) cannot share
+    a bag, so the conversion stops with one clear error and leaves nothing."""
+    from radar_diffusion_ros.datasets.simulator import simulate
+    from radar_diffusion_ros.errors import DatasetError
+
+    simulate(tmp_path / "vod", frames=4, seed=4, clips=2)  # two clips, two sensor rigs
+    ds = VoDDataset(tmp_path / "vod")
+    assert not np.allclose(ds.T_radar_lidar(0), ds.T_radar_lidar(len(ds) - 1))
+    with pytest.raises(DatasetError, match="several sensor rigs"):
+        convert_vod_to_bag(ds, tmp_path / "bag")
+    assert not (tmp_path / "bag").exists()
+    assert convert_vod_to_bag(ds, tmp_path / "one", frames=range(0, 2)).out.is_dir()  # one rig

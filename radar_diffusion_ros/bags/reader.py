@@ -48,7 +48,6 @@ __all__ = [
     "TF_TYPE",
     "FrameInfo",
     "RadarReplay",
-    "ReplayOptions",
     "cloud_points",
     "deserialize",
     "iter_messages",
@@ -159,10 +158,6 @@ def static_transform(
             if tr.header.frame_id == source and tr.child_frame_id == target:
                 return invert(_transform_matrix(tr.transform))
     raise DatasetError(f"{path}: /tf_static has no transform between {target!r} and {source!r}")
-
-
-# The former name of ingest.NodeConfig (commands/evaluate.py still imports it from here).
-ReplayOptions = NodeConfig
 
 
 @dataclass(frozen=True)

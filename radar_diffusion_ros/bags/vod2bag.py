@@ -191,7 +191,15 @@ def convert_vod_to_bag(
             stamp = int(stamps[k])
             if not tf_written:  # once, at the start: the extrinsic is static
                 put("tf_static", stamps[0], _tf_static(ts, int(stamps[0]), T_radar_lidar))
-                tf_written = True
+                tf_written, T_first = True, T_radar_lidar
+            elif not np.allclose(T_radar_lidar, T_first, atol=1e-6):
+                # /tf_static holds one extrinsic: a folder of several rigs (the simulator's
+                # randomised clips) would be scored against the wrong one.
+                raise DatasetError(
+                    f"{dataset!r}: frame {dataset.frame_ids[i]} has another LiDAR-to-radar "
+                    "extrinsic than the first frame (several sensor rigs in one folder); a bag "
+                    "holds one: convert one rig's frames at a time (--frames A:B)"
+                )
             put(
                 "radar",
                 stamp,

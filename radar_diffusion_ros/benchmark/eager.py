@@ -72,7 +72,8 @@ def eager_network_from_script(
     ]
     gen = torch.Generator().manual_seed(0)
     size = (1, 1, check_size, check_size)
-    x_t, mu = torch.rand(size, generator=gen), torch.rand(size, generator=gen)
+    cond = (1, 1 + len(model_cfg.input_channels), check_size, check_size)  # mu + extras
+    x_t, mu = torch.rand(size, generator=gen), torch.rand(cond, generator=gen)
     args = (mu,) if model_cfg.kind == "radarhd" else (x_t, mu, torch.tensor([37]))
     try:
         with torch.no_grad():

@@ -219,7 +219,8 @@ def run_benchmark(
     cfg = loaded.config
     default_variant = enhancer_default_variant(cfg)
     windows = synthetic_windows(frames, cfg.bev.num_frames, seed=sim_seed)
-    mus = [radar_bev(clouds, poses, cfg.bev) for clouds, poses in windows]
+    bev = cfg.bev.in_radar_frame()  # the model's own mount (ground-referenced models)
+    mus = [radar_bev(clouds, poses, bev) for clouds, poses in windows]
     nets = {name: _variant_module(name, loaded, eager, dev) for name in names}
     build_cloud = _cloud_builder()
     threads_before = torch.get_num_threads()

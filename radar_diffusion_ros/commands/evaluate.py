@@ -62,7 +62,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--radar-height",
         type=float,
         default=None,
-        help="radar height above the ground in m (default: the dataset's calibration or mount)",
+        help="radar height above the ground in m (default: the dataset's calibration or "
+        "mount; with --bag: the model's, as the node's radar_height 0)",
     )
     p.add_argument(
         "--no-classical", action="store_true", help="leave out the classical rows (dilation...)"
@@ -235,9 +236,10 @@ def _evaluate_bag(
     import sys
 
     from radar_diffusion_ros.bags.dataset import BagDataset
-    from radar_diffusion_ros.bags.reader import ReplayOptions, open_bag
+    from radar_diffusion_ros.bags.reader import open_bag
     from radar_diffusion_ros.errors import DatasetError
     from radar_diffusion_ros.evaluation import evaluate_dataset
+    from radar_diffusion_ros.ingest import NodeConfig
 
     topic = args.enhanced_topic
     if topic is None:  # the default topic, only if the bag has it
@@ -248,7 +250,11 @@ def _evaluate_bag(
             reader.close()
         topic = DEFAULT_ENHANCED_TOPIC if present else ""
     odom = args.odom_topic or None
-    options = ReplayOptions(num_frames=cfg.bev.num_frames, use_odometry=odom is not None)
+    options = NodeConfig(
+        num_frames=cfg.bev.num_frames,
+        use_odometry=odom is not None,
+        radar_height=args.radar_height or 0.0,  # as the node's parameter: 0 is the model's
+    )
     with BagDataset(
         args.bag,
         radar_topic=args.radar_topic,
