@@ -8,10 +8,12 @@ tools and the CLI all call this class as it is.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -30,6 +32,7 @@ __all__ = [
     "SIM_MODEL_NAME",
     "EnhancedFrame",
     "Enhancer",
+    "SamplingSettings",
     "default_model_path",
 ]
 
@@ -62,6 +65,18 @@ def resolve_device(device: str) -> torch.device:
         return torch.device(device)
     except RuntimeError as exc:
         raise ModelError(f"unknown device {device!r}: use auto, cpu or cuda[:N]") from exc
+
+
+@dataclass(frozen=True)
+class SamplingSettings:
+    """How one call samples: reverse-SDE steps, noise seed, output grey threshold and
+    occupancy probability threshold. Passed per call (``Enhancer.enhance(...,
+    settings=...)``) or swapped whole, never edited in place."""
+
+    steps: int
+    seed: int = 0
+    threshold: float = 20.0
+    occupancy_threshold: float = 0.5
 
 
 @dataclass
@@ -108,12 +123,16 @@ class Enhancer:
             if inf.fov_mask
             else None
         )
-        self.steps = inf.steps if steps is None else steps
-        self.threshold = inf.threshold if threshold is None else threshold
-        self.occupancy_threshold = (
-            inf.occupancy_threshold if occupancy_threshold is None else occupancy_threshold
+        self._settings = self.checked(
+            SamplingSettings(
+                steps=inf.steps if steps is None else steps,
+                seed=seed,
+                threshold=inf.threshold if threshold is None else threshold,
+                occupancy_threshold=(
+                    inf.occupancy_threshold if occupancy_threshold is None else occupancy_threshold
+                ),
+            )
         )
-        self.seed = seed
 
     @classmethod
     def from_file(cls, path: str | Path | None = None, device: str = "cpu", **kwargs) -> Enhancer:
@@ -126,42 +145,81 @@ class Enhancer:
         """Largest valid ``steps`` (T); a one-pass baseline has exactly one step."""
         return self.config.sde.T if self.sde is not None else 1
 
+    def checked(self, settings: SamplingSettings) -> SamplingSettings:
+        """``settings`` if this model can sample with them, else InputError saying why."""
+        steps = settings.steps
+        if isinstance(steps, bool) or not isinstance(steps, int | np.integer):
+            raise InputError(f"sampling steps must be an integer, got {steps!r}")
+        if not 1 <= steps <= self.max_steps:
+            raise InputError(f"sampling steps must be in 1..{self.max_steps}, got {steps}")
+        if self.sampler == "posterior" and steps != self.max_steps:
+            raise InputError(f"sampler 'posterior' needs steps = {self.max_steps}, got {steps}")
+        if self.sampler in ("sde", "ode") and self.max_steps % steps:
+            raise InputError(f"sampler {self.sampler!r} needs steps dividing {self.max_steps}")
+        if not 0 < float(settings.threshold) <= 255:
+            raise InputError(
+                f"threshold is in grey levels and must be in (0, 255], got {settings.threshold}"
+            )
+        if not 0 < float(settings.occupancy_threshold) < 1:
+            raise InputError(
+                "occupancy threshold is a probability in (0, 1), got "
+                f"{settings.occupancy_threshold}"
+            )
+        return dataclasses.replace(
+            settings,
+            steps=int(steps),
+            seed=int(settings.seed),
+            threshold=float(settings.threshold),
+            occupancy_threshold=float(settings.occupancy_threshold),
+        )
+
+    @property
+    def settings(self) -> SamplingSettings:
+        """The sampling settings calls use unless they pass their own (immutable; assigning
+        swaps the whole object, so a concurrent call sees the old or the new one)."""
+        return self._settings
+
+    @settings.setter
+    def settings(self, value: SamplingSettings) -> None:
+        self._settings = self.checked(value)
+
+    def with_settings(self, **changes: Any) -> SamplingSettings:
+        """The current settings with ``changes``, checked: for one call's ``settings=``."""
+        return self.checked(dataclasses.replace(self._settings, **changes))
+
+    # The single settings as attributes: each assignment swaps in a new settings object.
     @property
     def steps(self) -> int:
-        return self._steps
+        return self._settings.steps
 
     @steps.setter
     def steps(self, value: int) -> None:
-        if isinstance(value, bool) or not isinstance(value, int | np.integer):
-            raise InputError(f"sampling steps must be an integer, got {value!r}")
-        if not 1 <= value <= self.max_steps:
-            raise InputError(f"sampling steps must be in 1..{self.max_steps}, got {value}")
-        if self.sampler == "posterior" and value != self.max_steps:
-            raise InputError(f"sampler 'posterior' needs steps = {self.max_steps}, got {value}")
-        if self.sampler in ("sde", "ode") and self.max_steps % value:
-            raise InputError(f"sampler {self.sampler!r} needs steps dividing {self.max_steps}")
-        self._steps = int(value)
+        self._settings = self.with_settings(steps=value)
+
+    @property
+    def seed(self) -> int:
+        return self._settings.seed
+
+    @seed.setter
+    def seed(self, value: int) -> None:
+        self._settings = self.with_settings(seed=value)
 
     @property
     def threshold(self) -> float:
-        return self._threshold
+        return self._settings.threshold
 
     @threshold.setter
     def threshold(self, value: float) -> None:
-        if not 0 < float(value) <= 255:
-            raise InputError(f"threshold is in grey levels and must be in (0, 255], got {value}")
-        self._threshold = float(value)
+        self._settings = self.with_settings(threshold=value)
 
     @property
     def occupancy_threshold(self) -> float:
         """Occupancy probability a pixel needs to become a point (models with occupancy)."""
-        return self._occupancy_threshold
+        return self._settings.occupancy_threshold
 
     @occupancy_threshold.setter
     def occupancy_threshold(self, value: float) -> None:
-        if not 0 < float(value) < 1:
-            raise InputError(f"occupancy threshold is a probability in (0, 1), got {value}")
-        self._occupancy_threshold = float(value)
+        self._settings = self.with_settings(occupancy_threshold=value)
 
     @property
     def num_frames(self) -> int:
@@ -177,15 +235,18 @@ class Enhancer:
         for _ in range(max(runs, 0)):
             self.enhance([cloud], [np.eye(4)])
 
-    def _generate(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    def _generate(
+        self, mu: np.ndarray, settings: SamplingSettings | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        s = settings or self._settings
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
-        gen = torch.Generator(device=self.device).manual_seed(int(self.seed))
+        gen = torch.Generator(device=self.device).manual_seed(s.seed)
         height, occ = generate(
             self.net,
             self.sde,
             self.config,
             x.to(self.device),
-            self.steps,
+            s.steps,
             gen,
             self.sampler,
             self._fov,
@@ -202,9 +263,10 @@ class Enhancer:
         thr = self.occupancy_threshold if threshold is None else threshold
         return np.where(occupancy >= thr, np.clip(height, 1 / 255, 1.0), 0.0).astype(np.float32)
 
-    def enhance_bev(self, mu: np.ndarray) -> np.ndarray:
+    def enhance_bev(self, mu: np.ndarray, settings: SamplingSettings | None = None) -> np.ndarray:
         """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1]."""
-        return self.compose(*self._generate(mu))
+        s = settings or self._settings
+        return self.compose(*self._generate(mu, s), s.occupancy_threshold)
 
     def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
         """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
@@ -217,10 +279,13 @@ class Enhancer:
         clouds: Sequence[np.ndarray],
         poses: Sequence[np.ndarray],
         radar_height: float | None = None,
+        settings: SamplingSettings | None = None,
     ) -> EnhancedFrame:
         """Enhance the newest frame of ``clouds`` (each (N, >=3) in its own radar frame, oldest
         first) given their world poses; only the last ``num_frames`` are used.
-        ``radar_height``: the radar's height above the ground, for ground-referenced models."""
+        ``radar_height``: the radar's height above the ground, for ground-referenced models.
+        ``settings``: this call's sampling settings (default: ``self.settings``, read once)."""
+        s = settings or self._settings
         if len(clouds) == 0:
             raise InputError("enhance: no radar frame given")
         for i, c in enumerate(clouds):
@@ -235,10 +300,10 @@ class Enhancer:
         t1 = time.perf_counter()
         mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
-        height, occupancy = self._generate(mu)
-        out = self.compose(height, occupancy)
+        height, occupancy = self._generate(mu, s)
+        out = self.compose(height, occupancy, s.occupancy_threshold)
         t3 = time.perf_counter()
-        points = decode(out, bev_cfg, threshold=self.threshold)
+        points = decode(out, bev_cfg, threshold=s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)
         t4 = time.perf_counter()
         timings = {"aggregate": t1 - t0, "rasterise": t2 - t1, "sample": t3 - t2, "decode": t4 - t3}

@@ -290,12 +290,12 @@ def run_paper_suite(
     default = ours.steps
     frontier_rows = []
     for n in tqdm(list(steps), desc="suite: frontier", unit="N", disable=not progress):
-        ours.steps = n
+        settings = ours.with_settings(steps=n)  # per call: the shared Enhancer is not changed
         cds, ucds, lat = [], [], []
         for i in idx:
             e = cache(i)
             t0 = time.perf_counter()
-            pts = ours.enhance(e["clouds"], e["poses"], e["radar_height"]).points
+            pts = ours.enhance(e["clouds"], e["poses"], e["radar_height"], settings).points
             lat.append(time.perf_counter() - t0)
             m = cloud_metrics(pts[:, :3], e["ref"][:, :3], dims=2)
             cds.append(m["cd"])
@@ -310,7 +310,6 @@ def run_paper_suite(
                 "radar_ucd_2d": m2["radar"]["ucd"],
             }
         )
-    ours.steps = default
     frontier = _table(
         ["steps", "CD 2D", "UCD 2D", "latency ms (median)"],
         [

@@ -166,12 +166,8 @@ def _agreements(
     with the next seed (the scale of sampling noise the tolerance is judged against)."""
     outputs = {name: [enh.enhance_bev(mu) for mu in mus] for name, (enh, _) in enhancers.items()}
     ref_enh = enhancers[REFERENCE][0]
-    seed = ref_enh.seed
-    ref_enh.seed = seed + 1
-    try:
-        other = [ref_enh.enhance_bev(mu) for mu in mus]
-    finally:
-        ref_enh.seed = seed
+    next_seed = ref_enh.with_settings(seed=ref_enh.seed + 1)  # per call, nothing to restore
+    other = [ref_enh.enhance_bev(mu, next_seed) for mu in mus]
     ref = outputs[REFERENCE]
     thr = ref_enh.threshold
     per_variant = {

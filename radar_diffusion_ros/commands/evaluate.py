@@ -210,9 +210,9 @@ def _model_methods(enh: Any, name: str, args: argparse.Namespace) -> dict[str, A
 
                 def model(s, steps=steps, thr=thr, othr=othr):
                     if last.get(steps, ("",))[0] != s.frame_id:
-                        enh.steps = steps
+                        settings = enh.with_settings(steps=steps)
                         t0 = time.perf_counter()
-                        res = enh.enhance(s.clouds, s.poses, s.radar_height)
+                        res = enh.enhance(s.clouds, s.poses, s.radar_height, settings)
                         last[steps] = (s.frame_id, res, time.perf_counter() - t0)
                     _, res, seconds = last[steps]
                     t0 = time.perf_counter()

@@ -7,6 +7,7 @@ same sampling, clamping and FOV masking.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -91,12 +92,10 @@ def generate_bev(
     cfg: Config,
     mu: Tensor,
     steps: int,
-    generator: torch.Generator | None = None,
-    sampler: str | None = None,
-    fov: Tensor | None = None,
-    bf16: bool | None = None,
+    *args: Any,
+    **kwargs: Any,
 ) -> Tensor:
     """Enhanced BEV in [0, 1], shape of ``mu`` (B, 1, H, W), blank (0) outside ``fov``: the
-    :func:`generate` output composed at ``cfg.inference.occupancy_threshold``."""
-    height, occupancy = generate(net, sde, cfg, mu, steps, generator, sampler, fov, bf16)
+    :func:`generate` output (same arguments) composed at ``cfg.inference.occupancy_threshold``."""
+    height, occupancy = generate(net, sde, cfg, mu, steps, *args, **kwargs)
     return compose_bev(height, occupancy, cfg.inference.occupancy_threshold)

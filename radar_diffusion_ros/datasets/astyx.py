@@ -22,13 +22,11 @@ from __future__ import annotations
 
 import json
 import math
-import operator
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from radar_diffusion_ros.datasets.base import Frame
+from radar_diffusion_ros.datasets.base import IndexedFrames
 from radar_diffusion_ros.errors import DatasetError
 
 __all__ = [
@@ -110,12 +108,14 @@ def read_astyx_calibration(path: str | Path, sensor: str = LIDAR_UID) -> np.ndar
     return T
 
 
-class AstyxDataset:
+class AstyxDataset(IndexedFrames):
     """Indexed Astyx HiRes2019 frames behind the :class:`Dataset` protocol.
 
     ``frames``: ``(start, stop)`` frame numbers, stop exclusive (e.g. ``(0, 400)``), or None
     for all. ``radar_height``: override of the mount height (m above the ground).
     """
+
+    id_digits = 6
 
     def __init__(
         self,
@@ -175,47 +175,11 @@ class AstyxDataset:
             for n in stems
         ]
 
-    def _check(self, index: int) -> int:
-        index = operator.index(index)
-        n = len(self._ids)
-        if not -n <= index < n:
-            raise IndexError(f"frame index {index} out of range (dataset of {n})")
-        return index % n
-
     def _file(self, index: int, kind: str) -> Path:
         entry = self._entries[self._check(index)][1]
         if kind not in entry:
             raise DatasetError(f"{self.root}: frame {self._ids[index]} has no {kind} file")
         return self.root / entry[kind]
-
-    def __len__(self) -> int:
-        return len(self._ids)
-
-    def __getitem__(self, index: int) -> Frame:
-        index = self._check(index)
-        return Frame(
-            frame_id=self._ids[index],
-            radar=self.radar(index),
-            lidar=self.lidar(index) if self.with_lidar else None,
-            T_radar_lidar=self.T_radar_lidar(index),
-            pose=self.pose(index),
-            sequence=self.sequence(index),
-            radar_height=self._radar_height,
-        )
-
-    def __iter__(self) -> Iterator[Frame]:
-        for i in range(len(self)):
-            yield self[i]
-
-    @property
-    def frame_ids(self) -> list[str]:
-        return list(self._ids)
-
-    def index_of(self, frame_id: str | int) -> int:
-        key = f"{frame_id:06d}" if isinstance(frame_id, int) else str(frame_id)
-        if key not in self._index_of:
-            raise DatasetError(f"frame {key} not in dataset {self.root}")
-        return self._index_of[key]
 
     def radar(self, index: int) -> np.ndarray:
         return load_astyx_radar(self._file(index, RADAR_DIR))

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -57,3 +59,54 @@ class Dataset(Protocol):
         """Indices of up to ``num_frames`` frames ending at ``index`` (oldest first), all of
         the same sequence and with valid poses; always includes ``index`` itself."""
         ...
+
+
+class IndexedFrames:
+    """What the on-disk readers share: frame ids, bounds checks, iteration, and a
+    :class:`Frame` assembled from their per-part accessors (``radar``, ``lidar``,
+    ``T_radar_lidar``, ``pose``, ``sequence``, ``radar_height``)."""
+
+    root: Path
+    with_lidar: bool
+    id_digits: int = 5  # frame ids are zero-padded numbers
+    _ids: list[str]
+    _index_of: dict[str, int]
+
+    def __len__(self) -> int:
+        return len(self._ids)
+
+    def _check(self, index: int) -> int:
+        index = operator.index(index)
+        n = len(self._ids)
+        if not -n <= index < n:
+            raise IndexError(f"frame index {index} out of range (dataset of {n})")
+        return index % n
+
+    def __getitem__(self, index: int) -> Frame:
+        index = self._check(index)
+        return Frame(
+            frame_id=self._ids[index],
+            radar=self.radar(index),  # type: ignore[attr-defined]
+            lidar=self.lidar(index) if self.with_lidar else None,  # type: ignore[attr-defined]
+            T_radar_lidar=self.T_radar_lidar(index),  # type: ignore[attr-defined]
+            pose=self.pose(index),  # type: ignore[attr-defined]
+            sequence=self.sequence(index),  # type: ignore[attr-defined]
+            radar_height=self.radar_height(index),  # type: ignore[attr-defined]
+        )
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i in range(len(self)):
+            yield self[i]
+
+    @property
+    def frame_ids(self) -> list[str]:
+        return list(self._ids)
+
+    def index_of(self, frame_id: str | int) -> int:
+        """Index of a frame id (the zero-padded string, or its number)."""
+        from radar_diffusion_ros.errors import DatasetError
+
+        key = f"{frame_id:0{self.id_digits}d}" if isinstance(frame_id, int) else str(frame_id)
+        if key not in self._index_of:
+            raise DatasetError(f"frame {key} not in dataset {self.root}")
+        return self._index_of[key]

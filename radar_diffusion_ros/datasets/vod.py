@@ -19,14 +19,12 @@ limits scaled by the number of frame steps (the pose-less frame still never ente
 from __future__ import annotations
 
 import logging
-import operator
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from radar_diffusion_ros.core.geometry import invert
-from radar_diffusion_ros.datasets.base import Frame
+from radar_diffusion_ros.datasets.base import IndexedFrames
 from radar_diffusion_ros.datasets.vod_files import (
     LIDAR_COLUMNS,
     POSE_KEYS,
@@ -60,7 +58,7 @@ logger = logging.getLogger("radar_diffusion_ros.vod")
 # --- dataset -----------------------------------------------------------------------------------
 
 
-class VoDDataset:
+class VoDDataset(IndexedFrames):
     """Indexed VoD frames (radar, LiDAR, T_radar_lidar, T_odom_radar, sequence id).
 
     Nothing is loaded up front but the file listing: point clouds are read per frame,
@@ -126,7 +124,7 @@ class VoDDataset:
             )
         self._ids: list[str] = ids
         self._numbers = np.array([int(i) for i in ids], dtype=np.int64)
-        self._index = {fid: k for k, fid in enumerate(ids)}
+        self._index_of = {fid: k for k, fid in enumerate(ids)}
         self._cam_poses: list[np.ndarray | None] | None = None
         self._sequences: np.ndarray | None = None
         self._T_cam_radar: dict[int, np.ndarray] = {}
@@ -164,43 +162,6 @@ class VoDDataset:
         return p
 
     # -- protocol ------------------------------------------------------------------------------
-
-    def __len__(self) -> int:
-        return len(self._ids)
-
-    def _check(self, index: int) -> int:
-        index = operator.index(index)
-        n = len(self._ids)
-        if not -n <= index < n:
-            raise IndexError(f"frame index {index} out of range (dataset of {n})")
-        return index % n
-
-    def __getitem__(self, index: int) -> Frame:
-        index = self._check(index)
-        return Frame(
-            frame_id=self._ids[index],
-            radar=self.radar(index),
-            lidar=self.lidar(index) if self.with_lidar else None,
-            T_radar_lidar=self.T_radar_lidar(index),
-            pose=self.pose(index),
-            sequence=self.sequence(index),
-            radar_height=self.radar_height(index),
-        )
-
-    def __iter__(self) -> Iterator[Frame]:
-        for i in range(len(self)):
-            yield self[i]
-
-    @property
-    def frame_ids(self) -> list[str]:
-        return list(self._ids)
-
-    def index_of(self, frame_id: str | int) -> int:
-        """Index of a frame id ("00549", or the number 549)."""
-        key = f"{frame_id:05d}" if isinstance(frame_id, int) else str(frame_id)
-        if key not in self._index:
-            raise DatasetError(f"frame {key} not in dataset {self.root}")
-        return self._index[key]
 
     # -- per-frame parts (cheap accessors; history frames need no LiDAR) ---------------------
 

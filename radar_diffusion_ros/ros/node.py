@@ -253,9 +253,11 @@ class EnhancerNode(Node):
                 throttle_duration_sec=5.0,
             )
         try:
-            with self._enh_lock:
-                steps = int(self._enh.steps)
-                result = self._enh.enhance(batch.clouds, batch.poses, self._radar_height)
+            # One immutable settings object per frame: a parameter change swaps it between
+            # frames, never in the middle of one (no lock around inference).
+            settings = self._enh.settings
+            steps = settings.steps
+            result = self._enh.enhance(batch.clouds, batch.poses, self._radar_height, settings)
         except InputError as exc:
             self._skip(stats.skipped, "rejected_by_enhancer", f"enhancer input: {exc}")
             return
