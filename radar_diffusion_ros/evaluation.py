@@ -30,6 +30,8 @@ __all__ = [
     "Sample",
     "classical_methods",
     "evaluate_dataset",
+    "model_methods",
+    "reference_config",
     "summary_table",
     "write_cdf_plot",
     "write_csv",
@@ -79,6 +81,64 @@ def classical_methods() -> dict[str, Method]:
         return run
 
     return {name: method(fn) for name, fn in CLASSICAL.items()}
+
+
+def reference_config(path: str | Path | None) -> Config:
+    """The config whose BEV window scores every row: the model's at ``path``, else the
+    default model's, else the defaults (no model file at all)."""
+    from radar_diffusion_ros.enhancer import default_model_path
+    from radar_diffusion_ros.errors import ModelError
+    from radar_diffusion_ros.export import load_model
+
+    try:
+        return load_model(path or default_model_path()).config
+    except ModelError:
+        if path is not None:
+            raise
+        return Config()
+
+
+def model_methods(
+    enh: Any,
+    name: str,
+    steps: Sequence[int] | None = None,
+    thresholds: Sequence[float] | None = None,
+    occupancy_thresholds: Sequence[float] | None = None,
+) -> dict[str, Method]:
+    """One method per (steps, grey threshold, occupancy threshold) of one Enhancer (defaults:
+    its own). Sampling depends on neither threshold: each frame is sampled once per steps and
+    decoded at every threshold (evaluate_dataset calls the methods in order); the settings go
+    per call, the Enhancer is not changed."""
+    from radar_diffusion_ros.core.bev import decode
+
+    thresholds = list(thresholds or [enh.threshold])
+    has_occ = enh.config.model.has_occupancy
+    occ_thresholds = list(occupancy_thresholds or [enh.occupancy_threshold]) if has_occ else [0]
+    last: dict[int, tuple[str, Any, float]] = {}
+    methods: dict[str, Method] = {}
+    for n in steps or [enh.steps]:
+        for thr in thresholds:
+            for othr in occ_thresholds:
+
+                def model(s: Sample, n: int = n, thr: float = thr, othr: float = othr) -> Any:
+                    if last.get(n, ("",))[0] != s.frame_id:
+                        settings = enh.with_settings(steps=n)
+                        t0 = time.perf_counter()
+                        res = enh.enhance(s.clouds, s.poses, s.radar_height, settings)
+                        last[n] = (s.frame_id, res, time.perf_counter() - t0)
+                    _, res, seconds = last[n]
+                    t0 = time.perf_counter()
+                    out = enh.compose(res.height, res.occupancy, othr) if has_occ else res.bev_float
+                    pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
+                    return pts, seconds + time.perf_counter() - t0
+
+                label = name if enh.max_steps == 1 else f"{name} {n} steps"
+                if len(thresholds) > 1:
+                    label += f" thr {thr:g}"
+                if len(occ_thresholds) > 1:
+                    label += f" p {othr:g}"
+                methods[label] = model
+    return methods
 
 
 def evaluate_dataset(

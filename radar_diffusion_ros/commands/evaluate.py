@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
-DEFAULT_ENHANCED_TOPIC = "/radar/enhanced_points"
+from radar_diffusion_ros.topics import ENHANCED_TOPIC as DEFAULT_ENHANCED_TOPIC
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -108,6 +107,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
     from pathlib import Path
 
     import numpy as np
@@ -120,6 +120,8 @@ def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.evaluation import (
         classical_methods,
         evaluate_dataset,
+        model_methods,
+        reference_config,
         summary_table,
         write_cdf_plot,
         write_csv,
@@ -139,12 +141,14 @@ def run(args: argparse.Namespace) -> int:
     run_model = not args.no_model and (
         args.dataset is not None or args.model is not None or args.steps is not None
     )
-    cfg = _reference_config(paths[0])
+    cfg = reference_config(paths[0])
     if run_model:
         for path in paths:
             enh = Enhancer.from_file(path, seed=args.seed)
             name = "model" if len(paths) == 1 else f"model {Path(str(path)).stem}"
-            methods.update(_model_methods(enh, name, args))
+            methods.update(
+                model_methods(enh, name, args.steps, args.thresholds, args.occupancy_thresholds)
+            )
     empty = np.zeros((0, 4), np.float32)
     if args.enhanced:
         folder = Path(args.enhanced)
@@ -156,7 +160,24 @@ def run(args: argparse.Namespace) -> int:
         methods["enhanced (folder)"] = read_enhanced
 
     if args.bag:
-        rows, source = _evaluate_bag(args, cfg, methods, empty)
+        from radar_diffusion_ros.bags.evaluation import evaluate_bag
+
+        rows, notes = evaluate_bag(
+            args.bag,
+            cfg,
+            methods,
+            radar_topic=args.radar_topic,
+            lidar_topic=args.lidar_topic,
+            odom_topic=args.odom_topic or None,
+            enhanced_topic=args.enhanced_topic,
+            lidar_tolerance=args.lidar_tolerance,
+            radar_height=args.radar_height,
+            limit=args.limit,
+            every=args.every,
+        )
+        for note in notes:
+            print(note, file=sys.stderr)
+        source = args.bag
     else:
         ds = open_dataset(
             args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
@@ -174,127 +195,6 @@ def run(args: argparse.Namespace) -> int:
     print(table)
     print(f"wrote {out}/per_frame.csv, summary.md, cdf_2d.png")
     return 0
-
-
-def _reference_config(path: Any) -> Any:
-    """The config whose BEV window scores every row: the (first) model's, else the default."""
-    from radar_diffusion_ros.config import Config
-    from radar_diffusion_ros.enhancer import default_model_path
-    from radar_diffusion_ros.errors import ModelError
-    from radar_diffusion_ros.export import load_model
-
-    try:
-        return load_model(path or default_model_path()).config
-    except ModelError:
-        if path is not None:
-            raise
-        return Config()
-
-
-def _model_methods(enh: Any, name: str, args: argparse.Namespace) -> dict[str, Any]:
-    """One method per (steps, grey threshold, occupancy threshold) of one model. Sampling
-    depends on neither threshold: each frame is sampled once per steps and decoded at every
-    threshold (evaluate_dataset calls the methods in order)."""
-    import time
-
-    from radar_diffusion_ros.core.bev import decode
-
-    thresholds = args.thresholds or [enh.threshold]
-    has_occ = enh.config.model.has_occupancy
-    occ_thresholds = (args.occupancy_thresholds or [enh.occupancy_threshold]) if has_occ else [0]
-    last: dict[int, tuple[str, Any, float]] = {}
-    methods = {}
-    for steps in args.steps or [enh.steps]:
-        for thr in thresholds:
-            for othr in occ_thresholds:
-
-                def model(s, steps=steps, thr=thr, othr=othr):
-                    if last.get(steps, ("",))[0] != s.frame_id:
-                        settings = enh.with_settings(steps=steps)
-                        t0 = time.perf_counter()
-                        res = enh.enhance(s.clouds, s.poses, s.radar_height, settings)
-                        last[steps] = (s.frame_id, res, time.perf_counter() - t0)
-                    _, res, seconds = last[steps]
-                    t0 = time.perf_counter()
-                    out = enh.compose(res.height, res.occupancy, othr) if has_occ else res.bev_float
-                    pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
-                    return pts, seconds + time.perf_counter() - t0
-
-                label = name if enh.max_steps == 1 else f"{name} {steps} steps"
-                if len(thresholds) > 1:
-                    label += f" thr {thr:g}"
-                if len(occ_thresholds) > 1:
-                    label += f" p {othr:g}"
-                methods[label] = model
-    return methods
-
-
-def _evaluate_bag(
-    args: argparse.Namespace, cfg: Any, methods: dict[str, Any], empty: Any
-) -> tuple[list[dict[str, Any]], str]:
-    """Rows of the bag evaluation, and the source named in the summary."""
-    import sys
-
-    from radar_diffusion_ros.bags.dataset import BagDataset
-    from radar_diffusion_ros.bags.reader import open_bag
-    from radar_diffusion_ros.errors import DatasetError
-    from radar_diffusion_ros.evaluation import evaluate_dataset
-    from radar_diffusion_ros.ingest import NodeConfig
-
-    topic = args.enhanced_topic
-    if topic is None:  # the default topic, only if the bag has it
-        reader = open_bag(args.bag)
-        try:
-            present = any(c.topic == DEFAULT_ENHANCED_TOPIC for c in reader.connections)
-        finally:
-            reader.close()
-        topic = DEFAULT_ENHANCED_TOPIC if present else ""
-    odom = args.odom_topic or None
-    options = NodeConfig(
-        num_frames=cfg.bev.num_frames,
-        use_odometry=odom is not None,
-        radar_height=args.radar_height or 0.0,  # as the node's parameter: 0 is the model's
-    )
-    with BagDataset(
-        args.bag,
-        radar_topic=args.radar_topic,
-        lidar_topic=args.lidar_topic,
-        odom_topic=odom,
-        enhanced_topic=topic or None,
-        options=options,
-        lidar_tolerance=args.lidar_tolerance,
-        progress=True,
-    ) as ds:
-        index = {fid: i for i, fid in enumerate(ds.frame_ids)}
-        if topic:
-
-            def read_enhanced(s):
-                pts = ds.enhanced(index[s.frame_id])
-                return empty if pts is None else pts
-
-            methods[f"enhanced ({topic})"] = read_enhanced
-        rows = evaluate_dataset(ds, cfg, methods, limit=args.limit, every=args.every)
-        if topic:
-            keep = {fid for fid, i in index.items() if ds.enhanced(i) is not None}
-            left_out = len({r["frame"] for r in rows} - keep)
-            rows = [r for r in rows if r["frame"] in keep]
-            if left_out:
-                print(
-                    f"{left_out} radar frame(s) without a cloud on {topic}: left out",
-                    file=sys.stderr,
-                )
-        if not rows:
-            raise DatasetError(
-                f"{args.bag}: no frame to evaluate (radar frames with a pose, a LiDAR scan "
-                f"within {args.lidar_tolerance} s{' and an enhanced cloud' if topic else ''})"
-            )
-        if ds.pose_conflicts:
-            print(
-                f"note: {ds.pose_conflicts} history pose(s) differed between frames (late "
-                "odometry); the raw radar uses each frame's first pose",
-                file=sys.stderr,
-            )
-    return rows, args.bag
 
 
 def _run_suite(args: argparse.Namespace) -> int:
