@@ -40,6 +40,7 @@ import torch
 from torch import Tensor
 
 from radar_diffusion_ros.backends import BACKENDS, Backend, ModelSource, make_backend
+from radar_diffusion_ros.benchmark.stats import agreement
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.errors import InputError
 
@@ -148,19 +149,17 @@ def _bev_of_output(
 
 
 def _compare(ref: np.ndarray, out: np.ndarray, threshold: float) -> dict[str, float]:
-    """Agreement of two BEVs in [0, 1]; ``threshold`` in grey levels."""
-    ref, out = ref.astype(np.float64) * 255.0, out.astype(np.float64) * 255.0
-    diff = np.abs(ref - out)
-    a, b = ref >= threshold, out >= threshold
-    union = a | b
-    n_union = int(union.sum())
+    """Agreement of two BEVs in [0, 1]; ``threshold`` in grey levels: the benchmark's
+    :func:`agreement` (occupied pixels) plus the share and mean difference over all pixels."""
+    a = agreement(ref, out, threshold)
+    grey_ref, grey_out = ref.astype(np.float64) * 255.0, out.astype(np.float64) * 255.0
     return {
-        "pixel_mismatch": float((a ^ b).mean()),
-        "occupancy_mismatch": float((a ^ b).sum() / n_union) if n_union else 0.0,
-        "mean_abs_diff": float(diff.mean()),
-        "mean_abs_diff_occupied": float(diff[union].mean()) if n_union else 0.0,
-        "max_abs_diff": float(diff.max()),
-        "occupied_reference": int(a.sum()),
+        "pixel_mismatch": float(((grey_ref >= threshold) ^ (grey_out >= threshold)).mean()),
+        "occupancy_mismatch": a["occupancy_mismatch"],
+        "mean_abs_diff": float(np.abs(grey_ref - grey_out).mean()),
+        "mean_abs_diff_occupied": a["mean_abs_diff"],
+        "max_abs_diff": float(np.abs(grey_ref - grey_out).max()),
+        "occupied_reference": a["occupied_reference"],
     }
 
 

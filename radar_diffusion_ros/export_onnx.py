@@ -98,21 +98,23 @@ def _write_file(path: Path, data: bytes) -> None:
         os.fsync(f.fileno())
 
 
-def _trace_inputs(kind: str, channels: int, multiple: int) -> tuple[torch.Tensor, ...]:
+def _trace_inputs(
+    kind: str, channels: int, multiple: int, extra: int = 0
+) -> tuple[torch.Tensor, ...]:
     """Batch 2 (so no batch-1 special case is traced), a size that needs no padding."""
     size = max(64, 2 * multiple)
     size += (-size) % multiple
     gen = torch.Generator().manual_seed(0)
-    mu = torch.rand(2, channels, size, size, generator=gen)
+    mu = torch.rand(2, channels + extra, size, size, generator=gen)
     if kind == "radarhd":
         return (mu,)
     x_t = torch.rand(2, channels, size, size, generator=gen)
     return (x_t, mu, torch.tensor([37.0, 81.0]))
 
 
-def _onnx_bytes(net: torch.nn.Module, kind: str, channels: int) -> bytes:
+def _onnx_bytes(net: torch.nn.Module, kind: str, channels: int, extra: int = 0) -> bytes:
     multiple = network_multiple(net)
-    args = _trace_inputs(kind, channels, multiple)
+    args = _trace_inputs(kind, channels, multiple, extra)
     names = input_names(kind)
     image = {0: "batch", 2: "height", 3: "width"}
     axes: dict[str, dict[int, str]] = {n: dict(image) for n in names if n != "t"}
@@ -139,7 +141,9 @@ def _onnx_bytes(net: torch.nn.Module, kind: str, channels: int) -> bytes:
     return buf.getvalue()
 
 
-def _check_against_torch(data: bytes, net: torch.nn.Module, kind: str, channels: int) -> None:
+def _check_against_torch(
+    data: bytes, net: torch.nn.Module, kind: str, channels: int, extra: int = 0
+) -> None:
     """Run the graph with onnxruntime (when installed) at another batch and size than the
     traced one and compare with the network; a silent mis-export must not be written."""
     try:
@@ -149,7 +153,7 @@ def _check_against_torch(data: bytes, net: torch.nn.Module, kind: str, channels:
     multiple = network_multiple(net)
     gen = torch.Generator().manual_seed(1)
     h, w = 3 * multiple, 5 * multiple
-    mu = torch.rand(3, channels, h, w, generator=gen)
+    mu = torch.rand(3, channels + extra, h, w, generator=gen)
     args: tuple[torch.Tensor, ...] = (mu,)
     if kind != "radarhd":
         args = (torch.rand(3, channels, h, w, generator=gen), mu, torch.tensor([0.0, 5.0, 99.0]))
@@ -177,9 +181,10 @@ def export_onnx_model(
     path = Path(path)
     kind = config.model.kind
     channels = 1  # the networks' default in_channels; build_network uses it
+    extra = len(config.model.input_channels)  # mu carries the model's extra input channels
     net = copy.deepcopy(net).float().eval()
-    data = _onnx_bytes(net, kind, channels)
-    _check_against_torch(data, net, kind, channels)
+    data = _onnx_bytes(net, kind, channels, extra)
+    _check_against_torch(data, net, kind, channels, extra)
     info = {
         "format_version": FORMAT_VERSION,
         "kind": kind,

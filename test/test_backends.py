@@ -24,7 +24,7 @@ from radar_diffusion_ros.export import export_model, load_model
 
 pytest.importorskip("onnx")
 
-KINDS = ("diffusion", "occupancy", "radarhd")
+KINDS = ("diffusion", "occupancy", "range", "radarhd")
 
 
 def _config(tmp_path, kind: str) -> Config:
@@ -34,6 +34,8 @@ def _config(tmp_path, kind: str) -> Config:
     d = cfg.to_dict()
     if kind == "occupancy":
         d["model"] = {**TINY_NET, "occupancy_head": True}
+    elif kind == "range":  # the default model's shape: occupancy head + a range channel in mu
+        d["model"] = {**TINY_NET, "occupancy_head": True, "input_channels": ["range"]}
     else:
         d["model"] = {**TINY_NET, "kind": "radarhd"}
         d["inference"] = {**d["inference"], "steps": 1}
@@ -63,7 +65,7 @@ def exported(request, tmp_path_factory):
 
 def _inputs(cfg: Config, batch: int, h: int, w: int, t: torch.Tensor) -> tuple:
     g = torch.Generator().manual_seed(batch * 1000 + h + w)
-    mu = torch.rand(batch, 1, h, w, generator=g)
+    mu = torch.rand(batch, 1 + len(cfg.model.input_channels), h, w, generator=g)
     if cfg.model.kind == "radarhd":
         return (mu,)
     return (torch.rand(batch, 1, h, w, generator=g), mu, t)
