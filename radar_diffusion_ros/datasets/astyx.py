@@ -11,7 +11,8 @@ The reference frame of the calibration is the radar's (its own transform is the 
 ``T_to_ref_COS`` of the LiDAR is ``T_radar_lidar``. Frames are single snapshots without
 odometry: every frame is a sequence of its own with the identity pose, so a history is the
 frame alone. The dataset gives no mount height; the radar sits ``ASTYX_RADAR_HEIGHT`` above the
-ground (the LiDAR's ground returns 3-12 m ahead lie ~1.5 m below the radar on frames 0-399).
+ground (the LiDAR's near ground returns lie that far below the radar: test/test_astyx.py checks
+it on frame 0).
 
 Radar columns follow the VoD convention of :class:`Frame`: x, y, z, RCS (here the target's
 magnitude ``Mag``), v_r, v_r_compensated (NaN: without odometry the ego-motion is unknown), time
