@@ -14,8 +14,8 @@ every backend with the fp32 eager network:
   ``sigmoid(logit) >= inference.occupancy_threshold``;
 - end to end: the BEV of ``generate_bev`` (same seed), the way the Enhancer composes it.
 
-A backend is *correct* when the worst frame of both is within :class:`Tolerance` (the same
-defaults as ``radar_diffusion_ros.benchmark.Tolerance``: 2 % occupancy mismatch and 2 grey
+A backend is *correct* when the worst frame of both is within the benchmark's
+:class:`~radar_diffusion_ros.benchmark.stats.Tolerance` (2 % occupancy mismatch and 2 grey
 levels mean |diff| over occupied pixels). Timings are interleaved (repeat -> backend) so
 that load from other processes spreads over all backends alike.
 
@@ -31,7 +31,7 @@ import os
 import platform
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +40,7 @@ import torch
 from torch import Tensor
 
 from radar_diffusion_ros.backends import BACKENDS, Backend, ModelSource, make_backend
-from radar_diffusion_ros.benchmark.stats import agreement
+from radar_diffusion_ros.benchmark.stats import Tolerance, agreement, summarise
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.errors import InputError
 
@@ -72,18 +72,9 @@ DEFAULT_BACKENDS = (
 )
 
 
-@dataclass(frozen=True)
-class Tolerance:
-    """Same meaning and defaults as ``benchmark.Tolerance`` (worst frame, occupied pixels)."""
-
-    occupancy_mismatch: float = 0.02
-    mean_abs_diff: float = 2.0
-
-    def accepts(self, agree: dict[str, float]) -> bool:
-        return (
-            agree["occupancy_mismatch"] <= self.occupancy_mismatch
-            and agree["mean_abs_diff_occupied"] <= self.mean_abs_diff
-        )
+def _accepts(tol: Tolerance, agree: dict[str, float]) -> bool:
+    """The benchmark's tolerance on this module's agreement (mean |diff| over occupied)."""
+    return tol.accepts({**agree, "mean_abs_diff": agree["mean_abs_diff_occupied"]})
 
 
 def _default_model() -> Path:
@@ -205,17 +196,6 @@ def _end_to_end(backend: Backend, source: ModelSource, mus: Sequence[Tensor], se
     return outs
 
 
-def _summary(ms: Sequence[float]) -> dict[str, float]:
-    a = np.asarray(ms, dtype=np.float64)
-    if a.size == 0:
-        return {"median_ms": math.nan, "p90_ms": math.nan, "n": 0}
-    return {
-        "median_ms": round(float(np.median(a)), 2),
-        "p90_ms": round(float(np.percentile(a, 90)), 2),
-        "n": int(a.size),
-    }
-
-
 def compare_backends(
     model_path: str | Path | None = None,
     threads: Sequence[int] = (1, 2),
@@ -290,14 +270,14 @@ def compare_backends(
                         for a, o in zip(ref_e2e, _end_to_end(b, source, mus, seed), strict=True)
                     ]
                     worst_fwd, worst_e2e = _worst(fwd), _worst(e2e)
-                    stats = _summary(samples[name])
+                    stats = summarise(samples[name])
                     row.update(
                         {
                             **stats,
                             "speedup_vs_baseline": round(base_ms / stats["median_ms"], 2),
                             "forward": worst_fwd,
                             "end_to_end": worst_e2e,
-                            "correct": tol.accepts(worst_fwd) and tol.accepts(worst_e2e),
+                            "correct": _accepts(tol, worst_fwd) and _accepts(tol, worst_e2e),
                             "loadavg_1min": [load_before, load_after],
                         }
                     )

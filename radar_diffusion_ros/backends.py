@@ -160,22 +160,16 @@ class TorchBackend(Backend):
 class CompiledBackend(TorchBackend):
     """``torch.compile`` of an eager network (inductor, ``freezing``: weights folded as
     constants and prepacked for oneDNN). Compiles on the first call per input shape (tens
-    of seconds on 2 cores); ``dynamic=False`` so each shape gets a specialised kernel."""
+    of seconds on 2 cores); ``dynamic=False`` so each shape gets a specialised kernel.
+    The other arguments are :class:`TorchBackend`'s."""
 
-    def __init__(
-        self,
-        net: nn.Module,
-        kind: str,
-        threads: int = 1,
-        bf16: bool = False,
-        name: str | None = None,
-        config: Config | None = None,
-    ) -> None:
+    def __init__(self, net: nn.Module, *args: Any, **kwargs: Any) -> None:
         net = copy.deepcopy(net).float().eval()
         for p in net.parameters():
             p.requires_grad_(False)
-        compiled = torch.compile(net, dynamic=False, options={"freezing": True})
-        super().__init__(compiled, kind, threads, bf16, name or "compile", config)
+        super().__init__(
+            torch.compile(net, dynamic=False, options={"freezing": True}), *args, **kwargs
+        )
 
 
 # --- ONNX-based backends --------------------------------------------------------------------

@@ -94,6 +94,20 @@ class EnhancedFrame:
     occupancy: np.ndarray | None = None
 
 
+class _Setting:
+    """One field of ``Enhancer.settings`` as an attribute; assigning swaps in a new, checked
+    settings object (the old one is never edited)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        return self if obj is None else getattr(obj.settings, self.name)
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj.settings = obj.with_settings(**{self.name: value})
+
+
 class Enhancer:
     """Radar frames with poses -> dense LiDAR-like 3D points."""
 
@@ -188,38 +202,10 @@ class Enhancer:
         return self.checked(dataclasses.replace(self._settings, **changes))
 
     # The single settings as attributes: each assignment swaps in a new settings object.
-    @property
-    def steps(self) -> int:
-        return self._settings.steps
-
-    @steps.setter
-    def steps(self, value: int) -> None:
-        self._settings = self.with_settings(steps=value)
-
-    @property
-    def seed(self) -> int:
-        return self._settings.seed
-
-    @seed.setter
-    def seed(self, value: int) -> None:
-        self._settings = self.with_settings(seed=value)
-
-    @property
-    def threshold(self) -> float:
-        return self._settings.threshold
-
-    @threshold.setter
-    def threshold(self, value: float) -> None:
-        self._settings = self.with_settings(threshold=value)
-
-    @property
-    def occupancy_threshold(self) -> float:
-        """Occupancy probability a pixel needs to become a point (models with occupancy)."""
-        return self._settings.occupancy_threshold
-
-    @occupancy_threshold.setter
-    def occupancy_threshold(self, value: float) -> None:
-        self._settings = self.with_settings(occupancy_threshold=value)
+    steps = _Setting()
+    seed = _Setting()
+    threshold = _Setting()
+    occupancy_threshold = _Setting()  # probability a pixel needs (models with occupancy)
 
     @property
     def num_frames(self) -> int:

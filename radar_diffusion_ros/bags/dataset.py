@@ -28,7 +28,7 @@ from radar_diffusion_ros.bags.reader import (
     typestore,
 )
 from radar_diffusion_ros.core.frame_buffer import Batch
-from radar_diffusion_ros.datasets.base import Frame
+from radar_diffusion_ros.datasets.base import Frame, check_index
 from radar_diffusion_ros.errors import DatasetError
 from radar_diffusion_ros.ingest import NodeConfig
 from radar_diffusion_ros.topics import (
@@ -228,10 +228,7 @@ class BagDataset:
         return len(self._infos)
 
     def _check(self, index: int) -> int:
-        n = len(self._infos)
-        if not -n <= index < n:
-            raise IndexError(f"frame index {index} out of range (bag of {n} radar frames)")
-        return index % n
+        return check_index(index, len(self._infos), "bag of radar frames")
 
     def __getitem__(self, index: int) -> Frame:
         i = self._check(index)

@@ -8,9 +8,9 @@ import argparse
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "enhance",
-        help="enhance the radar of a VoD-layout folder into dense clouds (OUT/NNNNN.bin)",
+        help="enhance a View-of-Delft or Astyx folder's radar into dense clouds (OUT/<id>.bin)",
         description="For each frame: aggregate the last num_frames radar scans of its "
-        "sequence, sample the model, and write OUT_DIR/NNNNN.bin (float32 N x 4: x, y, z, "
+        "sequence, sample the model, and write OUT_DIR/<frame id>.bin (float32 N x 4: x, y, z, "
         "value, radar frame), plus BEV comparison PNGs (radar | enhanced | LiDAR).",
     )
     p.add_argument(

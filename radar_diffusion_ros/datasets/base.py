@@ -61,6 +61,14 @@ class Dataset(Protocol):
         ...
 
 
+def check_index(index: int, n: int, what: str = "dataset") -> int:
+    """``index`` in ``0..n-1`` (negative counts from the end), else IndexError."""
+    index = operator.index(index)
+    if not -n <= index < n:
+        raise IndexError(f"frame index {index} out of range ({what} of {n})")
+    return index % n
+
+
 class IndexedFrames:
     """What the on-disk readers share: frame ids, bounds checks, iteration, and a
     :class:`Frame` assembled from their per-part accessors (``radar``, ``lidar``,
@@ -76,11 +84,7 @@ class IndexedFrames:
         return len(self._ids)
 
     def _check(self, index: int) -> int:
-        index = operator.index(index)
-        n = len(self._ids)
-        if not -n <= index < n:
-            raise IndexError(f"frame index {index} out of range (dataset of {n})")
-        return index % n
+        return check_index(index, len(self._ids))
 
     def __getitem__(self, index: int) -> Frame:
         index = self._check(index)
