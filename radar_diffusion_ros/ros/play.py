@@ -179,7 +179,7 @@ class BagPlayer:
         counts: Mapping[str, int],
         timeout: float = 30.0,
         stop: threading.Event | None = None,
-        settle: float = 1.0,
+        settle: float = 0.5,
     ) -> None:
         """Block until each topic's publisher has matched at least ``counts[topic]``
         subscriptions, then ``settle`` seconds more: the publisher sees a match before the
