@@ -131,18 +131,14 @@ def score_real(
     (``PATH`` or ``PATH#A:B``), offline, with the model's own window at each frame's mount."""
     from radar_diffusion_ros.datasets import open_dataset, split_source
     from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.evaluation import classical_methods, evaluate_dataset
+    from radar_diffusion_ros.evaluation import classical_methods, evaluate_dataset, model_methods
 
     enh = Enhancer.from_file(model_path, seed=seed)
-
-    def model(smp: Any) -> np.ndarray:
-        return enh.enhance(smp.clouds, smp.poses, smp.radar_height).points
-
     out = {}
     for source in sources:
         path, frames = split_source(source)
         ds = open_dataset(path, frames=frames)
-        methods = {**classical_methods(), f"model ({enh.steps} step)": model}
+        methods = {**classical_methods(), **model_methods(enh, "model")}
         out[source] = evaluate_dataset(ds, enh.config, methods)
     return out
 

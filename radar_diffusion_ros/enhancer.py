@@ -105,7 +105,7 @@ class _Setting:
         return self if obj is None else getattr(obj.settings, self.name)
 
     def __set__(self, obj: Any, value: Any) -> None:
-        obj.settings = obj.with_settings(**{self.name: value})
+        obj._settings = obj.with_settings(**{self.name: value})  # checked there
 
 
 class Enhancer:

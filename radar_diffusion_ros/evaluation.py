@@ -29,6 +29,7 @@ __all__ = [
     "METRICS",
     "Sample",
     "classical_methods",
+    "classical_points",
     "evaluate_dataset",
     "model_methods",
     "reference_config",
@@ -70,15 +71,17 @@ CLASSICAL: dict[str, Callable[[np.ndarray], np.ndarray]] = {
 }
 
 
+def classical_points(fn: Callable[[np.ndarray], np.ndarray], raw: np.ndarray, bev: BEVConfig):
+    """One classical row: ``fn`` of the raw radar, cropped to the box like the raw radar."""
+    pts = fn(raw)
+    return pts[in_bev_box(pts, bev)]
+
+
 def classical_methods() -> dict[str, Method]:
-    """The classical rows as evaluation methods, cropped to the box like the raw radar."""
+    """The classical rows as evaluation methods (:func:`classical_points` of each frame)."""
 
     def method(fn: Callable[[np.ndarray], np.ndarray]) -> Method:
-        def run(s: Sample) -> np.ndarray:
-            pts = fn(s.radar)
-            return pts[in_bev_box(pts, s.bev)]
-
-        return run
+        return lambda s: classical_points(fn, s.radar, s.bev)
 
     return {name: method(fn) for name, fn in CLASSICAL.items()}
 

@@ -29,7 +29,7 @@ from radar_diffusion_ros.core.metrics import cloud_metrics
 from radar_diffusion_ros.core.registration import register, registration_summary, relative_errors
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import InputError
-from radar_diffusion_ros.evaluation import CLASSICAL, METRICS
+from radar_diffusion_ros.evaluation import CLASSICAL, METRICS, classical_points
 from radar_diffusion_ros.io_utils import atomic_write_text, save_figure
 from radar_diffusion_ros.pipeline import in_bev_box, lidar_reference, radar_input_points
 
@@ -118,8 +118,7 @@ class _FrameCache:
             "radar_height": frame.radar_height,
         }
         for name, fn in CLASSICAL.items():
-            pts = fn(raw)
-            pts = pts[in_bev_box(pts, bev)]
+            pts = classical_points(fn, raw, bev)
             entry["points"][name], entry["bev"][name] = pts, rasterise(pts, bev)
         for name, enh in self.models.items():
             t0 = time.perf_counter()
