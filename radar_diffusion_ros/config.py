@@ -211,7 +211,11 @@ class ModelConfig:
     # each pixel's distance from the radar / the farthest BEV corner. The network is
     # translation-equivariant and trains on crops, so without it a crop does not tell it how
     # far away it is, while radar noise, ghosts and LiDAR sparsity all grow with range.
-    input_channels: tuple[Literal["range"], ...] = ()
+    # ``mount``: the radar's height above the ground / 2 m, constant over the image (needs
+    # bev.z_reference 'ground'): a ground-referenced window shows the same slice of the world
+    # on every car, but a 0.5 m and a 1.6 m radar see it differently (multipath, occlusion,
+    # ground returns), so the network is told which it is looking through.
+    input_channels: tuple[Literal["range", "mount"], ...] = ()
     # Diffusion models: a second output channel, the logit of "LiDAR occupies this pixel"
     # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches
     # inference.occupancy_threshold and takes their height from the sampled BEV.
@@ -376,6 +380,10 @@ class Config:
         _check(
             self.inference.steps <= self.sde.T,
             f"inference.steps {self.inference.steps} exceeds sde.T = {self.sde.T}",
+        )
+        _check(
+            "mount" not in self.model.input_channels or self.bev.z_reference == "ground",
+            "model.input_channels 'mount' needs bev.z_reference 'ground' (a known mount)",
         )
         depth = self.model.depth
         if self.train.crop is not None:

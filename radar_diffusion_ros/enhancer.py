@@ -222,7 +222,10 @@ class Enhancer:
             self.enhance([cloud], [np.eye(4)])
 
     def _generate(
-        self, mu: np.ndarray, settings: SamplingSettings | None = None
+        self,
+        mu: np.ndarray,
+        settings: SamplingSettings | None = None,
+        radar_height: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         s = settings or self._settings
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
@@ -236,6 +239,7 @@ class Enhancer:
             gen,
             self.sampler,
             self._fov,
+            radar_height=radar_height,
         )
         return height[0, 0].cpu().numpy(), None if occ is None else occ[0, 0].cpu().numpy()
 
@@ -249,10 +253,16 @@ class Enhancer:
         thr = self.occupancy_threshold if threshold is None else threshold
         return np.where(occupancy >= thr, np.clip(height, 1 / 255, 1.0), 0.0).astype(np.float32)
 
-    def enhance_bev(self, mu: np.ndarray, settings: SamplingSettings | None = None) -> np.ndarray:
-        """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1]."""
+    def enhance_bev(
+        self,
+        mu: np.ndarray,
+        settings: SamplingSettings | None = None,
+        radar_height: float | None = None,
+    ) -> np.ndarray:
+        """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1] (``radar_height``:
+        the mount, for models with a ``mount`` channel; None: the model's default)."""
         s = settings or self._settings
-        return self.compose(*self._generate(mu, s), s.occupancy_threshold)
+        return self.compose(*self._generate(mu, s, radar_height), s.occupancy_threshold)
 
     def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
         """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
@@ -286,7 +296,7 @@ class Enhancer:
         t1 = time.perf_counter()
         mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
-        height, occupancy = self._generate(mu, s)
+        height, occupancy = self._generate(mu, s, radar_height)
         out = self.compose(height, occupancy, s.occupancy_threshold)
         t3 = time.perf_counter()
         points = decode(out, bev_cfg, threshold=s.threshold)

@@ -51,20 +51,33 @@ def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
     return np.abs(np.degrees(np.arctan2(y, x))) <= cfg.fov_deg
 
 
-def extra_channels(names: Sequence[str], cfg: BEVConfig) -> np.ndarray:
-    """(C, H, W) float32 images in [0, 1], the model's extra inputs (``model.input_channels``).
+MOUNT_SCALE = 2.0  # m: the ``mount`` channel is the radar height over this
+
+
+def extra_channels(
+    names: Sequence[str], cfg: BEVConfig, radar_height: float | None = None
+) -> np.ndarray:
+    """(C, H, W) float32 images, the model's extra inputs (``model.input_channels``).
 
     ``range``: distance of each pixel centre from the radar over the farthest corner's.
+    ``mount``: the radar's height above the ground (default ``cfg.radar_height``) over
+    :data:`MOUNT_SCALE`, the same value everywhere.
     """
     rows, cols = np.mgrid[0 : cfg.height, 0 : cfg.width]
     x = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
     y = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
     far = np.hypot(max(abs(v) for v in cfg.x_range), max(abs(v) for v in cfg.y_range))
     out = []
+    h = cfg.radar_height if radar_height is None else float(radar_height)
     for name in names:
-        if name != "range":
+        if name == "range":
+            out.append(np.hypot(x, y) / far)
+        elif name == "mount":
+            if not (np.isfinite(h) and h >= 0):
+                raise InputError(f"radar height must be a finite number >= 0, got {h}")
+            out.append(np.full(x.shape, h / MOUNT_SCALE))
+        else:
             raise InputError(f"unknown input channel {name!r}")
-        out.append(np.hypot(x, y) / far)
     return np.stack(out).astype(np.float32) if out else np.zeros((0, *x.shape), np.float32)
 
 

@@ -20,12 +20,14 @@ from radar_diffusion_ros.core.sde import MeanRevertingSDE
 __all__ = ["compose_bev", "generate", "generate_bev", "with_extra_channels"]
 
 
-def with_extra_channels(mu: Tensor, cfg: Config) -> Tensor:
-    """``mu`` (B, 1, H, W) of the whole BEV with the model's extra input channels appended."""
+def with_extra_channels(mu: Tensor, cfg: Config, radar_height: float | None = None) -> Tensor:
+    """``mu`` (B, 1, H, W) of the whole BEV with the model's extra input channels appended
+    (``radar_height``: the mount of every BEV in the batch; None: the model's default)."""
     names = cfg.model.input_channels
     if not names:
         return mu
-    extra = torch.from_numpy(extra_channels(names, cfg.bev)).to(mu.device, mu.dtype)
+    extra = extra_channels(names, cfg.bev, radar_height)
+    extra = torch.from_numpy(extra).to(mu.device, mu.dtype)
     return torch.cat([mu, extra[None].expand(mu.shape[0], -1, -1, -1)], dim=1)
 
 
@@ -39,15 +41,17 @@ def generate(
     sampler: str | None = None,
     fov: Tensor | None = None,
     bf16: bool | None = None,
+    radar_height: float | None = None,
 ) -> tuple[Tensor, Tensor | None]:
     """``(height, occupancy)``: the generated BEV in [0, 1] (B, 1, H, W), and for models with
     an occupancy output its probability (same shape), else None; both blank outside ``fov``.
 
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
     evaluations (the occupancy is the last evaluation's); the RadarHD baseline is one pass.
+    ``radar_height``: the radar's mount, for models with a ``mount`` input channel.
     """
     use_bf16 = cfg.inference.bf16 if bf16 is None else bf16
-    cond = with_extra_channels(mu, cfg)
+    cond = with_extra_channels(mu, cfg, radar_height)
     amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=use_bf16)
     occupancy: Tensor | None = None
     with torch.inference_mode(), amp:

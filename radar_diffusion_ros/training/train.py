@@ -21,6 +21,7 @@ import torch
 import torch.distributed as dist
 
 from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.bev import MOUNT_SCALE
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
@@ -48,7 +49,9 @@ class PairBatcher:
     Its only state is a numpy Generator, saved in checkpoints so a resumed run draws the
     same batches it would have drawn without the interruption. ``target`` (N, H, W) float
     images in [0, 1] (a soft occupancy target made from the full BEVs) are cropped and flipped
-    with the pairs and returned as a third tensor.
+    with the pairs and returned as a third tensor. ``extra`` (C, H, W): the model's extra input
+    channels, appended to mu; channel ``mount_channel`` (if given) takes each pair's own mount
+    (``pairs.radar_height / MOUNT_SCALE``).
     """
 
     def __init__(
@@ -60,9 +63,10 @@ class PairBatcher:
         seed: int,
         target: np.ndarray | None = None,
         extra: np.ndarray | None = None,
+        mount_channel: int | None = None,
     ):
         self.pairs, self.batch_size, self.crop, self.flip = pairs, batch_size, crop, flip
-        self.target, self.extra = target, extra
+        self.target, self.extra, self.mount_channel = target, extra, mount_channel
         self.rng = np.random.default_rng(seed)
 
     def __call__(self) -> tuple[torch.Tensor, ...]:
@@ -94,6 +98,10 @@ class PairBatcher:
                     for y, x, f in zip(ys, xs, flips, strict=True)
                 ]
             )
+            if self.mount_channel is not None:
+                ex[:, self.mount_channel] = (self.pairs.radar_height[idx] / MOUNT_SCALE)[
+                    :, None, None
+                ]
             mu_t = torch.cat([mu_t, torch.from_numpy(np.ascontiguousarray(ex))], dim=1)
         if soft is None:
             return mu_t, to(x0)
@@ -132,21 +140,46 @@ def _check_resumable(saved: Config, cfg: Config) -> None:
         )
 
 
+def _grown_inputs(saved: dict[str, torch.Tensor], net: torch.nn.Module) -> dict[str, torch.Tensor]:
+    """``saved`` weights for ``net``, whose first layer takes more input channels: the new
+    input columns start at zero, so the network starts out computing what it computed."""
+    out = {}
+    for key, new in net.state_dict().items():
+        old = saved[key]
+        if old.shape != new.shape:
+            grown = torch.zeros_like(new)
+            grown[:, : old.shape[1]] = old
+            old = grown
+        out[key] = old
+    return out
+
+
 def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: Any) -> None:
-    """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``."""
+    """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``.
+
+    The checkpoint's model must be this one, or this one with fewer ``input_channels`` (a
+    prefix of them): the added channels then start with zero weights."""
     if not path.is_file():
         raise TrainingError(f"train.init_from: no checkpoint at {path}")
     state = torch.load(path, map_location=device, weights_only=False)
     if not isinstance(state, dict) or "ema" not in state or "config" not in state:
         raise TrainingError(f"train.init_from: {path} is not a training checkpoint")
     saved = Config.from_dict(state["config"])
-    if saved.model != cfg.model:
+    names, old_names = cfg.model.input_channels, saved.model.input_channels
+    grows = names[: len(old_names)] == old_names and len(names) > len(old_names)
+    if replace(saved.model, input_channels=names) != cfg.model or not (grows or names == old_names):
         raise TrainingError(
             f"train.init_from: {path} has another model section ({saved.model}); the network "
-            "must be the same to start from its weights"
+            "must be the same (or take extra input channels after its own) to start from it"
         )
-    ema.load_state_dict(state["ema"])
-    net.load_state_dict(ema.module.state_dict())
+    if not grows:
+        ema.load_state_dict(state["ema"])
+        net.load_state_dict(ema.module.state_dict())
+        return
+    prefix = "module."
+    weights = {k[len(prefix) :]: v for k, v in state["ema"].items() if k.startswith(prefix)}
+    net.load_state_dict(_grown_inputs(weights, net))
+    ema.module.load_state_dict(net.state_dict())
 
 
 def plot_log(log_path: Path, png_path: Path) -> None:
@@ -236,6 +269,7 @@ def fit(
         from radar_diffusion_ros.core.bev import extra_channels
 
         extra = extra_channels(cfg.model.input_channels, cfg.bev)
+    names = cfg.model.input_channels
     batcher = PairBatcher(
         pairs,
         tc.batch_size,
@@ -244,6 +278,7 @@ def fit(
         seed=tc.seed * 1000 + rank,
         target=soft,
         extra=extra,
+        mount_channel=names.index("mount") if "mount" in names else None,
     )
 
     net = build_network(cfg.model).to(device)

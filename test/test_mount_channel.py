@@ -1,0 +1,123 @@
+"""The ``mount`` input channel: the radar's height above the ground, per pair in training and
+per frame at inference, so one network can tell a 0.5 m radar from a 1.6 m one."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from _synthetic import small_config, synthetic_pairs
+
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.bev import MOUNT_SCALE, extra_channels
+from radar_diffusion_ros.core.networks import build_network
+from radar_diffusion_ros.datasets.pairs import BEVPairs
+from radar_diffusion_ros.errors import ConfigError, DatasetError, InputError
+from radar_diffusion_ros.training.train import PairBatcher, TrainingError, fit
+
+GROUND = {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3, "radar_height": 0.47}
+
+
+def mount_config(out_dir: str, channels: tuple[str, ...], **train) -> Config:
+    cfg = small_config(out_dir, **train)
+    bev = dataclasses.replace(cfg.bev, **{**GROUND, "z_range": (-0.3, 2.2)})
+    model = dataclasses.replace(
+        cfg.model, occupancy_head=True, prediction="x0", input_channels=channels
+    )
+    inference = dataclasses.replace(cfg.inference, steps=1, threshold=1.0)
+    return cfg.replace(bev=bev, model=model, inference=inference)
+
+
+def mounted_pairs(n: int) -> BEVPairs:
+    p = synthetic_pairs(n)
+    heights = np.where(np.arange(n) % 2 == 0, 0.47, 1.55)
+    return BEVPairs(p.mu, p.x0, p.frame_ids, heights)
+
+
+def test_channel_is_the_mount_over_its_scale_and_needs_a_ground_window():
+    cfg = Config.from_dict({"bev": GROUND, "model": {"input_channels": ["range", "mount"]}})
+    ex = extra_channels(cfg.model.input_channels, cfg.bev, radar_height=1.55)
+    assert ex.shape == (2, 256, 256)
+    np.testing.assert_allclose(ex[1], 1.55 / MOUNT_SCALE)
+    default = extra_channels(["mount"], cfg.bev)  # no mount given: the model's own
+    np.testing.assert_allclose(default, 0.47 / MOUNT_SCALE)
+    with pytest.raises(InputError, match="radar height"):
+        extra_channels(["mount"], cfg.bev, radar_height=float("nan"))
+    with pytest.raises(ConfigError, match="z_reference 'ground'"):
+        Config.from_dict({"model": {"input_channels": ["mount"]}})
+    with pytest.raises(ConfigError, match="input_channels"):
+        Config.from_dict({"bev": GROUND, "model": {"input_channels": ["mounts"]}})
+
+
+def test_pairs_carry_their_mounts_and_batches_get_each_pairs_own():
+    pairs = BEVPairs.concat([mounted_pairs(4), mounted_pairs(2)])
+    np.testing.assert_allclose(pairs.radar_height, [0.47, 1.55] * 3)
+    with pytest.raises(DatasetError, match="mounts"):
+        BEVPairs(pairs.mu, pairs.x0, pairs.frame_ids, np.zeros(2))
+    cfg = mount_config("unused", ("range", "mount"))
+    extra = extra_channels(cfg.model.input_channels, cfg.bev)
+    batcher = PairBatcher(pairs, 16, 32, True, seed=0, extra=extra, mount_channel=1)
+    state = batcher.rng.bit_generator.state
+    cond, _ = batcher()
+    batcher.rng.bit_generator.state = state
+    drawn = batcher.rng.integers(0, len(pairs), 16)  # the batcher's first draw: the pair ids
+    assert cond.shape == (16, 3, 32, 32)
+    for k, i in enumerate(drawn):
+        want = pairs.radar_height[i] / MOUNT_SCALE
+        torch.testing.assert_close(cond[k, 2], torch.full((32, 32), float(want)))
+    # the range channel is untouched by the mount
+    assert not torch.allclose(cond[:, 1].std(dim=(1, 2)), torch.zeros(16))
+
+
+def test_a_mount_model_trains_exports_and_follows_the_mount(tmp_path):
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+
+    cfg = mount_config(str(tmp_path / "m"), ("range", "mount"), iterations=20, log_every=10)
+    pairs = mounted_pairs(6)
+    result = fit(cfg, pairs, progress=False)
+    assert build_network(cfg.model).backbone.stem.in_channels == 4  # x_t - mu, mu, range, mount
+    path, _ = export_checkpoint(result.last_checkpoint, tmp_path / "m.ts")
+    enh = Enhancer.from_file(path)
+    enh.occupancy_threshold = 0.01  # an untrained head: keep some pixels
+    mu = pairs.mu[0]
+    lo = enh._generate(mu, radar_height=0.47)[1]
+    hi = enh._generate(mu, radar_height=1.55)[1]
+    assert lo is not None and hi is not None and not np.allclose(lo, hi)
+    np.testing.assert_array_equal(enh._generate(mu)[1], lo)  # default: the model's mount
+    np.testing.assert_array_equal(enh.enhance_bev(mu, radar_height=1.55), enh.compose(
+        enh._generate(mu, radar_height=1.55)[0], hi))  # fmt: skip
+
+
+def test_init_from_a_model_without_the_channel_starts_where_it_was(tmp_path):
+    """Fine-tuning a (range) model into a (range, mount) one: the new input weights start at
+    zero, so before the first step the network computes what it computed, at any mount."""
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+    from radar_diffusion_ros.training.train import _init_from
+
+    pairs = mounted_pairs(4)
+    base = fit(mount_config(str(tmp_path / "a"), ("range",), iterations=5), pairs, progress=False)
+    state = torch.load(base.last_checkpoint, weights_only=False)
+    old = build_network(mount_config("u", ("range",)).model)
+    old.load_state_dict({k[7:]: v for k, v in state["ema"].items() if k.startswith("module.")})
+    cfg = mount_config(str(tmp_path / "b"), ("range", "mount"), iterations=1)
+    new = build_network(cfg.model)
+    ema = AveragedModel(new, multi_avg_fn=get_ema_multi_avg_fn(0.99), use_buffers=True)
+    _init_from(new, ema, cfg, base.last_checkpoint, "cpu")
+    g = torch.Generator().manual_seed(0)
+    x, mu = torch.rand(2, 1, 32, 32, generator=g), torch.rand(2, 2, 32, 32, generator=g)
+    t = torch.tensor([3, 40])
+    want = old(x, mu, t)
+    for h in (0.3, 1.6):
+        mount = torch.full((2, 1, 32, 32), h / MOUNT_SCALE)
+        torch.testing.assert_close(new(x, torch.cat([mu, mount], 1), t), want)
+        torch.testing.assert_close(ema.module(x, torch.cat([mu, mount], 1), t), want)
+    assert fit(cfg.replace(train=dataclasses.replace(cfg.train, init_from=str(
+        base.last_checkpoint))), pairs, progress=False).step == 1  # fmt: skip
+    # the other way round (dropping a channel) is another network
+    back = mount_config(str(tmp_path / "c"), (), init_from=str(base.last_checkpoint))
+    with pytest.raises(TrainingError, match="another model section"):
+        fit(back, pairs, progress=False)
