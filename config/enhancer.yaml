@@ -9,7 +9,9 @@
     # models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""
     device: auto            # auto | cpu | cuda
-    torch_threads: 0        # 0: torch's default
+    backend: auto           # auto: openvino-bf16 where OpenVINO is installed (2x faster on
+                            # AVX-512/AMX CPUs), else TorchScript; torchscript; docs/backends.md
+    torch_threads: 0        # inference threads (torch and the backend); 0: torch's default
     warmup_runs: 2          # start-up inferences so the first real frame is not slow
 
     # Sampling; these four can be changed at runtime with `ros2 param set`.
@@ -46,3 +48,5 @@
 
     publish_bev: false      # debug image radar/enhanced_bev: mono8, input | output side by side
     diagnostics_period: 1.0 # s between /diagnostics messages
+    latency_budget: 0.0     # s; over it (median of 8 frames) the sampling steps are lowered
+                            # one valid count at a time, back up under 0.6 x; 0: off

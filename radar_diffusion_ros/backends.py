@@ -69,6 +69,7 @@ __all__ = [
     "check_threads",
     "make_backend",
     "open_backend",
+    "open_network",
     "preferred_backend",
     "time_vector",
 ]
@@ -317,6 +318,39 @@ def preferred_backend(config: Config, available: Sequence[str] | None = None) ->
     if not config.inference.bf16:
         return "torchscript"
     return "openvino-bf16" if "openvino-bf16" in names else "torchscript-bf16"
+
+
+def open_network(
+    model: LoadedModel, backend: str = "auto", threads: int | None = None, device: str = "cpu"
+) -> tuple[nn.Module, str, str | None]:
+    """``(network, backend name, note)``: what the Enhancer runs a loaded model with.
+
+    ``backend``: ``auto`` (:func:`preferred_backend` on CPU, falling back to the TorchScript
+    module if that backend cannot be built here; ``note`` then says why), ``torchscript``
+    (the loaded module, bf16 autocast as the model's ``inference.bf16`` says: the portable
+    path), or any other :data:`BACKENDS` name (an error if it cannot be built). ``threads``:
+    the backend's thread count (default: torch's).
+    """
+    ts_name = "torchscript-bf16" if model.config.inference.bf16 else "torchscript"
+    if backend in ("torchscript", ts_name):
+        return model.module, ts_name, None
+    if backend != "auto" and backend not in BACKENDS:
+        valid = ", ".join(["auto", *BACKENDS])
+        raise InputError(f"unknown backend {backend!r}; valid: {valid}")
+    if device != "cpu":
+        if backend == "auto":
+            return model.module, ts_name, None
+        raise InputError(f"backend {backend!r} runs on CPU only, not on {device}")
+    want = preferred_backend(model.config) if backend == "auto" else backend
+    if want == ts_name:
+        return model.module, ts_name, None
+    n = check_threads(torch.get_num_threads() if threads is None else threads)
+    try:
+        return make_backend(want, ModelSource(config=model.config, scripted=model), n), want, None
+    except (ImportError, ModelError, RuntimeError, OSError) as exc:
+        if backend != "auto":
+            raise ModelError(f"backend {want!r} cannot run this model here: {exc}") from exc
+        return model.module, ts_name, f"{want} unavailable ({exc}); running {ts_name}"
 
 
 def make_backend(

@@ -109,7 +109,13 @@ class _Setting:
 
 
 class Enhancer:
-    """Radar frames with poses -> dense LiDAR-like 3D points."""
+    """Radar frames with poses -> dense LiDAR-like 3D points.
+
+    ``backend``: the runtime of the network (:func:`backends.open_network`): ``torchscript``
+    (the loaded module, the default here), ``auto`` (the fastest correct one installed,
+    what :meth:`from_file` uses) or a backend name; ``threads`` its thread count.
+    ``backend_name`` says what runs, ``backend_note`` why ``auto`` fell back, if it did.
+    """
 
     def __init__(
         self,
@@ -120,11 +126,18 @@ class Enhancer:
         threshold: float | None = None,
         sampler: str | None = None,
         occupancy_threshold: float | None = None,
+        backend: str = "torchscript",
+        threads: int | None = None,
     ) -> None:
+        from radar_diffusion_ros.backends import open_network
+
         self.model = model
         self.config: Config = model.config
         self.device = resolve_device(device)
-        self.net = model.module.to(self.device)
+        model = dataclasses.replace(model, module=model.module.to(self.device))
+        self.net, self.backend_name, self.backend_note = open_network(
+            model, backend, threads, self.device.type
+        )
         self.sde = (
             MeanRevertingSDE(self.config.sde).to(self.device)
             if self.config.model.kind == "diffusion"
@@ -149,10 +162,18 @@ class Enhancer:
         )
 
     @classmethod
-    def from_file(cls, path: str | Path | None = None, device: str = "cpu", **kwargs) -> Enhancer:
-        """Load an exported model (default: the shipped one) and build an Enhancer."""
+    def from_file(
+        cls,
+        path: str | Path | None = None,
+        device: str = "cpu",
+        backend: str = "auto",
+        **kwargs: Any,
+    ) -> Enhancer:
+        """Load an exported model (default: the shipped one) and build an Enhancer, on the
+        fastest correct backend installed unless ``backend`` says otherwise."""
         dev = resolve_device(device)
-        return cls(load_model(path or default_model_path(), device=dev), device=str(dev), **kwargs)
+        model = load_model(path or default_model_path(), device=dev)
+        return cls(model, device=str(dev), backend=backend, **kwargs)
 
     @property
     def max_steps(self) -> int:

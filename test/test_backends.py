@@ -259,3 +259,39 @@ def test_preferred_backend(tmp_path):
     assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript-bf16"
     fp32 = Config.from_dict({**cfg.to_dict(), "inference": {"steps": 2, "bf16": False}})
     assert preferred_backend(fp32, list(BACKENDS)) == "torchscript"
+
+
+def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch):
+    """What the Enhancer runs: TorchScript when asked, the preferred backend with ``auto``
+    (TorchScript with a note when it cannot be built), an error for a named one that fails."""
+    from radar_diffusion_ros import backends
+    from radar_diffusion_ros.backends import open_network
+    from radar_diffusion_ros.enhancer import Enhancer
+
+    cfg = _config(tmp_path, "range")
+    assert cfg.inference.bf16
+    loaded = load_model(export_model(_random_network(cfg), cfg, tmp_path / "m.ts"))
+    net, name, note = open_network(loaded, "torchscript")
+    assert net is loaded.module and name == "torchscript-bf16" and note is None
+    net, name, _ = open_network(loaded, "auto", device="cuda")
+    assert net is loaded.module
+    with pytest.raises(InputError, match="unknown backend"):
+        open_network(loaded, "tensorrt")
+    with pytest.raises(InputError, match="CPU only"):
+        open_network(loaded, "ort", device="cuda")
+    want = preferred_backend(cfg)
+    net, name, note = open_network(loaded, "auto", threads=1)
+    assert name == want and note is None
+    enh = Enhancer.from_file(tmp_path / "m.ts", threads=1)  # from_file: auto
+    assert enh.backend_name == want
+    assert Enhancer(loaded).backend_name == "torchscript-bf16"  # the constructor: as given
+
+    def broken(*args, **kwargs):
+        raise ModelError("no graph")
+
+    monkeypatch.setattr(backends, "make_backend", broken)
+    monkeypatch.setattr(backends, "preferred_backend", lambda config: "ort")
+    net, name, note = open_network(loaded, "auto")
+    assert net is loaded.module and name == "torchscript-bf16" and "no graph" in note
+    with pytest.raises(ModelError, match="cannot run this model"):
+        open_network(loaded, "ort")

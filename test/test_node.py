@@ -559,6 +559,31 @@ def test_latest_frame_wins_without_backlog(harness):
     h.set_params(sampling_steps=0)
 
 
+def test_stage_medians_and_latency_budget_on_diagnostics(ros, model_path):
+    """/diagnostics carries each stage's median and the backend; over a latency budget the
+    node lowers the sampling steps one at a time (3 -> 2 -> 1, 8 frames each) and says so."""
+    h = Harness(model_path, namespace="budget", latency_budget=1e-6, radar_qos_depth=50)
+    try:
+        assert h.set_params(sampling_steps=3)[0].successful
+        for i in range(30):
+            h.wait_output(h.frame(seed=i))
+            if h.snap()["effective_sampling_steps"] == 1:
+                break
+        snap = h.snap()
+        assert snap["effective_sampling_steps"] == 1 and snap["steps_lowered"] >= 1
+        assert snap["sampling_steps"] == 3  # what was asked stays the parameter's
+        stages = {k.split(".", 1)[1] for k in snap if k.startswith("stage_ms_median.")}
+        want = {"receive", "ingest", "buffer_wait", "aggregate", "rasterise", "sample", "decode"}
+        assert want | {"pointcloud2", "publish", "total"} <= stages
+        assert 0 <= snap["stage_ms_median.sample"] <= snap["stage_ms_median.total"]
+        assert snap["backend"] == h.node._enh.backend_name
+        assert snap["latency_ms_median"] <= snap["latency_ms_p99"] <= snap["latency_ms_max"]
+        level, message = health(collections.Counter({"frames_in": 1}), over_budget=True)
+        assert level == DiagnosticStatus.WARN and "budget" in message
+    finally:
+        h.close()
+
+
 def test_pose_aligned_aggregation_with_extrinsic(ros, model_path):
     """A static world point seen by a moving, yawing radar lands in one BEV pixel."""
     base_T_radar = [1.0, 0.5, 0.2, 0.0, 0.0, 0.3]

@@ -3,12 +3,15 @@
 Subscription callbacks only parse and buffer (cheap numpy); one worker thread runs the
 Enhancer on the newest frame, so inference never blocks the executor. The latest frame
 wins: frames that arrive while the worker is busy are counted as dropped (they still
-contribute to later multi-frame aggregates); nothing queues without bound.
+contribute to later multi-frame aggregates); nothing queues without bound. Per-stage
+medians (receive, buffer wait, aggregate, rasterise, sample, decode, PointCloud2, publish)
+go to /diagnostics; ``latency_budget`` lets the node lower the sampling steps under load.
 """
 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import sys
 import threading
@@ -18,7 +21,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -30,6 +33,8 @@ from sensor_msgs.msg import Image, PointCloud2
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import ConfigError, InputError, RadarDiffusionError
 from radar_diffusion_ros.ingest import Ingest, IngestResult, NodeConfig
+from radar_diffusion_ros.realtime import StepGovernor
+from radar_diffusion_ros.ros.diagnostics import NodeStats, health, make_status
 from radar_diffusion_ros.ros.messages import make_mono8
 from radar_diffusion_ros.ros.parameters import PARAMETERS, RUNTIME_PARAMETERS, describe, make_qos
 from radar_diffusion_ros.ros.pointcloud2 import make_cloud
@@ -45,23 +50,6 @@ from radar_diffusion_ros.topics import (
 __all__ = ["NODE_NAME", "PARAMETERS", "EnhancerNode", "health", "main", "make_qos"]
 
 NODE_NAME = "radar_enhancer"
-
-
-class _Stats:
-    """Counters shared by the callbacks and the worker (guarded by one lock)."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.counts: collections.Counter[str] = collections.Counter()
-        self.skipped: collections.Counter[str] = collections.Counter()  # enhancer rejections
-        self.latencies: collections.deque[float] = collections.deque(maxlen=200)
-        self.timings: dict[str, float] = {}
-        self.last_steps = 0
-        self.last_frames = 0
-
-    def add(self, key: str, n: int = 1) -> None:
-        with self.lock:
-            self.counts[key] += n
 
 
 class EnhancerNode(Node):
@@ -106,10 +94,11 @@ class EnhancerNode(Node):
                 f"num_frames {p['num_frames']} differs from the model's {model_frames}"
             )
 
+        self._governor = StepGovernor(float(p["latency_budget"]))
         self._cond = threading.Condition()
         self._ingest = Ingest(node_cfg, lock=self._cond)
         self._buffer = self._ingest.buffer
-        self._stats = _Stats()
+        self._stats = NodeStats()
         self._stop = threading.Event()
 
         inputs = MutuallyExclusiveCallbackGroup()
@@ -138,7 +127,8 @@ class EnhancerNode(Node):
         self._worker.start()
         self.get_logger().info(
             f"ready: model {getattr(self, '_model_path', 'injected')}, "
-            f"device {getattr(self._enh, 'device', p['device'])}, steps {self._enh.steps}/"
+            f"device {getattr(self._enh, 'device', p['device'])}, "
+            f"backend {getattr(self._enh, 'backend_name', 'injected')}, steps {self._enh.steps}/"
             f"{self._enh.max_steps}, {p['num_frames']} frames"
         )
 
@@ -149,7 +139,13 @@ class EnhancerNode(Node):
 
         path = Path(p["model_path"]) if p["model_path"] else default_model_path()
         self._model_path = path
-        return Enhancer.from_file(path, device=p["device"], seed=int(p["seed"]))
+        threads = int(p["torch_threads"]) or None
+        enh = Enhancer.from_file(
+            path, device=p["device"], seed=int(p["seed"]), backend=p["backend"], threads=threads
+        )
+        if enh.backend_note:
+            self.get_logger().warning(f"backend: {enh.backend_note}")
+        return enh
 
     def _apply_initial(self, p: dict[str, Any]) -> None:
         for name in RUNTIME_PARAMETERS:
@@ -218,7 +214,14 @@ class EnhancerNode(Node):
             )
 
     def _on_radar(self, msg: PointCloud2) -> None:
-        self._report(self._ingest.radar(msg, time.monotonic()), "radar", msg.header.stamp)
+        # receive: header stamp -> callback (DDS transport + deserialisation; meaningful when
+        # the sender stamps with a clock synchronised to this one); ingest: this callback.
+        wall, t0 = time.time(), time.monotonic()
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        result = self._ingest.radar(msg, t0)
+        with self._stats.lock:
+            self._stats.stages.add({"receive": wall - stamp, "ingest": time.monotonic() - t0})
+        self._report(result, "radar", msg.header.stamp)
 
     def _on_odom(self, msg: Odometry) -> None:
         self._report(self._ingest.odometry(msg), "odometry", msg.header.stamp)
@@ -256,7 +259,11 @@ class EnhancerNode(Node):
             # One immutable settings object per frame: a parameter change swaps it between
             # frames, never in the middle of one (no lock around inference).
             settings = self._enh.settings
-            steps = settings.steps
+            wanted = settings.steps
+            steps = self._governor.steps_for(wanted)
+            if steps != wanted:
+                settings = dataclasses.replace(settings, steps=steps)
+            t_start = time.monotonic()
             result = self._enh.enhance(batch.clouds, batch.poses, self._radar_height, settings)
         except InputError as exc:
             self._skip(stats.skipped, "rejected_by_enhancer", f"enhancer input: {exc}")
@@ -269,23 +276,45 @@ class EnhancerNode(Node):
             return
         header = batch.newest.token
         header.frame_id = batch.newest.frame_id
+        t_built = time.monotonic()
         cloud = make_cloud(result.points, header=header)
         image = None
         if self._bev_pub is not None:
             image = make_mono8(np.hstack([result.radar_bev, result.bev]), header)
+        t_msg = time.monotonic()
         # Counted before publishing, so whoever receives the message sees the counters
         # that include it; latency ends when the message is handed to the middleware.
+        latency = t_msg - batch.newest.arrival
         with stats.lock:
             stats.counts["out"] += 1
-            stats.latencies.append(time.monotonic() - batch.newest.arrival)
+            stats.latencies.append(latency)
             stats.timings = dict(result.timings)
             stats.last_steps = steps
             stats.last_frames = len(batch.clouds)
+            frame_stages = {
+                "buffer_wait": batch.waited,
+                "queue": t_start - batch.newest.arrival - batch.waited,
+                **result.timings,
+                "enhance": t_built - t_start,
+                "pointcloud2": t_msg - t_built,
+            }
+        self._governor.update(latency, wanted, lambda n: self._valid_steps(settings, n))
         if not self.context.ok():  # shutting down: the publishers' context is gone
             return
         if image is not None:
             self._bev_pub.publish(image)
         self._pub.publish(cloud)
+        frame_stages["publish"] = time.monotonic() - t_msg
+        frame_stages["total"] = time.monotonic() - batch.newest.arrival
+        with stats.lock:
+            stats.stages.add(frame_stages)
+
+    def _valid_steps(self, settings: Any, steps: int) -> bool:
+        try:
+            self._enh.checked(dataclasses.replace(settings, steps=steps))
+        except InputError:
+            return False
+        return True
 
     # --- diagnostics ---------------------------------------------------------------------
 
@@ -312,8 +341,14 @@ class EnhancerNode(Node):
                 "last_frames_aggregated": s.last_frames,
                 "max_steps": int(self._enh.max_steps),
                 "latency_ms_median": 1e3 * lat[len(lat) // 2] if lat else float("nan"),
+                "latency_ms_p99": 1e3 * float(np.percentile(lat, 99)) if lat else float("nan"),
                 "latency_ms_max": 1e3 * lat[-1] if lat else float("nan"),
+                "latency_budget_ms": 1e3 * self._governor.budget,
+                "effective_sampling_steps": self._governor.steps_for(int(self._enh.steps)),
+                "steps_lowered": self._governor.lowered,
+                "backend": str(getattr(self._enh, "backend_name", "injected")),
             }
+            snap.update({f"stage_ms_median.{k}": v for k, v in s.stages.medians_ms().items()})
             snap.update({f"skipped.{k}": v for k, v in sorted(skipped.items())})
             snap.update({f"odom_skipped.{k}": v for k, v in sorted(ing.odom_skipped.items())})
             snap.update({f"stage_ms.{k}": 1e3 * v for k, v in sorted(s.timings.items())})
@@ -329,13 +364,11 @@ class EnhancerNode(Node):
         self._diag_last = (now, counters)
         snap["input_rate_hz"] = delta["frames_in"] / dt
         snap["output_rate_hz"] = delta["frames_out"] / dt
-        level, message = health(delta)
-        status = DiagnosticStatus(
-            level=level,
-            name=f"{self.get_name()}: radar enhancement",
-            message=message,
-            hardware_id=str(getattr(self._enh, "device", self._params["device"])),
-            values=[KeyValue(key=k, value=_fmt(v)) for k, v in snap.items()],
+        budget = snap["latency_budget_ms"]
+        level, message = health(delta, 0 < budget < snap["latency_ms_median"])
+        hardware = str(getattr(self._enh, "device", self._params["device"]))
+        status = make_status(
+            f"{self.get_name()}: radar enhancement", hardware, snap, level, message
         )
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
@@ -350,29 +383,6 @@ class EnhancerNode(Node):
         if hasattr(self, "_worker") and self._worker.is_alive():
             self._worker.join(timeout=10.0)
         super().destroy_node()
-
-
-def health(delta: collections.Counter[str]) -> tuple[bytes, str]:
-    """(DiagnosticStatus level, message) from the counters' change since the last report:
-    ERROR when inference failed; WARN without radar input, when input was skipped, or when
-    the newest frame had no odometry; else OK (noting dropped frames)."""
-    if delta["inference_errors"]:
-        return DiagnosticStatus.ERROR, "inference failing"
-    if delta["frames_in"] == 0:
-        return DiagnosticStatus.WARN, "no radar input"
-    if delta["frames_skipped"] or delta["odom_skipped"]:
-        return DiagnosticStatus.WARN, "bad input skipped"
-    if delta["frames_without_odometry"]:
-        return DiagnosticStatus.WARN, "odometry missing or late"
-    if delta["frames_dropped"]:
-        return DiagnosticStatus.OK, "enhancing (dropping frames to keep up)"
-    return DiagnosticStatus.OK, "enhancing"
-
-
-def _fmt(value: Any) -> str:
-    if isinstance(value, float):
-        return f"{value:.3f}"
-    return str(value)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -53,6 +53,13 @@ def _input(name: str, text: str) -> tuple[Any, str, bool, dict[str, Any]]:
 PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     "model_path": ("", "exported model (.ts); empty: the shipped model", True, {}),
     "device": ("auto", "auto, cpu or cuda", True, {}),
+    "backend": (
+        "auto",
+        "network runtime: auto (the fastest correct one installed: openvino-bf16 where "
+        "OpenVINO is, else the TorchScript module), torchscript, or a name of docs/backends.md",
+        True,
+        {},
+    ),
     "sampling_steps": (
         0,
         "reverse-SDE steps, 1..T of the model; 0: the model's default",
@@ -97,7 +104,12 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
         "max_frame_age", "frames older than this (s) before the newest are not used"
     ),
     "max_points": _input("max_points", "radar clouds with more points are skipped"),
-    "torch_threads": (0, "torch intra-op threads; 0: torch's default", True, {}),
+    "torch_threads": (
+        0,
+        "inference threads (torch's intra-op pool and the backend's); 0: torch's default",
+        True,
+        {},
+    ),
     "radar_qos": ("sensor_data", "radar subscription QoS: " + ", ".join(QOS_CHOICES), True, {}),
     "radar_qos_depth": (5, "radar subscription queue depth", True, {}),
     "odom_qos": ("sensor_data", "odometry subscription QoS", True, {}),
@@ -106,5 +118,12 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     "output_qos_depth": (5, "publisher queue depth", True, {}),
     "publish_bev": (False, "also publish radar/enhanced_bev (mono8, input | output)", True, {}),
     "diagnostics_period": (1.0, "seconds between /diagnostics messages", True, {}),
+    "latency_budget": (
+        0.0,
+        "seconds; while the median latency of the last 8 frames is over it, the sampling "
+        "steps are lowered one valid count at a time (back up under 0.6 x); 0: off",
+        True,
+        {},
+    ),
     "warmup_runs": (2, "inferences on a synthetic frame at start-up (JIT warm-up)", True, {}),
 }

@@ -1,0 +1,86 @@
+"""Real-time bookkeeping for the node (pure: no ROS, no threads): rolling per-stage times,
+and a governor that lowers the sampling steps while latency is over a budget.
+
+The node's worker takes only the newest frame (latest wins), so latency never builds up as a
+backlog; what can still grow is the time one frame takes. With ``latency_budget`` set, the
+:class:`StepGovernor` trades sampling steps for time, one valid step count at a time, and
+gives them back once the median latency is well under the budget again.
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from radar_diffusion_ros.errors import InputError
+
+__all__ = ["StageTimes", "StepGovernor"]
+
+
+class StageTimes:
+    """The last ``window`` values (seconds) of each named stage; medians and percentiles
+    in milliseconds (NaN for a stage with no value yet)."""
+
+    def __init__(self, window: int = 100) -> None:
+        if window < 1:
+            raise InputError(f"stage window must be >= 1, got {window}")
+        self.window = int(window)
+        self._values: dict[str, collections.deque[float]] = {}
+
+    def add(self, stages: Mapping[str, float]) -> None:
+        for name, seconds in stages.items():
+            q = self._values.setdefault(name, collections.deque(maxlen=self.window))
+            q.append(float(seconds))
+
+    def percentile_ms(self, name: str, q: float) -> float:
+        values = self._values.get(name)
+        return 1e3 * float(np.percentile(values, q)) if values else float("nan")
+
+    def medians_ms(self) -> dict[str, float]:
+        return {name: self.percentile_ms(name, 50) for name in sorted(self._values)}
+
+
+class StepGovernor:
+    """Sampling steps under a latency budget (seconds; 0 = off: always the wanted steps).
+
+    ``update(latency, wanted, valid)`` after each frame returns the steps for the next one:
+    one valid step count lower while the median of the last ``window`` latencies is over
+    the budget, one higher (up to ``wanted``) once it is under ``recover`` x the budget.
+    Each change clears the window, so the next decision sees only frames run at the new
+    step count. ``valid(n)`` says whether the model can sample with ``n`` steps.
+    """
+
+    def __init__(self, budget: float, window: int = 8, recover: float = 0.6) -> None:
+        if not (np.isfinite(budget) and budget >= 0):
+            raise InputError(f"latency budget must be a finite number >= 0 s, got {budget}")
+        if window < 1 or not 0 < recover < 1:
+            raise InputError("governor window must be >= 1 and recover in (0, 1)")
+        self.budget, self.recover = float(budget), float(recover)
+        self._latencies: collections.deque[float] = collections.deque(maxlen=int(window))
+        self.steps: int | None = None  # None: not lowered, the wanted steps
+        self.lowered = 0  # times the steps were lowered
+
+    def steps_for(self, wanted: int) -> int:
+        """The steps to run the next frame with."""
+        return wanted if self.steps is None else min(self.steps, wanted)
+
+    def update(self, latency: float, wanted: int, valid: Callable[[int], bool]) -> int:
+        if self.budget <= 0:
+            return wanted
+        current = self.steps_for(wanted)
+        self._latencies.append(float(latency))
+        if len(self._latencies) < self._latencies.maxlen:
+            return current
+        median = float(np.median(self._latencies))
+        new = current
+        if median > self.budget:
+            new = next((n for n in range(current - 1, 0, -1) if valid(n)), current)
+            self.lowered += new != current
+        elif median < self.recover * self.budget and current < wanted:
+            new = next((n for n in range(current + 1, wanted + 1) if valid(n)), current)
+        if new != current:
+            self._latencies.clear()
+        self.steps = None if new >= wanted else new
+        return new
