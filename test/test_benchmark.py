@@ -116,8 +116,14 @@ def test_tiny_run_writes_json_with_every_stage_and_a_png(tmp_path, capsys):
     assert ref["variant"] == "fp32-eager" and ref["agreement"]["max_abs_diff"] == 0.0
     # the plain TorchScript file computes exactly what its eager rebuild does
     assert result["results"][1]["agreement"]["max_abs_diff"] < 1e-3
-    assert result["model"]["enhancer_default_variant"] == "torchscript-bf16"
+    from radar_diffusion_ros.backends import preferred_backend
+    from radar_diffusion_ros.enhancer import default_model_path
+    from radar_diffusion_ros.export import load_model
+
+    want = preferred_backend(load_model(default_model_path()).config)
+    assert result["model"]["enhancer_default_variant"] == want  # what from_file runs
+    assert [r["backend"] for r in result["results"] if r["enhancer_default"]] == [want]
     (fast,) = result["fastest"]
     assert fast["fastest_correct"] not in fast["incorrect"]
     printed = capsys.readouterr().out
-    assert "| threads | steps | variant |" in printed and "fastest correct" in printed
+    assert "| threads | steps | backend |" in printed and "fastest correct" in printed

@@ -19,7 +19,7 @@ def _fmt(v: float | None, digits: int = 1) -> str:
 def format_table(result: dict[str, Any]) -> str:
     """Markdown table of medians (ms) plus the fastest-correct summary lines."""
     head = (
-        "| threads | steps | variant | e2e median | e2e p90 | aggregate | rasterise | step "
+        "| threads | steps | backend | e2e median | e2e p90 | aggregate | rasterise | step "
         "| forward | decode | PointCloud2 | peak RSS MiB (+frame) | abs diff mean / max | occ. "
         "mismatch | correct | speed-up |"
     )

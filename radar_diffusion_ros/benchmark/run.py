@@ -19,6 +19,7 @@ from radar_diffusion_ros.benchmark.eager import load_with_eager
 from radar_diffusion_ros.benchmark.memory import measure_memory
 from radar_diffusion_ros.benchmark.stats import (
     AGREE_KEYS,
+    BACKEND_VARIANTS,
     DEFAULT_VARIANTS,
     REFERENCE,
     STAGES,
@@ -84,9 +85,28 @@ def _variant_module(
 
 
 def enhancer_default_variant(config: Config) -> str:
-    """The variant ``Enhancer.from_file`` runs today: the loaded TorchScript file, bf16 as
-    the model's ``inference.bf16`` says, no channels_last weights or inputs."""
-    return "torchscript-bf16" if config.inference.bf16 else "torchscript"
+    """The backend ``Enhancer.from_file`` runs (``backend="auto"``): the preferred one
+    installed here, else the loaded TorchScript file (bf16 as ``inference.bf16`` says)."""
+    from radar_diffusion_ros.backends import preferred_backend
+
+    return preferred_backend(config)
+
+
+def _backend_variant(
+    name: str, loaded: LoadedModel, eager: nn.Module, threads: int
+) -> tuple[nn.Module, bool, bool]:
+    """(network, bf16, channels_last) of a backend: it sets its own precision and threads."""
+    from radar_diffusion_ros.backends import ModelSource, make_backend
+
+    source = ModelSource(config=loaded.config, scripted=loaded, eager=eager)
+    return make_backend(name, source, threads), False, False
+
+
+def _installed(names: Sequence[str]) -> list[str]:
+    from radar_diffusion_ros.backends import available_backends
+
+    have = set(available_backends())
+    return [n for n in names if n not in BACKEND_VARIANTS or n in have]
 
 
 def synthetic_windows(
@@ -208,6 +228,11 @@ def run_benchmark(
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise InputError(f"benchmark: unknown variant(s) {unknown}; valid: {', '.join(VARIANTS)}")
+    if tuple(variants) == DEFAULT_VARIANTS:  # a default backend not installed: left out
+        variants = _installed(variants)
+    missing = [v for v in variants if v not in _installed(variants)]
+    if missing:
+        raise InputError(f"benchmark: {missing} not installed here (pip install -e '.[fast]')")
     names = [REFERENCE, *dict.fromkeys(v for v in variants if v != REFERENCE)]
     dev = resolve_device(device)
     path = Path(model) if model is not None else default_model_path()
@@ -217,7 +242,11 @@ def run_benchmark(
     windows = synthetic_windows(frames, cfg.bev.num_frames, seed=sim_seed)
     bev = cfg.bev.in_radar_frame()  # the model's own mount (ground-referenced models)
     mus = [radar_bev(clouds, poses, bev) for clouds, poses in windows]
-    nets = {name: _variant_module(name, loaded, eager, dev) for name in names}
+    nets = {
+        name: _variant_module(name, loaded, eager, dev)
+        for name in names
+        if name not in BACKEND_VARIANTS
+    }
     build_cloud = _cloud_builder()
     threads_before = torch.get_num_threads()
     machine = machine_info(dev)
@@ -228,9 +257,15 @@ def run_benchmark(
     try:
         for n_threads in threads:
             torch.set_num_threads(int(n_threads))
+            made = {
+                n: _backend_variant(n, loaded, eager, int(n_threads))
+                for n in names
+                if n in BACKEND_VARIANTS
+            }
+            nets_here = {n: nets[n] if n in nets else made[n] for n in names}
             for n_steps in steps:
                 key = {"threads": int(n_threads), "steps": int(n_steps)}
-                enhancers = _enhancers(nets, loaded, dev, int(n_steps), seed)
+                enhancers = _enhancers(nets_here, loaded, dev, int(n_steps), seed)
                 for enh, timed in enhancers.values():  # oneDNN primitives, TorchScript profiling
                     for i in range(warmup):
                         _frame(enh, timed, windows[i % len(windows)], build_cloud)
@@ -248,6 +283,7 @@ def run_benchmark(
                     rows[name] = {
                         **key,
                         "variant": name,
+                        "backend": name,
                         "enhancer_default": name == default_variant,
                         "agreement": {**bad, "per_frame": agree[name]},
                         "correct": tol.accepts(bad),
@@ -286,9 +322,9 @@ def run_benchmark(
             "model": dataclasses.asdict(cfg.model),
             "inference": dataclasses.asdict(cfg.inference),
             "enhancer_default_variant": default_variant,
-            "enhancer_default_note": "Enhancer.from_file runs the loaded TorchScript with "
-            "bf16 autocast iff the model's inference.bf16; no channels_last weights/inputs "
-            "(the backbone itself switches activations to NHWC on CPU in eval mode)",
+            "enhancer_default_note": "Enhancer.from_file (backend auto) runs the preferred "
+            "backend installed (backends.preferred_backend: openvino-bf16 where OpenVINO is), "
+            "else the loaded TorchScript with bf16 autocast iff the model's inference.bf16",
         },
         "settings": {
             "steps": [int(s) for s in steps],

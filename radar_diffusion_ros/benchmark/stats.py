@@ -11,6 +11,7 @@ import numpy as np
 
 __all__ = [
     "AGREE_KEYS",
+    "BACKEND_VARIANTS",
     "DEFAULT_VARIANTS",
     "REFERENCE",
     "STAGES",
@@ -32,8 +33,18 @@ VARIANTS: dict[str, str] = {
     "channels_last inputs, fp32",
     "torchscript-bf16-cl": "eager rebuild -> channels_last weights -> script + freeze; "
     "channels_last inputs, bf16 autocast",
+    # radar_diffusion_ros.backends, built per thread count (they own their thread pools)
+    "compile": "torch.compile (inductor, freezing) of the eager network, fp32",
+    "compile-bf16": "torch.compile (inductor, freezing) of the eager network, bf16 autocast",
+    "ort": "onnxruntime CPU, fp32",
+    "ort-int8": "onnxruntime CPU, static int8 QDQ (calibrated on simulated frames)",
+    "openvino": "OpenVINO CPU, f32 inference precision",
+    "openvino-bf16": "OpenVINO CPU, bf16 inference precision hint",
+    "openvino-int8": "OpenVINO CPU, NNCF post-training int8 (calibrated on simulated frames)",
 }
-DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "torchscript-bf16-cl")
+BACKEND_VARIANTS = ("compile", "compile-bf16", "ort", "ort-int8", "openvino", "openvino-bf16",
+                    "openvino-int8")  # fmt: skip
+DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino-bf16")
 # Stages in ms per frame; "step" = sample / steps, "sampler_update" = step - network_forward.
 STAGES = (
     "aggregate",

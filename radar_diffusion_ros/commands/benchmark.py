@@ -12,8 +12,16 @@ VARIANT_NAMES = (
     "torchscript-bf16",
     "torchscript-cl",
     "torchscript-bf16-cl",
+    # the inference backends of radar_diffusion_ros.backends (docs/backends.md)
+    "compile",
+    "compile-bf16",
+    "ort",
+    "ort-int8",
+    "openvino",
+    "openvino-bf16",
+    "openvino-int8",
 )
-DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "torchscript-bf16-cl")
+DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino-bf16")
 DEFAULT_MAX_MISMATCH = 0.02
 DEFAULT_MAX_MEAN_DIFF = 2.0
 
@@ -21,8 +29,9 @@ DEFAULT_MAX_MEAN_DIFF = 2.0
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "benchmark",
-        help="per-stage latency, peak memory and output agreement of fp32/TorchScript/bf16 "
-        "variants at several step and thread counts",
+        help="per-stage latency, peak memory and output agreement of inference backends "
+        "(eager, TorchScript, bf16, OpenVINO, ONNX Runtime, ...) at several step and thread "
+        "counts",
         description="Runs the Enhancer's real path (aggregate, rasterise, sampling, decode) "
         "plus the PointCloud2 message on simulated 5-frame inputs (no dataset needed), for "
         "each thread count, step count and variant; median and p90 over repeats after "
@@ -40,7 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=list(DEFAULT_VARIANTS),
         choices=VARIANT_NAMES,
         metavar="VARIANT",
-        help=f"variants to time (default: {' '.join(DEFAULT_VARIANTS)})",
+        help=f"backends to time (default: {' '.join(DEFAULT_VARIANTS)}; a default one whose "
+        "runtime is not installed is left out)",
     )
     p.add_argument("--frames", type=int, default=4, help="distinct input frames per repeat")
     p.add_argument("--repeats", type=int, default=5, help="timed passes over the frames")
