@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+
 from radar_diffusion_ros.errors import ConfigError
 from radar_diffusion_ros.strict import build_dataclass, to_plain
 
@@ -355,11 +357,32 @@ class InferenceConfig:
     fov_mask: bool = True
     # Models with an occupancy output: pixels with probability >= this become points.
     occupancy_threshold: float = 0.5
+    # The same per radar mount, [[height m, threshold], ...] ascending in height, linear in
+    # between and held beyond the ends; empty: occupancy_threshold at every mount. A
+    # mount-conditioned model is surer of itself on some rigs than on others (a 64-beam LiDAR
+    # taught it at 0.5 m, a 16-beam one at 1.55 m), so the probability that is best for the
+    # Chamfer distance differs by mount; each entry is chosen on validation frames of its rig.
+    occupancy_threshold_by_mount: tuple[tuple[float, float], ...] = ()
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
         _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
+        key = f"{path}.occupancy_threshold_by_mount"
+        pairs = self.occupancy_threshold_by_mount
+        _check(all(len(p) == 2 for p in pairs), f"{key} entries are [height, threshold] pairs")
+        heights = [h for h, _ in pairs]
+        _check(all(math.isfinite(h) and h >= 0 for h in heights), f"{key}: heights >= 0 m")
+        _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
+        _check(all(0 < p < 1 for _, p in pairs), f"{key}: thresholds must be in (0, 1)")
+
+    def occupancy_threshold_at(self, radar_height: float) -> float:
+        """The occupancy threshold for a radar ``radar_height`` m above the ground."""
+        pairs = self.occupancy_threshold_by_mount
+        if not pairs:
+            return self.occupancy_threshold
+        heights, thresholds = zip(*pairs, strict=True)
+        return float(np.interp(radar_height, heights, thresholds))
 
 
 @dataclass(frozen=True)

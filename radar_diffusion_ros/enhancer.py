@@ -70,13 +70,14 @@ def resolve_device(device: str) -> torch.device:
 @dataclass(frozen=True)
 class SamplingSettings:
     """How one call samples: reverse-SDE steps, noise seed, output grey threshold and
-    occupancy probability threshold. Passed per call (``Enhancer.enhance(...,
+    occupancy probability threshold (None: the model's for the frame's radar mount,
+    ``inference.occupancy_threshold_by_mount``). Passed per call (``Enhancer.enhance(...,
     settings=...)``) or swapped whole, never edited in place."""
 
     steps: int
     seed: int = 0
     threshold: float = 20.0
-    occupancy_threshold: float = 0.5
+    occupancy_threshold: float | None = 0.5
 
 
 @dataclass
@@ -156,7 +157,9 @@ class Enhancer:
                 seed=seed,
                 threshold=inf.threshold if threshold is None else threshold,
                 occupancy_threshold=(
-                    inf.occupancy_threshold if occupancy_threshold is None else occupancy_threshold
+                    self._model_occupancy_threshold()
+                    if occupancy_threshold is None
+                    else occupancy_threshold
                 ),
             )
         )
@@ -195,18 +198,33 @@ class Enhancer:
             raise InputError(
                 f"threshold is in grey levels and must be in (0, 255], got {settings.threshold}"
             )
-        if not 0 < float(settings.occupancy_threshold) < 1:
-            raise InputError(
-                "occupancy threshold is a probability in (0, 1), got "
-                f"{settings.occupancy_threshold}"
-            )
+        occ = settings.occupancy_threshold
+        if occ is not None and not 0 < float(occ) < 1:
+            raise InputError(f"occupancy threshold is a probability in (0, 1), got {occ}")
         return dataclasses.replace(
             settings,
             steps=int(steps),
             seed=int(settings.seed),
             threshold=float(settings.threshold),
-            occupancy_threshold=float(settings.occupancy_threshold),
+            occupancy_threshold=None if occ is None else float(occ),
         )
+
+    def _model_occupancy_threshold(self) -> float | None:
+        """The model's default: its one threshold, or None when it has one per mount."""
+        inf = self.config.inference
+        return None if inf.occupancy_threshold_by_mount else inf.occupancy_threshold
+
+    def occupancy_threshold_for(
+        self, radar_height: float | None = None, settings: SamplingSettings | None = None
+    ) -> float:
+        """The occupancy threshold a frame from a radar ``radar_height`` m above the ground
+        is decoded at: the settings' own, else the model's for that mount (None: the model's
+        default mount)."""
+        s = settings or self._settings
+        if s.occupancy_threshold is not None:
+            return s.occupancy_threshold
+        h = self.config.bev.radar_height if radar_height is None else float(radar_height)
+        return self.config.inference.occupancy_threshold_at(h)
 
     @property
     def settings(self) -> SamplingSettings:
@@ -271,7 +289,7 @@ class Enhancer:
         ``occupancy_threshold``); ``height`` itself for models without occupancy."""
         if occupancy is None:
             return height
-        thr = self.occupancy_threshold if threshold is None else threshold
+        thr = self.occupancy_threshold_for() if threshold is None else threshold
         return np.where(occupancy >= thr, np.clip(height, 1 / 255, 1.0), 0.0).astype(np.float32)
 
     def enhance_bev(
@@ -283,7 +301,8 @@ class Enhancer:
         """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1] (``radar_height``:
         the mount, for models with a ``mount`` channel; None: the model's default)."""
         s = settings or self._settings
-        return self.compose(*self._generate(mu, s, radar_height), s.occupancy_threshold)
+        height, occupancy = self._generate(mu, s, radar_height)
+        return self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s))
 
     def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
         """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
@@ -318,7 +337,7 @@ class Enhancer:
         mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
         height, occupancy = self._generate(mu, s, radar_height)
-        out = self.compose(height, occupancy, s.occupancy_threshold)
+        out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s))
         t3 = time.perf_counter()
         points = decode(out, bev_cfg, threshold=s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)

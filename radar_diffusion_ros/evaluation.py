@@ -131,7 +131,11 @@ def model_methods(
                         last[n] = (s.frame_id, res, time.perf_counter() - t0)
                     _, res, seconds = last[n]
                     t0 = time.perf_counter()
-                    out = enh.compose(res.height, res.occupancy, othr) if has_occ else res.bev_float
+                    if has_occ:
+                        p = enh.occupancy_threshold_for(s.radar_height) if othr is None else othr
+                        out = enh.compose(res.height, res.occupancy, p)
+                    else:
+                        out = res.bev_float
                     pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
                     return pts, seconds + time.perf_counter() - t0
 
@@ -139,7 +143,7 @@ def model_methods(
                 if len(thresholds) > 1:
                     label += f" thr {thr:g}"
                 if len(occ_thresholds) > 1:
-                    label += f" p {othr:g}"
+                    label += " p per mount" if othr is None else f" p {othr:g}"
                 methods[label] = model
     return methods
 

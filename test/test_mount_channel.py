@@ -121,3 +121,44 @@ def test_init_from_a_model_without_the_channel_starts_where_it_was(tmp_path):
     back = mount_config(str(tmp_path / "c"), (), init_from=str(base.last_checkpoint))
     with pytest.raises(TrainingError, match="another model section"):
         fit(back, pairs, progress=False)
+
+
+def test_occupancy_threshold_per_mount(tmp_path):
+    """inference.occupancy_threshold_by_mount: interpolated between mounts, held beyond; the
+    Enhancer decodes each frame at its mount's threshold unless a call gives its own."""
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.config import InferenceConfig
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.export import load_model
+
+    inf = InferenceConfig(occupancy_threshold_by_mount=((0.5, 0.1), (1.5, 0.03)))
+    assert inf.occupancy_threshold_at(0.3) == pytest.approx(0.1)
+    assert inf.occupancy_threshold_at(1.0) == pytest.approx(0.065)
+    assert inf.occupancy_threshold_at(2.0) == pytest.approx(0.03)
+    assert InferenceConfig().occupancy_threshold_at(1.0) == 0.5  # no table: the one threshold
+    for bad in ([[1.5, 0.1], [0.5, 0.03]], [[0.5, 1.2]], [[0.5]], [[-1, 0.1]]):
+        with pytest.raises(ConfigError, match="occupancy_threshold_by_mount"):
+            Config.from_dict({"inference": {"occupancy_threshold_by_mount": bad}})
+
+    cfg = mount_config(str(tmp_path / "m"), ("range", "mount"), iterations=2)
+    ckpt = fit(cfg, mounted_pairs(4), progress=False).last_checkpoint
+    out = tmp_path / "m.ts"
+    argv = ["export", str(ckpt), str(out), "--occupancy-threshold-by-mount", "1.55:0.3", "0.47:0.6"]
+    assert main(argv) == 0
+    assert load_model(out).config.inference.occupancy_threshold_by_mount == (
+        (0.47, 0.6),
+        (1.55, 0.3),
+    )
+    assert main([*argv[:4], "0.47-0.6"]) == 2  # one clear error
+    enh = Enhancer.from_file(out)
+    assert enh.occupancy_threshold is None  # the model's, per mount
+    assert enh.occupancy_threshold_for(0.47) == pytest.approx(0.6)
+    assert enh.occupancy_threshold_for(1.55) == pytest.approx(0.3)
+    assert enh.occupancy_threshold_for() == pytest.approx(0.6)  # the model's mount: 0.47
+    fixed = enh.with_settings(occupancy_threshold=0.2)
+    assert enh.occupancy_threshold_for(1.55, fixed) == 0.2
+    mu = mounted_pairs(1).mu[0]
+    height, occ = enh._generate(mu, radar_height=1.55)
+    np.testing.assert_array_equal(
+        enh.enhance_bev(mu, radar_height=1.55), enh.compose(height, occ, 0.3)
+    )

@@ -31,8 +31,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="default occupancy probability that becomes a point (models with an occupancy output)",
     )
+    p.add_argument(
+        "--occupancy-threshold-by-mount",
+        nargs="+",
+        default=None,
+        metavar="HEIGHT:P",
+        help="occupancy threshold per radar mount (m above the ground), interpolated in "
+        "between, e.g. 0.47:0.1 1.55:0.03 (mount-conditioned models; choose on validation)",
+    )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.set_defaults(func=run)
+
+
+def _mount_pairs(values: list[str]) -> list[list[float]]:
+    from radar_diffusion_ros.errors import InputError
+
+    pairs = []
+    for v in values:
+        try:
+            h, p = (float(x) for x in v.split(":"))
+        except ValueError:
+            raise InputError(f"--occupancy-threshold-by-mount: {v!r} is not HEIGHT:P") from None
+        pairs.append([h, p])
+    return sorted(pairs)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
         )
         if v is not None
     }
+    if args.occupancy_threshold_by_mount:
+        by_mount = _mount_pairs(args.occupancy_threshold_by_mount)
+        inference["occupancy_threshold_by_mount"] = by_mount
     path, meta = export_checkpoint(
         args.checkpoint, args.output, ema=not args.raw, inference=inference, format=args.format
     )
