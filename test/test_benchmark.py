@@ -127,3 +127,26 @@ def test_tiny_run_writes_json_with_every_stage_and_a_png(tmp_path, capsys):
     assert fast["fastest_correct"] not in fast["incorrect"]
     printed = capsys.readouterr().out
     assert "| threads | steps | backend |" in printed and "fastest correct" in printed
+
+
+def test_node_benchmark_times_the_node_process_and_its_stages(tmp_path, capsys):
+    """benchmark --node: the node as its own process on this test's DDS domain (loopback);
+    every published frame is accounted for (out + dropped = in) and the node's per-stage
+    medians come back from /diagnostics."""
+    pytest.importorskip("rclpy")
+    from test_node import export_test_model
+
+    model = export_test_model(tmp_path / "tiny.ts")
+    out = tmp_path / "bench"
+    argv = ["benchmark", "--node", "--model", str(model), "--rates", "10", "--duration", "3"]
+    assert main([*argv, "--backend", "torchscript", "--out", str(out), "--no-progress"]) == 0
+    (r,) = json.loads((out / "node.json").read_text())["results"]
+    assert 29 <= r["frames_in"] <= 31 and 0 < r["frames_out"] <= r["frames_in"]
+    assert r["dropped_fraction"] == pytest.approx(1 - r["frames_out"] / r["frames_in"], abs=1e-3)
+    assert r["latency_ms_median"] <= r["latency_ms_p99"] <= r["latency_ms_max"]
+    assert {"receive", "buffer_wait", "sample", "pointcloud2", "publish"} <= set(
+        r["node_stage_ms_median"]
+    )
+    assert r["node_backend"] == "torchscript"  # the test model runs fp32
+    assert "| input Hz |" in capsys.readouterr().out
+    assert main(["benchmark", "--node", "--duration", "0", "--out", str(out)]) == 2

@@ -41,8 +41,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(-cl variants: the network re-scripted with channels_last weights and inputs).",
     )
     p.add_argument("--model", default=None, help="exported .ts or training .pt (default: shipped)")
-    p.add_argument("--steps", type=int, nargs="+", default=[1, 5, 10], help="sampling steps")
-    p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch thread counts")
+    p.add_argument(
+        "--steps", type=int, nargs="+", default=None, help="sampling steps (default 1 5 10)"
+    )
+    p.add_argument(
+        "--threads", type=int, nargs="+", default=None, help="thread counts (default 1 2)"
+    )
+    p.add_argument(
+        "--node",
+        action="store_true",
+        help="time the radar_enhancer node as its own process instead (DDS on loopback): "
+        "latency from radar publish to enhanced cloud, rates, dropped frames and the node's "
+        "per-stage medians from /diagnostics, per --rates; writes OUT/node.json",
+    )
+    p.add_argument("--rates", type=float, nargs="+", default=[13.0], help="--node: input Hz")
+    p.add_argument("--duration", type=float, default=10.0, help="--node: seconds per rate")
+    p.add_argument("--backend", default="auto", help="--node: the node's backend parameter")
     p.add_argument(
         "--variants",
         nargs="+",
@@ -82,16 +96,70 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def run_node(args: argparse.Namespace) -> int:
+    import json
+    import os
+    from pathlib import Path
+
+    from radar_diffusion_ros.errors import InputError
+
+    if args.duration <= 0 or any(r <= 0 for r in args.rates):
+        raise InputError("benchmark --node: rates and duration must be positive")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # before rclpy starts
+    domain = int(os.environ.setdefault("ROS_DOMAIN_ID", str(60 + os.getpid() % 30)))
+
+    from radar_diffusion_ros.io_utils import atomic_write_text
+    from radar_diffusion_ros.machine import machine_info
+    from radar_diffusion_ros.ros.node_bench import run_node_benchmark
+
+    results = run_node_benchmark(
+        domain,
+        model=args.model,
+        rates=args.rates,
+        duration=args.duration,
+        steps=(args.steps or [0])[0],
+        threads=(args.threads or [0])[0],
+        backend=args.backend,
+        progress=print if args.progress else None,
+    )
+    out = Path(args.out) / "node.json"
+    import torch
+
+    doc = {"created": time_now(), "machine": machine_info(torch.device("cpu")), "results": results}
+    atomic_write_text(out, json.dumps(doc, indent=1) + "\n")
+    print("| input Hz | output Hz | dropped | p50 ms | p90 ms | p99 ms | drift ms | backend |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in results:
+        print(
+            f"| {r['input_hz']} | {r['output_hz']} | {100 * r['dropped_fraction']:.1f} % | "
+            f"{r['latency_ms_median']} | {r['latency_ms_p90']} | {r['latency_ms_p99']} | "
+            f"{r['latency_drift_ms']} | {r['node_backend']} |"
+        )
+        stages = ", ".join(f"{k} {v:.1f}" for k, v in r["node_stage_ms_median"].items())
+        print(f"node stage medians (ms): {stages}")
+    print(f"wrote {out}")
+    return 0
+
+
+def time_now() -> str:
+    import time
+
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
+
+    if args.node:
+        return run_node(args)
 
     from radar_diffusion_ros.benchmark import format_table, run_benchmark, write_json, write_plot
     from radar_diffusion_ros.benchmark.stats import Tolerance
 
     result = run_benchmark(
         model=args.model,
-        steps=args.steps,
-        threads=args.threads,
+        steps=args.steps or [1, 5, 10],
+        threads=args.threads or [1, 2],
         variants=args.variants,
         frames=args.frames,
         repeats=args.repeats,

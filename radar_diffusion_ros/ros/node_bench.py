@@ -1,0 +1,199 @@
+"""The node benchmark (``radar-diffusion benchmark --node``): the ``radar_enhancer`` node as
+its own process, fed radar clouds and odometry at fixed rates, every enhanced cloud timed.
+
+A peer publishes radar clouds (~250 points in the FOV, stamped with the wall clock) and
+odometry around each stamp, at each rate, and records when each enhanced cloud arrives.
+Per rate: input and output rates, the fraction of frames dropped (latest frame wins),
+latency percentiles from publish to arrival, ``latency_drift_ms`` (median of the last third
+minus the first: a queue would make it grow) and the node's own per-stage medians from its
+last /diagnostics report. DDS stays on loopback, on the caller's domain.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["run_node_benchmark"]
+
+
+def _cloud(rng: np.random.Generator, n: int = 250) -> np.ndarray:
+    r = rng.uniform(2.0, 28.0, n)
+    a = np.radians(rng.uniform(-55.0, 55.0, n))
+    return np.stack([r * np.cos(a), r * np.sin(a), rng.uniform(-0.5, 1.5, n)], 1).astype(np.float32)
+
+
+def _percentile(values: Sequence[float], q: float) -> float:
+    return round(1e3 * float(np.percentile(values, q)), 1) if len(values) else float("nan")
+
+
+def _untrained_model(path: Path) -> Path:
+    import torch
+
+    from radar_diffusion_ros.config import Config
+    from radar_diffusion_ros.core.networks import build_network
+    from radar_diffusion_ros.export import export_model
+
+    torch.manual_seed(0)
+    cfg = Config()
+    return export_model(build_network(cfg.model), cfg, path)
+
+
+def _time(t: float) -> Any:
+    from builtin_interfaces.msg import Time
+
+    sec = int(t)
+    return Time(sec=sec, nanosec=int((t - sec) * 1e9))
+
+
+def _run_rate(
+    rate: float, duration: float, pubs: tuple[Any, Any], received: dict, diags: dict
+) -> dict[str, Any]:
+    from nav_msgs.msg import Odometry
+
+    from radar_diffusion_ros.ros.pointcloud2 import make_cloud
+
+    radar_pub, odom_pub = pubs
+    rng = np.random.default_rng(int(rate * 1000))
+    received.clear()
+    sent: dict[tuple[int, int], float] = {}
+    period = 1.0 / rate
+    start = time.monotonic()
+    k = 0
+    while time.monotonic() - start < duration:
+        delay = start + k * period - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        stamp = time.time()  # the wall clock: the node's "receive" stage is stamp -> callback
+        for dt in (-0.01, 0.01):
+            odom = Odometry()
+            odom.header.stamp = _time(stamp + dt)
+            odom.pose.pose.position.x = 5.0 * (stamp + dt) % 1000
+            odom.pose.pose.orientation.w = 1.0
+            odom_pub.publish(odom)
+        msg = make_cloud(_cloud(rng), "radar", _time(stamp), ("x", "y", "z"))
+        sent[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.monotonic()
+        radar_pub.publish(msg)
+        k += 1
+    time.sleep(2.0)  # the last inference, and one more /diagnostics report
+    lat = [received[key] - sent[key] for key in sorted(received) if key in sent]
+    third = max(len(lat) // 3, 1)
+    elapsed = k * period
+    values = dict(diags)
+    return {
+        "rate_hz": rate,
+        "duration_s": duration,
+        "input_hz": round(k / elapsed, 2),
+        "output_hz": round(len(lat) / elapsed, 2),
+        "frames_in": k,
+        "frames_out": len(lat),
+        "dropped_fraction": round(1.0 - len(lat) / k, 4) if k else None,
+        "latency_ms_median": _percentile(lat, 50),
+        "latency_ms_p90": _percentile(lat, 90),
+        "latency_ms_p99": _percentile(lat, 99),
+        "latency_ms_max": round(1e3 * max(lat), 1) if lat else None,
+        "latency_drift_ms": round(
+            1e3 * (statistics.median(lat[-third:]) - statistics.median(lat[:third])), 1
+        )
+        if lat
+        else None,
+        "node_stage_ms_median": {
+            k.split(".", 1)[1]: float(v)
+            for k, v in values.items()
+            if k.startswith("stage_ms_median.") and v != "nan"
+        },
+        "node_backend": values.get("backend"),
+    }
+
+
+def run_node_benchmark(
+    domain: int,
+    model: str | Path | None = None,
+    rates: Sequence[float] = (13.0,),
+    duration: float = 10.0,
+    steps: int = 0,
+    threads: int = 0,
+    backend: str = "auto",
+    progress: Callable[[str], None] | None = None,
+) -> list[dict[str, Any]]:
+    """One result per rate (see the module docstring). ``model`` None: the shipped one, or
+    an untrained export of its architecture where no model is installed (the weights do not
+    change the cost). ``steps``/``threads`` 0: the node's defaults."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import PointCloud2
+
+    from radar_diffusion_ros.enhancer import default_model_path
+    from radar_diffusion_ros.ros.live import EnhancerProcess
+    from radar_diffusion_ros.ros.node import NODE_NAME
+    from radar_diffusion_ros.ros.play import ros_node
+    from radar_diffusion_ros.topics import (
+        DIAGNOSTICS_TOPIC,
+        ENHANCED_TOPIC,
+        ODOM_TOPIC,
+        RADAR_TOPIC,
+    )
+
+    results = []
+    with tempfile.TemporaryDirectory(prefix="rd_node_bench_") as tmp:
+        path = Path(model) if model is not None else default_model_path()
+        untrained = not path.is_file()
+        if untrained:
+            path = _untrained_model(Path(tmp) / "untrained_tiny.ts")
+        params = {
+            "model_path": str(path),
+            "sampling_steps": int(steps),
+            "torch_threads": int(threads),
+            "backend": backend,
+        }
+        node_proc = EnhancerProcess(params, domain, Path(tmp) / "node.log")
+        with node_proc, ros_node("bench_peer", domain) as peer:
+            received: dict[tuple[int, int], float] = {}
+            diags: dict[str, str] = {}
+            reliable = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+
+            def on_out(msg: PointCloud2) -> None:
+                received[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.monotonic()
+
+            def on_diag(msg: DiagnosticArray) -> None:
+                for s in msg.status:
+                    if s.name.startswith(NODE_NAME):
+                        diags.clear()
+                        diags.update({kv.key: kv.value for kv in s.values})
+
+            peer.create_subscription(PointCloud2, ENHANCED_TOPIC, on_out, reliable)
+            peer.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diag, 10)
+            pubs = (
+                peer.create_publisher(PointCloud2, RADAR_TOPIC, reliable),
+                peer.create_publisher(Odometry, ODOM_TOPIC, reliable),
+            )
+            executor = SingleThreadedExecutor(context=peer.context)
+            executor.add_node(peer)
+            spin = threading.Thread(target=executor.spin, daemon=True)
+            spin.start()
+            try:
+                while pubs[0].get_subscription_count() == 0:
+                    time.sleep(0.05)
+                ready = next(ln for ln in node_proc.log_text().splitlines() if "ready:" in ln)
+                for rate in rates:
+                    if progress is not None:
+                        progress(f"node at {rate:g} Hz for {duration:g} s")
+                    result = _run_rate(float(rate), float(duration), pubs, received, diags)
+                    result["model"] = str(path) + (
+                        " (untrained, same network)" if untrained else ""
+                    )
+                    result["node"] = ready.split("ready: ", 1)[-1]
+                    results.append(result)
+            finally:
+                executor.shutdown(timeout_sec=2.0)
+                spin.join(timeout=5.0)
+    return results
