@@ -4,7 +4,7 @@
 #   /diagnostics (out).
 /**:
   ros__parameters:
-    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx.ts
+    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_mount.ts
     # (trained on real Astyx HiRes2019 radar: CC BY-NC-SA 4.0, see models/README.md);
     # models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""

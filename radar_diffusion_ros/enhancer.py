@@ -27,6 +27,7 @@ from radar_diffusion_ros.export import LoadedModel, load_model
 from radar_diffusion_ros.pipeline import radar_input_points
 
 __all__ = [
+    "ASTYX_MODEL_NAME",
     "BASELINE_MODEL_NAME",
     "DEFAULT_MODEL_NAME",
     "SIM_MODEL_NAME",
@@ -36,8 +37,10 @@ __all__ = [
     "default_model_path",
 ]
 
-# The default: trained on real radar (Astyx HiRes2019, CC BY-NC-SA 4.0, models/README.md).
-DEFAULT_MODEL_NAME = "radar_diffusion_astyx.ts"
+# The default: trained on real radar (Astyx HiRes2019, CC BY-NC-SA 4.0, models/README.md)
+# beside low-mount simulated clips, with the radar's mount as an input (models/README.md).
+DEFAULT_MODEL_NAME = "radar_diffusion_astyx_mount.ts"
+ASTYX_MODEL_NAME = "radar_diffusion_astyx.ts"  # the previous default: Astyx frames only
 SIM_MODEL_NAME = "radar_diffusion_tiny.ts"  # the simulator-only model
 BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
 
