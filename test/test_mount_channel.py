@@ -162,3 +162,23 @@ def test_occupancy_threshold_per_mount(tmp_path):
     np.testing.assert_array_equal(
         enh.enhance_bev(mu, radar_height=1.55), enh.compose(height, occ, 0.3)
     )
+
+
+def test_init_from_drops_the_attention_of_a_larger_network(tmp_path):
+    """A network without attention starts from one with it: every other weight is kept."""
+    cfg = mount_config(str(tmp_path / "a"), ("range",), iterations=3)
+    cfg = cfg.replace(model=dataclasses.replace(cfg.model, attention=True))
+    base = fit(cfg, mounted_pairs(4), progress=False)
+    small = mount_config(str(tmp_path / "b"), ("range", "mount"), iterations=1)
+    small = small.replace(
+        model=dataclasses.replace(small.model, attention=False),
+        train=dataclasses.replace(small.train, init_from=str(base.last_checkpoint)),
+    )
+    state = fit(small, mounted_pairs(4), progress=False)
+    teacher = torch.load(base.last_checkpoint, weights_only=False)["ema"]
+    student = torch.load(state.last_checkpoint, weights_only=False)["net"]
+    assert any("qkv" in k for k in teacher) and not any("qkv" in k for k in student)
+    for k, v in student.items():  # one Lion step (lr 1e-3) from the teacher's EMA weights
+        old = teacher[f"module.{k}"]
+        if old.shape == v.shape:
+            assert torch.allclose(v, old, atol=1.1e-3), k

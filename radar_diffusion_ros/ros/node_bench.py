@@ -110,6 +110,14 @@ def _run_rate(
             if k.startswith("stage_ms_median.") and v != "nan"
         },
         "node_backend": values.get("backend"),
+        # the node's own counters (cumulative over the run): frames it received, enhanced
+        # and dropped (superseded while it was busy); frames_in - node_frames_in were lost
+        # before the node (DDS)
+        "node_counters": {
+            k: int(values[k])
+            for k in ("frames_in", "frames_out", "frames_dropped", "frames_skipped")
+            if k in values
+        },
     }
 
 

@@ -140,9 +140,9 @@ def _check_resumable(saved: Config, cfg: Config) -> None:
         )
 
 
-def _grown_inputs(saved: dict[str, torch.Tensor], net: torch.nn.Module) -> dict[str, torch.Tensor]:
-    """``saved`` weights for ``net``, whose first layer takes more input channels: the new
-    input columns start at zero, so the network starts out computing what it computed."""
+def _adapted(saved: dict[str, torch.Tensor], net: torch.nn.Module) -> dict[str, torch.Tensor]:
+    """``saved`` weights for ``net``: its first layer may take more input channels (the new
+    input columns start at zero) and it may lack modules ``saved`` has (attention)."""
     out = {}
     for key, new in net.state_dict().items():
         old = saved[key]
@@ -158,7 +158,9 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
     """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``.
 
     The checkpoint's model must be this one, or this one with fewer ``input_channels`` (a
-    prefix of them): the added channels then start with zero weights."""
+    prefix of them: the added channels start with zero weights, so the network starts out
+    computing what it computed), and/or with attention where this one has none (a smaller,
+    faster network that keeps every other weight)."""
     if not path.is_file():
         raise TrainingError(f"train.init_from: no checkpoint at {path}")
     state = torch.load(path, map_location=device, weights_only=False)
@@ -167,18 +169,21 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
     saved = Config.from_dict(state["config"])
     names, old_names = cfg.model.input_channels, saved.model.input_channels
     grows = names[: len(old_names)] == old_names and len(names) > len(old_names)
-    if replace(saved.model, input_channels=names) != cfg.model or not (grows or names == old_names):
+    drops = bool(saved.model.attention) and not cfg.model.attention
+    rest = replace(saved.model, input_channels=names, attention=cfg.model.attention)
+    if rest != cfg.model or not (grows or names == old_names):
         raise TrainingError(
             f"train.init_from: {path} has another model section ({saved.model}); the network "
-            "must be the same (or take extra input channels after its own) to start from it"
+            "must be the same (or take extra input channels after its own, or drop its "
+            "attention) to start from it"
         )
-    if not grows:
+    if not grows and not drops:
         ema.load_state_dict(state["ema"])
         net.load_state_dict(ema.module.state_dict())
         return
     prefix = "module."
     weights = {k[len(prefix) :]: v for k, v in state["ema"].items() if k.startswith(prefix)}
-    net.load_state_dict(_grown_inputs(weights, net))
+    net.load_state_dict(_adapted(weights, net))
     ema.module.load_state_dict(net.state_dict())
 
 

@@ -1,0 +1,54 @@
+# The fast variant of the default model: the network of models/radar_diffusion_astyx_mount.ts
+# without its linear attention (every other weight kept, started from
+# checkpoints/radar_diffusion_astyx_mount_last.pt), fine-tuned 2,000 iterations on the data of
+# config/train_mount_ft.yaml.
+#   radar-diffusion train --config config/train_mount_fast.yaml [--resume]
+bev:
+  num_frames: 5
+  z_reference: ground
+  z_range: [-0.3, 2.2]
+  gamma: -0.3
+  radar_height: 0.47
+model:
+  kind: diffusion
+  preset: tiny
+  prediction: x0
+  occupancy_head: true
+  input_channels: [range, mount]
+  attention: false       # the teacher's linear attention dropped: 2.4x faster than its
+                         # TorchScript bf16 under OpenVINO (docs/benchmark)
+loss:
+  objective: masked
+  space: x0
+  normalize: mask
+  w: 0.1
+  occupancy_weight: 1.0
+  occupancy_dilation: 1
+train:
+  data:
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/sim_vod/train
+    - data/sim_old/train
+  val_data: [data/astyx/dataset_astyx_hires2019#300:400]
+  out_dir: runs/mount_fast
+  init_from: checkpoints/radar_diffusion_astyx_mount_last.pt
+  cache_dir: cache
+  crop: 128
+  batch_size: 8
+  lr: 1.0e-4
+  iterations: 2000
+  ema_decay: 0.998
+  bf16: true
+  seed: 0
+  log_every: 50
+  ckpt_every: 250
+  val_every: 500
+  val_frames: 32
+  val_steps: 1
+inference:
+  steps: 1
+  threshold: 1.0
+  occupancy_threshold: 0.5
