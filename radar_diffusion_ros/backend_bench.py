@@ -39,6 +39,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from radar_diffusion_ros.backend_names import RUNTIME_BACKENDS
 from radar_diffusion_ros.backends import BACKENDS, Backend, ModelSource, make_backend
 from radar_diffusion_ros.benchmark.stats import Tolerance, agreement, summarise
 from radar_diffusion_ros.config import Config
@@ -59,16 +60,12 @@ __all__ = [
 
 REFERENCE = "eager"
 BASELINE = "torchscript-bf16"  # what the Enhancer runs today (inference.bf16 models)
+# every backend but plain torch.compile (minutes of compilation for no gain, docs/backends.md)
 DEFAULT_BACKENDS = (
     "eager",
     "torchscript",
     "torchscript-bf16",
-    "compile-bf16",
-    "ort",
-    "ort-int8",
-    "openvino",
-    "openvino-bf16",
-    "openvino-int8",
+    *(name for name in RUNTIME_BACKENDS if name != "compile"),
 )
 
 

@@ -54,6 +54,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from radar_diffusion_ros.backend_names import BACKENDS
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
@@ -73,20 +74,6 @@ __all__ = [
     "preferred_backend",
     "time_vector",
 ]
-
-BACKENDS: dict[str, str] = {
-    "eager": "eager nn.Module rebuilt from the model, fp32 (reference)",
-    "eager-bf16": "eager nn.Module, bf16 autocast",
-    "torchscript": "TorchScript module as loaded, fp32",
-    "torchscript-bf16": "TorchScript module as loaded, bf16 autocast (Enhancer default)",
-    "compile": "torch.compile (inductor, freezing) of the eager network, fp32",
-    "compile-bf16": "torch.compile (inductor, freezing) of the eager network, bf16 autocast",
-    "ort": "onnxruntime CPU, fp32",
-    "ort-int8": "onnxruntime CPU, static int8 QDQ (calibrated on simulated frames)",
-    "openvino": "OpenVINO CPU, f32 inference precision",
-    "openvino-bf16": "OpenVINO CPU, bf16 inference precision hint",
-    "openvino-int8": "OpenVINO CPU, NNCF post-training int8 (calibrated on simulated frames)",
-}
 
 
 def check_threads(threads: int) -> int:

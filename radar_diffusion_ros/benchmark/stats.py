@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from radar_diffusion_ros.backend_names import BACKENDS, RUNTIME_BACKENDS
+
 __all__ = [
     "AGREE_KEYS",
     "BACKEND_VARIANTS",
@@ -34,16 +36,9 @@ VARIANTS: dict[str, str] = {
     "torchscript-bf16-cl": "eager rebuild -> channels_last weights -> script + freeze; "
     "channels_last inputs, bf16 autocast",
     # radar_diffusion_ros.backends, built per thread count (they own their thread pools)
-    "compile": "torch.compile (inductor, freezing) of the eager network, fp32",
-    "compile-bf16": "torch.compile (inductor, freezing) of the eager network, bf16 autocast",
-    "ort": "onnxruntime CPU, fp32",
-    "ort-int8": "onnxruntime CPU, static int8 QDQ (calibrated on simulated frames)",
-    "openvino": "OpenVINO CPU, f32 inference precision",
-    "openvino-bf16": "OpenVINO CPU, bf16 inference precision hint",
-    "openvino-int8": "OpenVINO CPU, NNCF post-training int8 (calibrated on simulated frames)",
+    **{name: BACKENDS[name] for name in RUNTIME_BACKENDS},
 }
-BACKEND_VARIANTS = ("compile", "compile-bf16", "ort", "ort-int8", "openvino", "openvino-bf16",
-                    "openvino-int8")  # fmt: skip
+BACKEND_VARIANTS = RUNTIME_BACKENDS
 DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino-bf16")
 # Stages in ms per frame; "step" = sample / steps, "sampler_update" = step - network_forward.
 STAGES = (

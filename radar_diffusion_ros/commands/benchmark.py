@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from radar_diffusion_ros.backend_names import RUNTIME_BACKENDS
+
 # Kept here so that --help needs no torch; test_benchmark checks them against the library.
 VARIANT_NAMES = (
     "fp32-eager",
@@ -12,14 +14,7 @@ VARIANT_NAMES = (
     "torchscript-bf16",
     "torchscript-cl",
     "torchscript-bf16-cl",
-    # the inference backends of radar_diffusion_ros.backends (docs/backends.md)
-    "compile",
-    "compile-bf16",
-    "ort",
-    "ort-int8",
-    "openvino",
-    "openvino-bf16",
-    "openvino-int8",
+    *RUNTIME_BACKENDS,  # the inference backends of radar_diffusion_ros.backends
 )
 DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino-bf16")
 DEFAULT_MAX_MISMATCH = 0.02
