@@ -2,7 +2,8 @@ from __future__ import annotations
 
 import pytest
 
-from radar_diffusion_ros.config import Config, load_config
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.config_file import load_config
 from radar_diffusion_ros.errors import ConfigError
 
 
