@@ -5,11 +5,13 @@
 /**:
   ros__parameters:
     # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_mount.ts
-    # (trained on real Astyx HiRes2019 radar: CC BY-NC-SA 4.0, see models/README.md);
-    # models/radar_diffusion_tiny.ts is the simulator-only model.
+    # (trained on real Astyx HiRes2019 radar and simulated clips, with the radar's mount as
+    # an input: CC BY-NC-SA 4.0, see models/README.md); models/radar_diffusion_astyx_mount_fast.ts
+    # is its real-time option (no attention, forward 2.5x faster than TorchScript, a little
+    # less accurate); models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""
     device: auto            # auto | cpu | cuda
-    backend: auto           # auto: openvino-bf16 where OpenVINO is installed (2x faster on
+    backend: auto           # auto: openvino-bf16 where OpenVINO is installed (1.8-1.9x faster on
                             # AVX-512/AMX CPUs), else TorchScript; torchscript; docs/backends.md
     torch_threads: 0        # inference threads (torch and the backend); 0: torch's default
     warmup_runs: 2          # start-up inferences so the first real frame is not slow
