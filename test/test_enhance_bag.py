@@ -139,6 +139,7 @@ def test_bad_inputs_exit_2_and_leave_nothing(bag: Path, tmp_path: Path, capsys) 
     (tmp_path / "text" / "notes.txt").write_text("not a bag")
     assert "not a readable rosbag2" in fails(str(tmp_path / "text"), str(out))
     assert "no such bag" in fails(str(tmp_path / "missing"), str(out))
+    assert "unknown backend 'tensorrt'" in fails(str(bag), str(out), "--backend", "tensorrt")
 
     # a truncated radar message in an otherwise valid bag
     corrupt = tmp_path / "corrupt"

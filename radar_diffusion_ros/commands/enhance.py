@@ -32,6 +32,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="radar height above the ground in m (default: the dataset's calibration or mount)",
     )
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument(
+        "--backend",
+        default="auto",
+        help="network runtime, as the node's backend parameter: auto (the fastest correct "
+        "one installed), torchscript, or a name of docs/backends.md",
+    )
     p.add_argument("--pngs", type=int, default=4, help="number of BEV comparison PNGs")
     p.add_argument("--limit", type=int, default=None, help="only the first N frames")
     p.set_defaults(func=run)
@@ -43,7 +49,12 @@ def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.offline import enhance_dataset
 
     enh = Enhancer.from_file(
-        args.model, device=args.device, steps=args.steps, seed=args.seed, threshold=args.threshold
+        args.model,
+        device=args.device,
+        backend=args.backend,
+        steps=args.steps,
+        seed=args.seed,
+        threshold=args.threshold,
     )
     ds = open_dataset(
         args.dataset,

@@ -29,6 +29,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
     p.add_argument(
+        "--backend",
+        default="auto",
+        help="network runtime, as the node's backend parameter: auto (the fastest correct "
+        "one installed), torchscript, or a name of docs/backends.md",
+    )
+    p.add_argument(
         "--threads",
         type=int,
         default=None,
@@ -60,7 +66,12 @@ def run(args: argparse.Namespace) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     enh = Enhancer.from_file(
-        args.model, device=args.device, steps=args.steps, seed=args.seed, threshold=args.threshold
+        args.model,
+        device=args.device,
+        backend=args.backend,
+        steps=args.steps,
+        seed=args.seed,
+        threshold=args.threshold,
     )
     s = enhance_bag(
         enh,
