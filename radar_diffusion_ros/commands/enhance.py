@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from radar_diffusion_ros.commands._model_args import add_model_arguments, enhancer_from_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -19,10 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(dataset.json, radar_6455/...), detected",
     )
     p.add_argument("out", help="output folder")
-    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
-    p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same output)")
-    p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
+    add_model_arguments(p, seed_help="sampling seed (same seed, same output)")
     p.add_argument("--split", default=None, help="ImageSets split to use (default: all)")
     p.add_argument("--frames", default=None, metavar="A:B", help="frame numbers A..B-1 only")
     p.add_argument(
@@ -31,13 +30,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="radar height above the ground in m (default: the dataset's calibration or mount)",
     )
-    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
-    p.add_argument(
-        "--backend",
-        default="auto",
-        help="network runtime, as the node's backend parameter: auto (the fastest correct "
-        "one installed), torchscript, or a name of docs/backends.md",
-    )
     p.add_argument("--pngs", type=int, default=4, help="number of BEV comparison PNGs")
     p.add_argument("--limit", type=int, default=None, help="only the first N frames")
     p.set_defaults(func=run)
@@ -45,17 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.datasets import open_dataset
-    from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.offline import enhance_dataset
 
-    enh = Enhancer.from_file(
-        args.model,
-        device=args.device,
-        backend=args.backend,
-        steps=args.steps,
-        seed=args.seed,
-        threshold=args.threshold,
-    )
+    enh = enhancer_from_args(args)
     ds = open_dataset(
         args.dataset,
         frames=args.frames,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from radar_diffusion_ros.commands._model_args import add_model_arguments, enhancer_from_args
 from radar_diffusion_ros.topics import ODOM_TOPIC, RADAR_TOPIC
 
 
@@ -23,17 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("bag", metavar="IN", help="input rosbag2 folder")
     p.add_argument("out", metavar="OUT", help="output bag folder (must not exist)")
-    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
-    p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same bag)")
-    p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
-    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
-    p.add_argument(
-        "--backend",
-        default="auto",
-        help="network runtime, as the node's backend parameter: auto (the fastest correct "
-        "one installed), torchscript, or a name of docs/backends.md",
-    )
+    add_model_arguments(p, seed_help="sampling seed (same seed, same bag)")
     p.add_argument(
         "--threads",
         type=int,
@@ -60,19 +51,11 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from radar_diffusion_ros.bags.enhance_bag import enhance_bag
-    from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.ingest import NodeConfig
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    enh = Enhancer.from_file(
-        args.model,
-        device=args.device,
-        backend=args.backend,
-        steps=args.steps,
-        seed=args.seed,
-        threshold=args.threshold,
-    )
+    enh = enhancer_from_args(args)
     s = enhance_bag(
         enh,
         args.bag,

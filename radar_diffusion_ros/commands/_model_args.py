@@ -1,0 +1,37 @@
+"""The model and sampling arguments that commands running the Enhancer share (not a
+command): one definition, so ``enhance`` and ``enhance-bag`` take the same flags as the
+node's parameters and build the Enhancer the same way."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def add_model_arguments(p: argparse.ArgumentParser, seed_help: str) -> None:
+    """--model, --steps, --seed, --threshold, --device and --backend."""
+    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
+    p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
+    p.add_argument("--seed", type=int, default=0, help=seed_help)
+    p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument(
+        "--backend",
+        default="auto",
+        help="network runtime, as the node's backend parameter: auto (the fastest correct "
+        "one installed), torchscript, or a name of docs/backends.md",
+    )
+
+
+def enhancer_from_args(args: argparse.Namespace) -> Any:
+    """The Enhancer of :func:`add_model_arguments`' flags."""
+    from radar_diffusion_ros.enhancer import Enhancer
+
+    return Enhancer.from_file(
+        args.model,
+        device=args.device,
+        backend=args.backend,
+        steps=args.steps,
+        seed=args.seed,
+        threshold=args.threshold,
+    )
