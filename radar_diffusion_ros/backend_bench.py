@@ -44,6 +44,7 @@ from radar_diffusion_ros.backends import BACKENDS, Backend, ModelSource, make_ba
 from radar_diffusion_ros.benchmark.stats import Tolerance, agreement, summarise
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.errors import InputError
+from radar_diffusion_ros.io_utils import atomic_write_text
 
 __all__ = [
     "BASELINE",
@@ -364,9 +365,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     print(table)
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
     if args.markdown:
-        Path(args.markdown).write_text(table + "\n")
+        atomic_write_text(args.markdown, table + "\n")
     return 0
 
 
