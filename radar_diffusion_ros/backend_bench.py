@@ -43,6 +43,7 @@ from radar_diffusion_ros.backend_names import RUNTIME_BACKENDS
 from radar_diffusion_ros.backends import BACKENDS, Backend, ModelSource, make_backend
 from radar_diffusion_ros.benchmark.stats import Tolerance, agreement, summarise
 from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.enhancer import SIM_MODEL_NAME, default_model_path
 from radar_diffusion_ros.errors import InputError
 from radar_diffusion_ros.io_utils import atomic_write_text
 
@@ -73,10 +74,6 @@ DEFAULT_BACKENDS = (
 def _accepts(tol: Tolerance, agree: dict[str, float]) -> bool:
     """The benchmark's tolerance on this module's agreement (mean |diff| over occupied)."""
     return tol.accepts({**agree, "mean_abs_diff": agree["mean_abs_diff_occupied"]})
-
-
-def _default_model() -> Path:
-    return Path(__file__).resolve().parents[1] / "models" / "radar_diffusion_tiny.ts"
 
 
 def simulated_mus(config: Config, frames: int = 4, sim_seed: int = 7) -> list[Tensor]:
@@ -216,7 +213,7 @@ def compare_backends(
     if repeats < 1 or not threads or any(int(n) < 1 for n in threads):
         raise InputError("need repeats >= 1 and positive thread counts")
     names = [REFERENCE, *dict.fromkeys(b for b in backends if b != REFERENCE)]
-    source = ModelSource.open(model_path or _default_model(), checkpoint)
+    source = ModelSource.open(model_path or default_model_path(SIM_MODEL_NAME), checkpoint)
     cfg = source.config
     threads_before = torch.get_num_threads()
     torch.set_num_threads(int(threads[0]))
@@ -284,7 +281,7 @@ def compare_backends(
     finally:
         torch.set_num_threads(threads_before)
     header = {
-        "model": str(model_path or _default_model()),
+        "model": str(model_path or default_model_path(SIM_MODEL_NAME)),
         "steps": cfg.inference.steps,
         "threshold": cfg.inference.threshold,
         "tolerance": asdict(tol),
