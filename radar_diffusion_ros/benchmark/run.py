@@ -92,13 +92,11 @@ def enhancer_default_variant(config: Config) -> str:
     return preferred_backend(config)
 
 
-def _backend_variant(
-    name: str, loaded: LoadedModel, eager: nn.Module, threads: int
-) -> tuple[nn.Module, bool, bool]:
-    """(network, bf16, channels_last) of a backend: it sets its own precision and threads."""
-    from radar_diffusion_ros.backends import ModelSource, make_backend
+def _backend_variant(name: str, source: Any, threads: int) -> tuple[nn.Module, bool, bool]:
+    """(network, bf16, channels_last) of a backend: it sets its own precision and threads.
+    ``source`` (a backends.ModelSource) keeps the ONNX graph, exported once for all."""
+    from radar_diffusion_ros.backends import make_backend
 
-    source = ModelSource(config=loaded.config, scripted=loaded, eager=eager)
     return make_backend(name, source, threads), False, False
 
 
@@ -228,9 +226,10 @@ def run_benchmark(
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise InputError(f"benchmark: unknown variant(s) {unknown}; valid: {', '.join(VARIANTS)}")
+    installed = _installed(variants)
     if tuple(variants) == DEFAULT_VARIANTS:  # a default backend not installed: left out
-        variants = _installed(variants)
-    missing = [v for v in variants if v not in _installed(variants)]
+        variants = installed
+    missing = [v for v in variants if v not in installed]
     if missing:
         raise InputError(f"benchmark: {missing} not installed here (pip install -e '.[fast]')")
     names = [REFERENCE, *dict.fromkeys(v for v in variants if v != REFERENCE)]
@@ -247,6 +246,9 @@ def run_benchmark(
         for name in names
         if name not in BACKEND_VARIANTS
     }
+    from radar_diffusion_ros.backends import ModelSource
+
+    source = ModelSource(config=cfg, scripted=loaded, eager=eager)
     build_cloud = _cloud_builder()
     threads_before = torch.get_num_threads()
     machine = machine_info(dev)
@@ -258,7 +260,7 @@ def run_benchmark(
         for n_threads in threads:
             torch.set_num_threads(int(n_threads))
             made = {
-                n: _backend_variant(n, loaded, eager, int(n_threads))
+                n: _backend_variant(n, source, int(n_threads))
                 for n in names
                 if n in BACKEND_VARIANTS
             }
