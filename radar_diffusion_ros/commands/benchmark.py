@@ -92,7 +92,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_node(args: argparse.Namespace) -> int:
-    import json
     import os
     from pathlib import Path
 
@@ -103,9 +102,11 @@ def run_node(args: argparse.Namespace) -> int:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # before rclpy starts
     domain = int(os.environ.setdefault("ROS_DOMAIN_ID", str(60 + os.getpid() % 30)))
 
-    from radar_diffusion_ros.io_utils import atomic_write_text
-    from radar_diffusion_ros.machine import machine_info
-    from radar_diffusion_ros.ros.node_bench import run_node_benchmark
+    from radar_diffusion_ros.ros.node_bench import (
+        format_node_table,
+        run_node_benchmark,
+        write_node_report,
+    )
 
     results = run_node_benchmark(
         domain,
@@ -117,29 +118,10 @@ def run_node(args: argparse.Namespace) -> int:
         backend=args.backend,
         progress=print if args.progress else None,
     )
-    out = Path(args.out) / "node.json"
-    import torch
-
-    doc = {"created": time_now(), "machine": machine_info(torch.device("cpu")), "results": results}
-    atomic_write_text(out, json.dumps(doc, indent=1) + "\n")
-    print("| input Hz | output Hz | dropped | p50 ms | p90 ms | p99 ms | drift ms | backend |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in results:
-        print(
-            f"| {r['input_hz']} | {r['output_hz']} | {100 * r['dropped_fraction']:.1f} % | "
-            f"{r['latency_ms_median']} | {r['latency_ms_p90']} | {r['latency_ms_p99']} | "
-            f"{r['latency_drift_ms']} | {r['node_backend']} |"
-        )
-        stages = ", ".join(f"{k} {v:.1f}" for k, v in r["node_stage_ms_median"].items())
-        print(f"node stage medians (ms): {stages}")
+    out = write_node_report(results, Path(args.out) / "node.json")
+    print(format_node_table(results))
     print(f"wrote {out}")
     return 0
-
-
-def time_now() -> str:
-    import time
-
-    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["run_node_benchmark"]
+__all__ = ["format_node_table", "run_node_benchmark", "write_node_report"]
 
 
 def _cloud(rng: np.random.Generator, n: int = 250) -> np.ndarray:
@@ -205,3 +205,37 @@ def run_node_benchmark(
                 executor.shutdown(timeout_sec=2.0)
                 spin.join(timeout=5.0)
     return results
+
+
+def write_node_report(results: list[dict[str, Any]], path: str | Path) -> Path:
+    """``{created, machine, results}`` as JSON at ``path``, written atomically."""
+    import json
+
+    import torch
+
+    from radar_diffusion_ros.io_utils import atomic_write_text
+    from radar_diffusion_ros.machine import machine_info
+
+    doc = {
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "machine": machine_info(torch.device("cpu")),
+        "results": results,
+    }
+    return atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+
+
+def format_node_table(results: list[dict[str, Any]]) -> str:
+    """Markdown table of the rates, plus the node's stage medians under each row."""
+    lines = [
+        "| input Hz | output Hz | dropped | p50 ms | p90 ms | p99 ms | drift ms | backend |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r['input_hz']} | {r['output_hz']} | {100 * r['dropped_fraction']:.1f} % | "
+            f"{r['latency_ms_median']} | {r['latency_ms_p90']} | {r['latency_ms_p99']} | "
+            f"{r['latency_drift_ms']} | {r['node_backend']} |"
+        )
+        stages = ", ".join(f"{k} {v:.1f}" for k, v in r["node_stage_ms_median"].items())
+        lines.append(f"node stage medians (ms): {stages}")
+    return "\n".join(lines)
