@@ -8,6 +8,7 @@ BEVs are uint8 grey levels; 0 means blank. Models work on ``bev / 255``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -43,11 +44,21 @@ def fov_mask(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
     return np.abs(yaw) <= cfg.fov_deg
 
 
-def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
-    """(H, W) bool: pixels whose centre lies inside the FOV (outside it nothing is observed)."""
+@lru_cache(maxsize=8)
+def _pixel_centres(cfg: BEVConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y) of every pixel centre, (H, W) each, read-only: computed once per geometry,
+    since inference asks for them (range channel) on every frame."""
     rows, cols = np.mgrid[0 : cfg.height, 0 : cfg.width]
     x = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
     y = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
+    x.setflags(write=False)
+    y.setflags(write=False)
+    return x, y
+
+
+def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
+    """(H, W) bool: pixels whose centre lies inside the FOV (outside it nothing is observed)."""
+    x, y = _pixel_centres(cfg)
     return np.abs(np.degrees(np.arctan2(y, x))) <= cfg.fov_deg
 
 
@@ -63,9 +74,7 @@ def extra_channels(
     ``mount``: the radar's height above the ground (default ``cfg.radar_height``) over
     :data:`MOUNT_SCALE`, the same value everywhere.
     """
-    rows, cols = np.mgrid[0 : cfg.height, 0 : cfg.width]
-    x = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
-    y = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
+    x, y = _pixel_centres(cfg)
     far = np.hypot(max(abs(v) for v in cfg.x_range), max(abs(v) for v in cfg.y_range))
     out = []
     h = cfg.radar_height if radar_height is None else float(radar_height)

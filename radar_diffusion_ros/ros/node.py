@@ -285,19 +285,19 @@ class EnhancerNode(Node):
         # Counted before publishing, so whoever receives the message sees the counters
         # that include it; latency ends when the message is handed to the middleware.
         latency = t_msg - batch.newest.arrival
+        frame_stages = {
+            "buffer_wait": batch.waited,
+            "queue": t_start - batch.newest.arrival - batch.waited,
+            **result.timings,
+            "enhance": t_built - t_start,
+            "pointcloud2": t_msg - t_built,
+        }
         with stats.lock:
             stats.counts["out"] += 1
             stats.latencies.append(latency)
             stats.timings = dict(result.timings)
             stats.last_steps = steps
             stats.last_frames = len(batch.clouds)
-            frame_stages = {
-                "buffer_wait": batch.waited,
-                "queue": t_start - batch.newest.arrival - batch.waited,
-                **result.timings,
-                "enhance": t_built - t_start,
-                "pointcloud2": t_msg - t_built,
-            }
         self._governor.update(latency, wanted, lambda n: self._valid_steps(settings, n))
         if not self.context.ok():  # shutting down: the publishers' context is gone
             return
