@@ -716,6 +716,8 @@ STARTUP_ERRORS = {
     "no CUDA": (["-p", "device:=cuda"], "CUDA is not available"),
     "steps above T": (["-p", "sampling_steps:=50"], "sampling_steps"),
     "unknown QoS": (["-p", "radar_qos:=fastest"], "not one of"),
+    "unknown backend": (["-p", "backend:=tensorrt"], "unknown backend 'tensorrt'"),
+    "negative latency budget": (["-p", "latency_budget:=-0.5"], "parameter latency_budget"),
 }
 
 

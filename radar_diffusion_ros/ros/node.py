@@ -94,7 +94,10 @@ class EnhancerNode(Node):
                 f"num_frames {p['num_frames']} differs from the model's {model_frames}"
             )
 
-        self._governor = StepGovernor(float(p["latency_budget"]))
+        try:
+            self._governor = StepGovernor(float(p["latency_budget"]))
+        except InputError as exc:
+            raise ConfigError(f"parameter latency_budget: {exc}") from None
         self._cond = threading.Condition()
         self._ingest = Ingest(node_cfg, lock=self._cond)
         self._buffer = self._ingest.buffer
