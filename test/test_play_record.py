@@ -119,7 +119,9 @@ def test_played_messages_are_recorded_unchanged(bag: Path, tmp_path: Path, stora
     # A volatile subscription can miss a sample sent while DDS discovery is still settling
     # (seen on this machine now and then, with any domain id, also on the code of the last
     # landing): up to three tries, each a fresh recorder; every try must stop cleanly and
-    # a try keeps every message or the test fails.
+    # a try keeps every message or the test fails. (The player now also waits, at the end,
+    # until reliable subscribers acknowledged every message, so the last ones are no longer
+    # lost when it exits.)
     for attempt in range(3):
         out = tmp_path / f"rec{attempt}"
         rc, log = _play_and_record(bag, out, storage, sig)
@@ -168,7 +170,7 @@ def test_sigint_mid_stream_leaves_a_valid_bag(bag: Path, tmp_path: Path) -> None
 def test_in_process_timing_loop_and_qos(bag: Path) -> None:
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    from radar_diffusion_ros.ros.play import BagPlayer, playback_qos, ros_node
+    from radar_diffusion_ros.ros.play import BagPlayer, message_class, playback_qos, ros_node
     from radar_diffusion_ros.ros.record import subscription_qos
 
     os.environ["ROS_DOMAIN_ID"] = DOMAIN  # read by rclpy.init in ros_node
@@ -176,8 +178,20 @@ def test_in_process_timing_loop_and_qos(bag: Path) -> None:
         player = BagPlayer(node, bag, topics=["/radar/points", "odom"])
         try:
             assert set(player.publishers) == {"/radar/points", "/odom"}
+            got: list[bytes] = []
+            sub = node.create_subscription(
+                message_class("sensor_msgs/msg/PointCloud2"),
+                "/radar/points",
+                got.append,
+                playback_qos("/radar/points", [], 6),
+                raw=True,
+            )
+            player.wait_for_subscribers({"/radar/points": 1})
             s = player.play(rate=2.0)
             assert s.messages == {"/radar/points": 6, "/odom": 6} and s.loops == 1
+            # reliable: acknowledged by the (unspun) subscription's reader; /odom has none
+            assert player.wait_for_acks(timeout=5.0) == []
+            node.destroy_subscription(sub)
             assert 0.24 <= s.seconds < 2.0  # 0.5 s of bag time at twice the speed
             stopper = threading.Event()
             threading.Timer(1.4, stopper.set).start()

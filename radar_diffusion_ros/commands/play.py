@@ -30,6 +30,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="first wait (up to --wait-timeout) until each TOPIC has a subscriber",
     )
     p.add_argument("--wait-timeout", type=float, default=30.0, metavar="S")
+    p.add_argument(
+        "--ack-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="at the end, wait up to S s until reliable subscribers acknowledged everything",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -54,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
                 stop=stop,
                 progress=not args.quiet,
             )
+            if not summary.stopped:
+                for topic in player.wait_for_acks(args.ack_timeout):
+                    print(f"{topic}: not every message acknowledged", file=sys.stderr)
         finally:
             player.close()
     counts = ", ".join(f"{t} {n}" for t, n in summary.messages.items())

@@ -256,6 +256,23 @@ class BagPlayer:
         summary.seconds = time.monotonic() - t_start
         return summary
 
+    def wait_for_acks(self, timeout: float = 5.0) -> list[str]:
+        """Block until every reliable publisher's messages are acknowledged by every matched
+        subscription (at most ``timeout`` s in all), as rosbag2's ``--wait-for-all-acked``:
+        closing a publisher drops what is still in flight. Returns the topics not acked."""
+        from rclpy.duration import Duration
+        from rclpy.qos import ReliabilityPolicy
+
+        end = time.monotonic() + timeout
+        unacked = []
+        for topic, pub in self.publishers.items():
+            if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+                continue  # best effort is never acknowledged
+            left = max(0.0, end - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                unacked.append(topic)
+        return unacked
+
     def close(self) -> None:
         """Destroy the publishers and close the bag."""
         for pub in self.publishers.values():
