@@ -19,6 +19,11 @@ the call and crops the output after it (the same reflect/replicate padding, so r
 the same as the TorchScript module's at any size). ``t`` is a float (B,) vector: the
 backends convert an integer or one-element ``t`` (the network itself only uses ``t.float()``).
 
+GroupNorm is exported as 4-D reductions and broadcasts (:class:`ChannelsLastGroupNorm`, the
+same maths), not as the exporter's reshape to ``(B, groups, -1)`` + InstanceNormalization:
+OpenVINO's CPU plugin runs the convolutions channels-last and had to reorder every
+normalised tensor to planar and back around that reshape (a third of its forward time).
+
 Needs the optional ``onnx`` package (``pip install radar_diffusion_ros[fast]``).
 """
 
@@ -34,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from torch import nn
 
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.errors import ModelError
@@ -42,6 +48,7 @@ from radar_diffusion_ros.io_utils import atomic_path
 
 __all__ = [
     "OPSET",
+    "ChannelsLastGroupNorm",
     "OnnxModel",
     "export_onnx_model",
     "input_names",
@@ -68,6 +75,46 @@ class OnnxModel:
     @property
     def inputs(self) -> list[str]:
         return list(self.meta.get("inputs", input_names(self.config.model.kind)))
+
+
+class ChannelsLastGroupNorm(nn.Module):
+    """``nn.GroupNorm`` as per-channel spatial means, a mean over each group's channels of
+    those (tiny (B, C, 1, 1) tensors) and broadcasts: the big tensor is only ever reduced
+    over H, W or combined element-wise, which a channels-last runtime does in place."""
+
+    def __init__(self, norm: nn.GroupNorm) -> None:
+        super().__init__()
+        self.groups, self.eps = norm.num_groups, norm.eps
+        self.weight = norm.weight  # the module's own parameters (None without affine)
+        self.bias = norm.bias
+
+    def _group_mean(self, t: torch.Tensor) -> torch.Tensor:
+        """(B, C, 1, 1) per-channel values -> each group's mean, broadcast to its channels."""
+        b, c = t.shape[0], t.shape[1]
+        g = t.reshape(b, self.groups, c // self.groups).mean(-1, keepdim=True)
+        return g.expand(b, self.groups, c // self.groups).reshape(b, c, 1, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        mean = self._group_mean(x.mean(dim=(2, 3), keepdim=True))
+        d = x - mean
+        var = self._group_mean((d * d).mean(dim=(2, 3), keepdim=True))
+        y = d * torch.rsqrt(var + self.eps)
+        if self.weight is None:
+            return y
+        # (The runtime fuses these element-wise ops; folding the weight into the (B, C, 1, 1)
+        # scale first makes the legacy exporter drop an initializer it still uses.)
+        shape = (1, -1, 1, 1)
+        return y * self.weight.reshape(shape) + self.bias.reshape(shape)
+
+
+def _export_form(net: nn.Module) -> nn.Module:
+    """A copy of ``net`` with every GroupNorm in its export form (:class:`ChannelsLastGroupNorm`)."""
+    net = copy.deepcopy(net)
+    for parent in list(net.modules()):
+        for name, child in list(parent.named_children()):
+            if isinstance(child, nn.GroupNorm):
+                setattr(parent, name, ChannelsLastGroupNorm(child))
+    return net
 
 
 def input_names(kind: str) -> list[str]:
@@ -183,7 +230,7 @@ def export_onnx_model(
     channels = 1  # the networks' default in_channels; build_network uses it
     extra = len(config.model.input_channels)  # mu carries the model's extra input channels
     net = copy.deepcopy(net).float().eval()
-    data = _onnx_bytes(net, kind, channels, extra)
+    data = _onnx_bytes(_export_form(net), kind, channels, extra)
     _check_against_torch(data, net, kind, channels, extra)
     info = {
         "format_version": FORMAT_VERSION,

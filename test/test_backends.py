@@ -295,3 +295,26 @@ def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch):
     assert net is loaded.module and name == "torchscript-bf16" and "no graph" in note
     with pytest.raises(ModelError, match="cannot run this model"):
         open_network(loaded, "ort")
+
+
+@pytest.mark.parametrize(
+    ("groups", "channels", "affine"), [(1, 8, True), (4, 16, True), (2, 6, False)]
+)
+def test_channels_last_group_norm_is_group_norm(groups, channels, affine):
+    norm = torch.nn.GroupNorm(groups, channels, affine=affine)
+    if affine:
+        with torch.no_grad():
+            norm.weight.uniform_(0.5, 2.0)
+            norm.bias.uniform_(-1.0, 1.0)
+    x = torch.randn(3, channels, 5, 7, generator=torch.Generator().manual_seed(0)) * 3 + 1
+    got = export_onnx.ChannelsLastGroupNorm(norm)(x)
+    torch.testing.assert_close(got, norm(x), atol=1e-5, rtol=0)
+
+
+def test_onnx_graph_has_no_planar_group_norm(exported):
+    import onnx
+
+    _, _, _, onnx_path = exported
+    ops = {n.op_type for n in onnx.load(str(onnx_path)).graph.node}
+    assert "InstanceNormalization" not in ops and "GroupNormalization" not in ops
+    assert "ReduceMean" in ops and "Conv" in ops
