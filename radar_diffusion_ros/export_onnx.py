@@ -108,7 +108,7 @@ class ChannelsLastGroupNorm(nn.Module):
 
 
 def _export_form(net: nn.Module) -> nn.Module:
-    """A copy of ``net`` with every GroupNorm in its export form (:class:`ChannelsLastGroupNorm`)."""
+    """A copy of ``net`` with every GroupNorm as a :class:`ChannelsLastGroupNorm`."""
     net = copy.deepcopy(net)
     for parent in list(net.modules()):
         for name, child in list(parent.named_children()):
