@@ -98,6 +98,26 @@ def test_threshold_sweep_samples_once_and_matches_single_runs(model_and_data):
     assert int(sweep["model 1 steps thr 200"][8]) < int(sweep["model 1 steps thr 1"][8])
 
 
+def test_evaluate_history(model_and_data, capsys):
+    root, model = model_and_data
+
+    def radar_row(out, *extra):
+        assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
+                     "--no-classical", "--steps", "1", "--out", str(out), *extra]) == 0  # fmt: skip
+        text = (out / "summary.md").read_text()
+        row = next(ln for ln in text.splitlines() if ln.startswith("| radar |"))
+        return text, int(row.split("|")[-5])  # mean raw points per frame
+
+    full, n_full = radar_row(root / "h_full")
+    one, n_one = radar_row(root / "h_one", "--history", "1")
+    assert "1-frame radar history" in one and "-frame radar history" in full
+    assert 0 < n_one < n_full  # one snapshot has fewer raw points than the aggregated history
+    capsys.readouterr()
+    assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
+                 "--history", "9", "--out", str(root / "h_bad")]) == 2  # fmt: skip
+    assert "--history must be 1.." in capsys.readouterr().err
+
+
 def test_shipped_baseline_enhances_from_the_cli(model_and_data):
     from radar_diffusion_ros.enhancer import BASELINE_MODEL_NAME, Enhancer, default_model_path
 

@@ -67,6 +67,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-classical", action="store_true", help="leave out the classical rows (dilation...)"
     )
+    p.add_argument(
+        "--history",
+        type=int,
+        default=None,
+        metavar="N",
+        help="radar frames per sample with --dataset, 1 to the model's num_frames (default: "
+        "num_frames): 1 scores single snapshots, as a node sees them at start-up",
+    )
     p.add_argument("--limit", type=int, default=None, help="at most N frames")
     p.add_argument("--every", type=int, default=1, help="use every k-th frame")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
@@ -107,6 +115,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import dataclasses
     import sys
     from pathlib import Path
 
@@ -130,9 +139,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.suite:
         return _run_suite(args)
-    if args.bag and (args.enhanced or args.split or args.frames):
+    if args.bag and (args.enhanced or args.split or args.frames or args.history):
         raise InputError(
-            "--enhanced, --split and --frames are for --dataset; a bag uses --enhanced-topic"
+            "--enhanced, --split, --frames and --history are for --dataset; a bag uses "
+            "--enhanced-topic and the node's frame buffer"
         )
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -142,6 +152,13 @@ def run(args: argparse.Namespace) -> int:
         args.dataset is not None or args.model is not None or args.steps is not None
     )
     cfg = reference_config(paths[0])
+    if args.history is not None:
+        if not 1 <= args.history <= cfg.bev.num_frames:
+            raise InputError(
+                f"--history must be 1..{cfg.bev.num_frames} (the model's num_frames), "
+                f"got {args.history}"
+            )
+        cfg = dataclasses.replace(cfg, bev=dataclasses.replace(cfg.bev, num_frames=args.history))
     if run_model:
         for path in paths:
             enh = Enhancer.from_file(path, seed=args.seed)
@@ -184,6 +201,7 @@ def run(args: argparse.Namespace) -> int:
         )
         rows = evaluate_dataset(ds, cfg, methods, limit=args.limit, every=args.every)
         source = args.dataset + (f" frames {args.frames}" if args.frames else "")
+        source += f", {cfg.bev.num_frames}-frame radar history"
     out = Path(args.out)
     write_csv(rows, out / "per_frame.csv")
     table = summary_table(rows)
