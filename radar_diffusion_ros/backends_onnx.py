@@ -194,7 +194,9 @@ class OpenVINOBackend(_OnnxBackend):
 
     def _run(self, feeds: dict[str, np.ndarray]) -> np.ndarray:
         request = self._request(feeds)
-        request.infer(feeds)
+        # The feeds are this call's own contiguous arrays and infer() is synchronous: no
+        # input copy needed; the output is copied once, out of the request's buffer.
+        request.infer(feeds, share_inputs=True, share_outputs=True)
         return request.get_output_tensor(0).data.copy()
 
 

@@ -19,10 +19,13 @@ the call and crops the output after it (the same reflect/replicate padding, so r
 the same as the TorchScript module's at any size). ``t`` is a float (B,) vector: the
 backends convert an integer or one-element ``t`` (the network itself only uses ``t.float()``).
 
-GroupNorm is exported as 4-D reductions and broadcasts (:class:`ChannelsLastGroupNorm`, the
-same maths), not as the exporter's reshape to ``(B, groups, -1)`` + InstanceNormalization:
-OpenVINO's CPU plugin runs the convolutions channels-last and had to reorder every
-normalised tensor to planar and back around that reshape (a third of its forward time).
+The graph is the network in an export form with the same maths (checked against the network
+at export): OpenVINO's CPU plugin runs the convolutions channels-last (NHWC) and has to
+reorder a tensor to planar and back around every reshape that splits its channels. So
+GroupNorm is exported as 4-D reductions and broadcasts (:class:`ChannelsLastGroupNorm`), not
+as the exporter's reshape to ``(B, groups, -1)`` + InstanceNormalization (those reorders were
+a third of the forward time), and the linear attention works on ``(B, H*W, C)`` tokens, the
+NHWC memory order itself (:class:`TokenLinearAttention`).
 
 Needs the optional ``onnx`` package (``pip install radar_diffusion_ros[fast]``).
 """
@@ -42,6 +45,7 @@ import torch
 from torch import nn
 
 from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.core.networks import LinearAttention
 from radar_diffusion_ros.errors import ModelError
 from radar_diffusion_ros.export import CONFIG_KEY, FORMAT_VERSION, META_KEY, validate_embedded
 from radar_diffusion_ros.io_utils import atomic_path
@@ -50,6 +54,7 @@ __all__ = [
     "OPSET",
     "ChannelsLastGroupNorm",
     "OnnxModel",
+    "TokenLinearAttention",
     "export_onnx_model",
     "input_names",
     "load_onnx_model",
@@ -107,9 +112,56 @@ class ChannelsLastGroupNorm(nn.Module):
         return y * self.weight.reshape(shape) + self.bias.reshape(shape)
 
 
+class TokenLinearAttention(nn.Module):
+    """:class:`~radar_diffusion_ros.core.networks.LinearAttention` on ``(B, H*W, C)`` tokens.
+
+    The per-head contexts ``k_h v_h^T`` are the diagonal blocks of one ``(C, C)`` product
+    (the rest masked to zero), applied to the queries as one matmul; the key softmax over
+    positions is spatial reductions of the 4-D tensor; q, k and v are three 1x1 convs (the
+    rows of the module's qkv weight) instead of one conv and a split.
+    """
+
+    def __init__(self, attn: LinearAttention) -> None:
+        super().__init__()
+        self.heads, self.dim_head, self.scale = attn.heads, attn.dim_head, attn.scale
+        self.norm, self.out = attn.norm, attn.out
+        self.q, self.k, self.v = (_conv1x1(w) for w in attn.qkv.weight.detach().chunk(3, dim=0))
+        block = torch.ones(self.dim_head, self.dim_head)
+        self.register_buffer("heads_mask", torch.block_diag(*[block] * self.heads))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, h, w = x.shape[0], x.shape[2], x.shape[3]
+        hidden = self.heads * self.dim_head
+        n = self.norm(x)
+
+        def tokens(t: torch.Tensor) -> torch.Tensor:
+            return t.permute(0, 2, 3, 1).reshape(b, h * w, hidden)
+
+        k = self.k(n)
+        k = torch.exp(k - k.amax(dim=(2, 3), keepdim=True))
+        k = k / k.sum(dim=(2, 3), keepdim=True)  # softmax over the positions
+        q = tokens(self.q(n)).reshape(b, h * w, self.heads, self.dim_head).softmax(dim=-1)
+        q = q.reshape(b, h * w, hidden) * self.scale
+        context = torch.matmul(tokens(k).transpose(1, 2), tokens(self.v(n))) * self.heads_mask
+        y = torch.matmul(q, context).reshape(b, h, w, hidden).permute(0, 3, 1, 2)
+        return x + self.out(y)
+
+
+def _conv1x1(weight: torch.Tensor) -> nn.Conv2d:
+    conv = nn.Conv2d(weight.shape[1], weight.shape[0], 1, bias=False)
+    with torch.no_grad():
+        conv.weight.copy_(weight)
+    return conv
+
+
 def _export_form(net: nn.Module) -> nn.Module:
-    """A copy of ``net`` with every GroupNorm as a :class:`ChannelsLastGroupNorm`."""
+    """A copy of ``net`` in its export form (the same maths): every GroupNorm a
+    :class:`ChannelsLastGroupNorm`, every LinearAttention a :class:`TokenLinearAttention`."""
     net = copy.deepcopy(net)
+    for parent in list(net.modules()):
+        for name, child in list(parent.named_children()):
+            if isinstance(child, LinearAttention):
+                setattr(parent, name, TokenLinearAttention(child))
     for parent in list(net.modules()):
         for name, child in list(parent.named_children()):
             if isinstance(child, nn.GroupNorm):

@@ -34,8 +34,14 @@ def _config(tmp_path, kind: str) -> Config:
     d = cfg.to_dict()
     if kind == "occupancy":
         d["model"] = {**TINY_NET, "occupancy_head": True}
-    elif kind == "range":  # the default model's shape: occupancy head + a range channel in mu
-        d["model"] = {**TINY_NET, "occupancy_head": True, "input_channels": ["range"]}
+    elif kind == "range":  # the default model's shape: occupancy head, a range channel in mu,
+        # linear attention (exported as TokenLinearAttention)
+        d["model"] = {
+            **TINY_NET,
+            "occupancy_head": True,
+            "input_channels": ["range"],
+            "attention": True,
+        }
     else:
         d["model"] = {**TINY_NET, "kind": "radarhd"}
         d["inference"] = {**d["inference"], "steps": 1}
@@ -314,7 +320,23 @@ def test_channels_last_group_norm_is_group_norm(groups, channels, affine):
 def test_onnx_graph_has_no_planar_group_norm(exported):
     import onnx
 
-    _, _, _, onnx_path = exported
+    cfg, _, _, onnx_path = exported
     ops = {n.op_type for n in onnx.load(str(onnx_path)).graph.node}
     assert "InstanceNormalization" not in ops and "GroupNormalization" not in ops
     assert "ReduceMean" in ops and "Conv" in ops
+    if cfg.model.resolved()["attention"]:  # q, k, v are three convs, not one conv and a split
+        assert "Split" not in ops and "Softmax" in ops
+
+
+def test_token_linear_attention_is_linear_attention():
+    from radar_diffusion_ros.core.networks import LinearAttention
+
+    attn = LinearAttention(24, heads=3, dim_head=8).eval()
+    with torch.no_grad():
+        for p in attn.parameters():
+            p.normal_(0.0, 0.5)
+    x = torch.randn(2, 24, 6, 10, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        torch.testing.assert_close(
+            export_onnx.TokenLinearAttention(attn)(x), attn(x), atol=1e-5, rtol=0
+        )
