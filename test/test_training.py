@@ -143,3 +143,28 @@ def test_radarhd_baseline_trains_exports_and_enhances(tmp_path):
     out = enh.enhance_bev(mu)
     assert out.shape == mu.shape and out.dtype == np.float32
     assert out.min() >= 0 and out.max() <= 1 and (out > 0).any()
+
+
+def test_data_source_history_suffix(tmp_path):
+    """``PATH@1`` builds single-snapshot pairs beside the num_frames ones, cached apart."""
+    from radar_diffusion_ros.config import Config
+    from radar_diffusion_ros.datasets.pairs import load_or_build_pairs
+    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
+    from radar_diffusion_ros.errors import InputError
+
+    simulate(tmp_path / "sim", frames=8, seed=5, clips=1, config=SimConfig(sensors=None))
+    cfg = Config.from_dict({"bev": {"num_frames": 3}, "ground": {"enabled": False}})
+    cache = tmp_path / "cache"
+    full = load_or_build_pairs(str(tmp_path / "sim"), cfg, cache)
+    one = load_or_build_pairs(f"{tmp_path / 'sim'}@1", cfg, cache)
+    assert one.frame_ids == full.frame_ids
+    np.testing.assert_array_equal(one.x0, full.x0)  # the same LiDAR targets
+    # one snapshot of radar occupies fewer pixels than three aggregated ones, frame by frame
+    occ_one, occ_full = (p.mu.reshape(len(p), -1).astype(bool).sum(1) for p in (one, full))
+    assert (occ_one <= occ_full).all() and occ_one.sum() < occ_full.sum()
+    assert len(list(cache.glob("*.npz"))) == 2
+    again = load_or_build_pairs(f"{tmp_path / 'sim'}@1", cfg, cache)  # from its own cache
+    np.testing.assert_array_equal(again.mu, one.mu)
+    for bad in ("@0", "@4", "@x"):
+        with pytest.raises(InputError, match="@N suffix"):
+            load_or_build_pairs(f"{tmp_path / 'sim'}{bad}", cfg, cache)

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.datasets.base import Dataset
-from radar_diffusion_ros.errors import DatasetError
+from radar_diffusion_ros.errors import DatasetError, InputError
 from radar_diffusion_ros.io_utils import atomic_path
 from radar_diffusion_ros.pipeline import lidar_bev, radar_bev
 
@@ -91,14 +91,30 @@ def _cache_key(dataset: Dataset, source: str, cfg: Config) -> str:
     return hashlib.sha1(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
 
 
+def split_history(source: str, num_frames: int) -> tuple[str, int]:
+    """``SOURCE@N`` -> (SOURCE, N) with 1 <= N <= ``num_frames``; no suffix -> ``num_frames``."""
+    spec, sep, n = source.rpartition("@")
+    if not sep or "/" in n:  # no suffix (an '@' inside the path itself is left alone)
+        return source, num_frames
+    if not n.isdigit() or not 1 <= int(n) <= num_frames:
+        raise InputError(
+            f"{source}: the @N suffix takes a frame count 1..{num_frames} (bev.num_frames)"
+        )
+    return spec, int(n)
+
+
 def load_or_build_pairs(
     source: str | Path, cfg: Config, cache_dir: str | Path, split: str | None = None
 ) -> BEVPairs:
-    """Pairs of a dataset folder (``PATH`` or ``PATH#A:B`` for frames A..B-1), from the
-    cache when it matches, else built and cached."""
+    """Pairs of a dataset folder (``PATH`` or ``PATH#A:B`` for frames A..B-1; a ``@N``
+    suffix rasterises N radar frames per pair instead of ``bev.num_frames``, e.g. single
+    snapshots with ``@1``), from the cache when it matches, else built and cached."""
     from radar_diffusion_ros.datasets import open_dataset, split_source
 
-    path, frames = split_source(str(source))
+    spec, history = split_history(str(source), cfg.bev.num_frames)
+    if history != cfg.bev.num_frames:
+        cfg = replace(cfg, bev=replace(cfg.bev, num_frames=history))
+    path, frames = split_source(spec)
     dataset = open_dataset(path, frames=frames, split=split)
     cache_dir = Path(cache_dir)
     key = _cache_key(dataset, str(source), cfg)
