@@ -11,7 +11,7 @@
     # less accurate); models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""
     device: auto            # auto | cpu | cuda
-    backend: auto           # auto: openvino-bf16 where OpenVINO is installed (1.8-1.9x faster on
+    backend: auto           # auto: openvino-bf16 where OpenVINO is installed (2.1-2.4x faster on
                             # AVX-512/AMX CPUs), else TorchScript; torchscript; docs/backends.md
     torch_threads: 0        # inference threads (torch and the backend); 0: torch's default
     warmup_runs: 2          # start-up inferences so the first real frame is not slow

@@ -102,14 +102,15 @@ class ChannelsLastGroupNorm(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         mean = self._group_mean(x.mean(dim=(2, 3), keepdim=True))
         d = x - mean
-        var = self._group_mean((d * d).mean(dim=(2, 3), keepdim=True))
-        y = d * torch.rsqrt(var + self.eps)
-        if self.weight is None:
-            return y
-        # (The runtime fuses these element-wise ops; folding the weight into the (B, C, 1, 1)
-        # scale first makes the legacy exporter drop an initializer it still uses.)
-        shape = (1, -1, 1, 1)
-        return y * self.weight.reshape(shape) + self.bias.reshape(shape)
+        scale = torch.rsqrt(self._group_mean((d * d).mean(dim=(2, 3), keepdim=True)) + self.eps)
+        if self.weight is not None:
+            scale = scale * self.weight[None, :, None, None]
+        # One multiply-add on the big tensor with per-channel (B, C, 1, 1) factors: a single
+        # rounding under bf16 inference, as a fused normalisation kernel would do.
+        shift = -mean * scale
+        if self.bias is not None:
+            shift = shift + self.bias[None, :, None, None]
+        return x * scale + shift
 
 
 class TokenLinearAttention(nn.Module):
@@ -233,7 +234,8 @@ def _onnx_bytes(net: torch.nn.Module, kind: str, channels: int, extra: int = 0) 
                 output_names=["out"],
                 dynamic_axes=axes,
                 opset_version=OPSET,
-                do_constant_folding=True,
+                do_constant_folding=False,  # the runtimes fold; the exporter's folding
+                # dropped an initializer still in use (the per-channel norm factors)
             )
     except Exception as exc:  # the exporter raises many types; all mean the same here
         raise ModelError(f"cannot export {type(net).__name__} to ONNX: {exc}") from exc
