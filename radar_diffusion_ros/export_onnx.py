@@ -156,18 +156,21 @@ def _conv1x1(weight: torch.Tensor) -> nn.Conv2d:
 
 
 def _export_form(net: nn.Module) -> nn.Module:
-    """A copy of ``net`` in its export form (the same maths): every GroupNorm a
-    :class:`ChannelsLastGroupNorm`, every LinearAttention a :class:`TokenLinearAttention`."""
+    """A copy of ``net`` in its export form (the same maths): every LinearAttention a
+    :class:`TokenLinearAttention`, then every GroupNorm (those the new attention modules
+    took over included) a :class:`ChannelsLastGroupNorm`."""
     net = copy.deepcopy(net)
-    for parent in list(net.modules()):
-        for name, child in list(parent.named_children()):
-            if isinstance(child, LinearAttention):
-                setattr(parent, name, TokenLinearAttention(child))
-    for parent in list(net.modules()):
-        for name, child in list(parent.named_children()):
-            if isinstance(child, nn.GroupNorm):
-                setattr(parent, name, ChannelsLastGroupNorm(child))
+    _replace_modules(net, LinearAttention, TokenLinearAttention)
+    _replace_modules(net, nn.GroupNorm, ChannelsLastGroupNorm)
     return net
+
+
+def _replace_modules(net: nn.Module, kind: type, make: Any) -> None:
+    """Replace every ``kind`` submodule of ``net`` by ``make(module)``, in place."""
+    for parent in list(net.modules()):
+        for name, child in list(parent.named_children()):
+            if isinstance(child, kind):
+                setattr(parent, name, make(child))
 
 
 def input_names(kind: str) -> list[str]:

@@ -115,7 +115,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import dataclasses
     import sys
     from pathlib import Path
 
@@ -123,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from radar_diffusion_ros.datasets import open_dataset
+    from radar_diffusion_ros.datasets.pairs import with_history
     from radar_diffusion_ros.datasets.vod import load_lidar_bin
     from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.errors import InputError
@@ -153,12 +153,7 @@ def run(args: argparse.Namespace) -> int:
     )
     cfg = reference_config(paths[0])
     if args.history is not None:
-        if not 1 <= args.history <= cfg.bev.num_frames:
-            raise InputError(
-                f"--history must be 1..{cfg.bev.num_frames} (the model's num_frames), "
-                f"got {args.history}"
-            )
-        cfg = dataclasses.replace(cfg, bev=dataclasses.replace(cfg.bev, num_frames=args.history))
+        cfg = with_history(cfg, args.history, "--history")
     if run_model:
         for path in paths:
             enh = Enhancer.from_file(path, seed=args.seed)

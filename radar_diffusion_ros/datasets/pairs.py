@@ -91,16 +91,24 @@ def _cache_key(dataset: Dataset, source: str, cfg: Config) -> str:
     return hashlib.sha1(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def split_history(source: str, num_frames: int) -> tuple[str, int]:
-    """``SOURCE@N`` -> (SOURCE, N) with 1 <= N <= ``num_frames``; no suffix -> ``num_frames``."""
+def with_history(cfg: Config, frames: int, what: str) -> Config:
+    """``cfg`` rasterising ``frames`` radar frames per sample, 1..``cfg.bev.num_frames``
+    (InputError naming ``what`` otherwise)."""
+    n = cfg.bev.num_frames
+    if not 1 <= frames <= n:
+        raise InputError(f"{what} must be 1..{n} (the model's bev.num_frames), got {frames}")
+    return cfg if frames == n else replace(cfg, bev=replace(cfg.bev, num_frames=frames))
+
+
+def split_history(source: str, cfg: Config) -> tuple[str, Config]:
+    """``SOURCE@N`` -> (SOURCE, ``cfg`` with N radar frames per pair); no suffix -> ``cfg``."""
     spec, sep, n = source.rpartition("@")
     if not sep or "/" in n:  # no suffix (an '@' inside the path itself is left alone)
-        return source, num_frames
-    if not n.isdigit() or not 1 <= int(n) <= num_frames:
-        raise InputError(
-            f"{source}: the @N suffix takes a frame count 1..{num_frames} (bev.num_frames)"
-        )
-    return spec, int(n)
+        return source, cfg
+    what = f"{source}: the @N suffix"
+    if not n.isdigit():
+        raise InputError(f"{what} takes a frame count, got {n!r}")
+    return spec, with_history(cfg, int(n), what)
 
 
 def load_or_build_pairs(
@@ -111,9 +119,7 @@ def load_or_build_pairs(
     snapshots with ``@1``), from the cache when it matches, else built and cached."""
     from radar_diffusion_ros.datasets import open_dataset, split_source
 
-    spec, history = split_history(str(source), cfg.bev.num_frames)
-    if history != cfg.bev.num_frames:
-        cfg = replace(cfg, bev=replace(cfg.bev, num_frames=history))
+    spec, cfg = split_history(str(source), cfg)
     path, frames = split_source(spec)
     dataset = open_dataset(path, frames=frames, split=split)
     cache_dir = Path(cache_dir)
