@@ -23,8 +23,9 @@ The graph is the network in an export form with the same maths (checked against 
 at export): OpenVINO's CPU plugin runs the convolutions channels-last (NHWC) and has to
 reorder a tensor to planar and back around every reshape that splits its channels. So
 GroupNorm is exported as 4-D reductions and broadcasts (:class:`ChannelsLastGroupNorm`), not
-as the exporter's reshape to ``(B, groups, -1)`` + InstanceNormalization (those reorders were
-a third of the forward time), and the linear attention works on ``(B, H*W, C)`` tokens, the
+as the exporter's reshape to ``(B, groups, -1)`` + InstanceNormalization (in OpenVINO's
+profile those reorders cost about as much as the convolutions), and the linear attention
+works on ``(B, H*W, C)`` tokens, the
 NHWC memory order itself (:class:`TokenLinearAttention`).
 
 Needs the optional ``onnx`` package (``pip install radar_diffusion_ros[fast]``).
