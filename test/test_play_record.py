@@ -170,6 +170,7 @@ def test_sigint_mid_stream_leaves_a_valid_bag(bag: Path, tmp_path: Path) -> None
 def test_in_process_timing_loop_and_qos(bag: Path) -> None:
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+    from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.ros.play import BagPlayer, message_class, playback_qos, ros_node
     from radar_diffusion_ros.ros.record import subscription_qos
 
@@ -191,6 +192,8 @@ def test_in_process_timing_loop_and_qos(bag: Path) -> None:
             assert s.messages == {"/radar/points": 6, "/odom": 6} and s.loops == 1
             # reliable: acknowledged by the (unspun) subscription's reader; /odom has none
             assert player.wait_for_acks(timeout=5.0) == []
+            with pytest.raises(InputError, match="ack timeout"):
+                player.wait_for_acks(timeout=-1.0)
             node.destroy_subscription(sub)
             assert 0.24 <= s.seconds < 2.0  # 0.5 s of bag time at twice the speed
             stopper = threading.Event()
@@ -221,5 +224,7 @@ def test_bad_input_is_one_line_exit_2(bag: Path, tmp_path: Path, capsys) -> None
     err = capsys.readouterr().err
     assert "no topic /nope" in err and "/radar/points" in err
     assert main(["play", str(bag), "--rate", "0", "--quiet"]) == 2
+    assert main(["play", str(bag), "--ack-timeout", "-1", "--quiet"]) == 2
+    assert "--ack-timeout must be >= 0" in capsys.readouterr().err
     assert main(["record", str(bag), "--topics", "/radar/points"]) == 2  # OUT exists
     assert "already exists" in capsys.readouterr().err

@@ -44,7 +44,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
+    from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.ros.play import BagPlayer, ros_node, stop_on_signals
+
+    if not args.ack_timeout >= 0:  # checked before playing, not after the whole bag
+        raise InputError(f"--ack-timeout must be >= 0 s, got {args.ack_timeout}")
 
     with stop_on_signals() as stop, ros_node("radar_diffusion_player") as node:
         player = BagPlayer(node, args.bag, topics=args.topics)

@@ -263,6 +263,8 @@ class BagPlayer:
         from rclpy.duration import Duration
         from rclpy.qos import ReliabilityPolicy
 
+        if not timeout >= 0:
+            raise InputError(f"ack timeout must be >= 0 s, got {timeout}")
         end = time.monotonic() + timeout
         unacked = []
         for topic, pub in self.publishers.items():
