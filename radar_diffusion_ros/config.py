@@ -360,27 +360,45 @@ class InferenceConfig:
     # mount-conditioned model is surer of itself on some rigs than on others (a 64-beam LiDAR
     # taught it at 0.5 m, a 16-beam one at 1.55 m), so the probability that is best for the
     # Chamfer distance differs by mount; each entry is chosen on validation frames of its rig.
-    occupancy_threshold_by_mount: tuple[tuple[float, float], ...] = ()
+    # [[height, threshold for one radar frame, threshold for a full bev.num_frames buffer],
+    # ...] (every entry of three) makes it depend on the history too, linear in the number of
+    # frames: five aggregated frames show the network more, so it is surer of itself, and the
+    # single snapshot of a node at start-up (or of a snapshot dataset) needs a lower one.
+    occupancy_threshold_by_mount: tuple[tuple[float, ...], ...] = ()
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
         _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
         key = f"{path}.occupancy_threshold_by_mount"
-        pairs = self.occupancy_threshold_by_mount
-        _check(all(len(p) == 2 for p in pairs), f"{key} entries are [height, threshold] pairs")
-        heights = [h for h, _ in pairs]
+        rows = self.occupancy_threshold_by_mount
+        _check(
+            all(len(r) == 2 for r in rows) or all(len(r) == 3 for r in rows),
+            f"{key} entries are all [height, threshold] or all [height, threshold for one "
+            "frame, threshold for a full buffer]",
+        )
+        heights = [r[0] for r in rows]
         _check(all(math.isfinite(h) and h >= 0 for h in heights), f"{key}: heights >= 0 m")
         _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
-        _check(all(0 < p < 1 for _, p in pairs), f"{key}: thresholds must be in (0, 1)")
+        _check(all(0 < p < 1 for r in rows for p in r[1:]), f"{key}: thresholds must be in (0, 1)")
 
-    def occupancy_threshold_at(self, radar_height: float) -> float:
-        """The occupancy threshold for a radar ``radar_height`` m above the ground."""
-        pairs = self.occupancy_threshold_by_mount
-        if not pairs:
+    def occupancy_threshold_at(
+        self, radar_height: float, frames: int | None = None, num_frames: int = 1
+    ) -> float:
+        """The occupancy threshold for a radar ``radar_height`` m above the ground whose input
+        aggregates ``frames`` of at most ``num_frames`` radar frames (None: a full buffer)."""
+        rows = self.occupancy_threshold_by_mount
+        if not rows:
             return self.occupancy_threshold
-        heights, thresholds = zip(*pairs, strict=True)
-        return float(np.interp(radar_height, heights, thresholds))
+        heights = [r[0] for r in rows]
+        single = float(np.interp(radar_height, heights, [r[1] for r in rows]))
+        if len(rows[0]) == 2:
+            return single
+        full = float(np.interp(radar_height, heights, [r[2] for r in rows]))
+        if frames is None or num_frames <= 1:
+            return full
+        share = (min(max(frames, 1), num_frames) - 1) / (num_frames - 1)
+        return single + share * (full - single)
 
 
 @dataclass(frozen=True)

@@ -73,8 +73,8 @@ def resolve_device(device: str) -> torch.device:
 @dataclass(frozen=True)
 class SamplingSettings:
     """How one call samples: reverse-SDE steps, noise seed, output grey threshold and
-    occupancy probability threshold (None: the model's for the frame's radar mount,
-    ``inference.occupancy_threshold_by_mount``). Passed per call (``Enhancer.enhance(...,
+    occupancy probability threshold (None: the model's for the frame's radar mount and
+    history, ``inference.occupancy_threshold_by_mount``). Passed per call (``Enhancer.enhance(...,
     settings=...)``) or swapped whole, never edited in place."""
 
     steps: int
@@ -218,16 +218,20 @@ class Enhancer:
         return None if inf.occupancy_threshold_by_mount else inf.occupancy_threshold
 
     def occupancy_threshold_for(
-        self, radar_height: float | None = None, settings: SamplingSettings | None = None
+        self,
+        radar_height: float | None = None,
+        settings: SamplingSettings | None = None,
+        frames: int | None = None,
     ) -> float:
-        """The occupancy threshold a frame from a radar ``radar_height`` m above the ground
-        is decoded at: the settings' own, else the model's for that mount (None: the model's
-        default mount)."""
+        """The occupancy threshold a frame from a radar ``radar_height`` m above the ground,
+        aggregating ``frames`` radar frames, is decoded at: the settings' own, else the
+        model's for that mount and history (None: the model's default mount; a full
+        ``num_frames`` buffer)."""
         s = settings or self._settings
         if s.occupancy_threshold is not None:
             return s.occupancy_threshold
         h = self.config.bev.radar_height if radar_height is None else float(radar_height)
-        return self.config.inference.occupancy_threshold_at(h)
+        return self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
 
     @property
     def settings(self) -> SamplingSettings:
@@ -340,7 +344,8 @@ class Enhancer:
         mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
         height, occupancy = self._generate(mu, s, radar_height)
-        out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s))
+        frames = min(len(clouds), self.num_frames)
+        out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s, frames))
         t3 = time.perf_counter()
         points = decode(out, bev_cfg, threshold=s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)

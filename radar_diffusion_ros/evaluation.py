@@ -132,7 +132,11 @@ def model_methods(
                     _, res, seconds = last[n]
                     t0 = time.perf_counter()
                     if has_occ:
-                        p = enh.occupancy_threshold_for(s.radar_height) if othr is None else othr
+                        p = (
+                            enh.occupancy_threshold_for(s.radar_height, frames=len(s.clouds))
+                            if othr is None
+                            else othr
+                        )
                         out = enh.compose(res.height, res.occupancy, p)
                     else:
                         out = res.bev_float

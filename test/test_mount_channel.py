@@ -164,6 +164,57 @@ def test_occupancy_threshold_per_mount(tmp_path):
     )
 
 
+def test_occupancy_threshold_per_mount_and_history(tmp_path):
+    """[height, one frame, full buffer] rows: linear in the frame count between the two, per
+    mount as before; the Enhancer and evaluate decode each frame at its own history."""
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.config import InferenceConfig
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.export import load_model
+
+    inf = InferenceConfig(occupancy_threshold_by_mount=((0.5, 0.1, 0.3), (1.5, 0.03, 0.03)))
+    assert inf.occupancy_threshold_at(0.5, 1, 5) == pytest.approx(0.1)
+    assert inf.occupancy_threshold_at(0.5, 3, 5) == pytest.approx(0.2)
+    assert inf.occupancy_threshold_at(0.5, 5, 5) == pytest.approx(0.3)
+    assert inf.occupancy_threshold_at(0.5, 9, 5) == pytest.approx(0.3)  # held at a full buffer
+    assert inf.occupancy_threshold_at(0.5) == pytest.approx(0.3)  # None: a full buffer
+    assert inf.occupancy_threshold_at(1.0, 1, 5) == pytest.approx(0.065)
+    assert inf.occupancy_threshold_at(1.0, 5, 5) == pytest.approx(0.165)
+    assert inf.occupancy_threshold_at(2.0, 3, 5) == pytest.approx(0.03)
+    for bad in ([[0.5, 0.1, 0.3], [1.5, 0.03]], [[0.5, 0.1, 1.0]], [[0.5, 0.1, 0.2, 0.3]]):
+        with pytest.raises(ConfigError, match="occupancy_threshold_by_mount"):
+            Config.from_dict({"inference": {"occupancy_threshold_by_mount": bad}})
+
+    cfg = mount_config(str(tmp_path / "m"), ("range", "mount"), iterations=2)
+    ckpt = fit(cfg, mounted_pairs(4), progress=False).last_checkpoint
+    out = tmp_path / "m.ts"
+    rows = ["1.55:0.3:0.3", "0.47:0.2:0.6"]
+    assert main(["export", str(ckpt), str(out), "--occupancy-threshold-by-mount", *rows]) == 0
+    assert load_model(out).config.inference.occupancy_threshold_by_mount == (
+        (0.47, 0.2, 0.6),
+        (1.55, 0.3, 0.3),
+    )
+    bad = ["export", str(ckpt), str(tmp_path / "x.ts"), "--occupancy-threshold-by-mount"]
+    assert main([*bad, "0.47:0.2:0.6", "1.55:0.3"]) == 2  # mixed forms: one clear error
+    assert main([*bad, "0.47:0.2:0.6:0.7"]) == 2
+    assert not (tmp_path / "x.ts").exists()
+    enh = Enhancer.from_file(out)
+    n = enh.num_frames
+    assert enh.occupancy_threshold_for(0.47, frames=1) == pytest.approx(0.2)
+    assert enh.occupancy_threshold_for(0.47, frames=n) == pytest.approx(0.6)
+    assert enh.occupancy_threshold_for(0.47) == pytest.approx(0.6)
+    # enhance() decodes at the history it was given (num_frames 5: 1, 3, 5, and 7 -> 5)
+    assert n == 5
+    seen = []
+    compose = enh.compose
+    enh.compose = lambda h, o, thr=None: seen.append(thr) or compose(h, o, thr)
+    rng = np.random.default_rng(0)
+    clouds = [rng.uniform([1, -3, 0], [7, 3, 1], (50, 3)).astype(np.float32) for _ in range(7)]
+    for k in (1, 3, 5, 7):
+        enh.enhance(clouds[:k], [np.eye(4)] * k, radar_height=0.47)
+    assert seen == pytest.approx([0.2, 0.4, 0.6, 0.6])
+
+
 def test_init_from_drops_the_attention_of_a_larger_network(tmp_path):
     """A network without attention starts from one with it: every other weight is kept."""
     cfg = mount_config(str(tmp_path / "a"), ("range",), iterations=3)

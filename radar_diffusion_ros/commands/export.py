@@ -35,25 +35,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--occupancy-threshold-by-mount",
         nargs="+",
         default=None,
-        metavar="HEIGHT:P",
+        metavar="HEIGHT:P[:P_FULL]",
         help="occupancy threshold per radar mount (m above the ground), interpolated in "
-        "between, e.g. 0.47:0.1 1.55:0.03 (mount-conditioned models; choose on validation)",
+        "between, e.g. 0.47:0.1 1.55:0.03 (mount-conditioned models; choose on validation); "
+        "HEIGHT:P:P_FULL gives P for one radar frame and P_FULL for a full num_frames buffer, "
+        "linear in the frame count, e.g. 0.47:0.1:0.2 1.55:0.03:0.03",
     )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.set_defaults(func=run)
 
 
 def _mount_pairs(values: list[str]) -> list[list[float]]:
+    """``HEIGHT:P`` or ``HEIGHT:P:P_FULL`` values as rows sorted by height (the config checks
+    the rest: one form for all, ranges, distinct heights)."""
     from radar_diffusion_ros.errors import InputError
 
-    pairs = []
+    rows = []
     for v in values:
         try:
-            h, p = (float(x) for x in v.split(":"))
+            row = [float(x) for x in v.split(":")]
         except ValueError:
-            raise InputError(f"--occupancy-threshold-by-mount: {v!r} is not HEIGHT:P") from None
-        pairs.append([h, p])
-    return sorted(pairs)
+            row = []
+        if len(row) not in (2, 3):
+            raise InputError(
+                f"--occupancy-threshold-by-mount: {v!r} is not HEIGHT:P or HEIGHT:P:P_FULL"
+            )
+        rows.append(row)
+    return sorted(rows)
 
 
 def run(args: argparse.Namespace) -> int:
