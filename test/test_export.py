@@ -154,3 +154,47 @@ def test_export_embeds_chosen_inference_defaults(tmp_path, trained):
     with pytest.raises(Exception, match=r"exceeds sde\.T"):
         export_checkpoint(ckpt, tmp_path / "bad.ts", inference={"steps": 1000})
     assert not (tmp_path / "bad.ts").exists()
+
+
+def test_export_blend_is_the_weight_space_mix_of_two_checkpoints(tmp_path, trained):
+    """--blend BASE W exports W * checkpoint + (1 - W) * BASE (every float weight), records
+    it in the meta, and refuses another architecture or a weight outside [0, 1]."""
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.training.checkpoint import blend_networks
+
+    cfg, base_ckpt, _, _ = trained
+    tuned_cfg = cfg.replace(
+        train=dataclasses.replace(
+            cfg.train, out_dir=str(tmp_path / "ft"), init_from=str(base_ckpt), lr=1e-2
+        )
+    )
+    tuned_ckpt = fit(tuned_cfg, synthetic_pairs(4, seed=1), progress=False).last_checkpoint
+    tuned, _, _ = load_checkpoint_network(tuned_ckpt)
+    base, _, _ = load_checkpoint_network(base_ckpt)
+    mixed = blend_networks(load_checkpoint_network(tuned_ckpt)[0], base, 0.25)
+    t, b, m = tuned.state_dict(), base.state_dict(), mixed.state_dict()
+    moved = [k for k in t if t[k].is_floating_point() and not torch.equal(t[k], b[k])]
+    assert moved  # fine-tuning changed weights, so the test can tell the mix apart
+    for k in moved:
+        torch.testing.assert_close(m[k], 0.25 * t[k] + 0.75 * b[k])
+
+    out = tmp_path / "blend.ts"
+    assert main(["export", str(tuned_ckpt), str(out), "--blend", str(base_ckpt), "0.25"]) == 0
+    model = load_model(out)
+    assert model.meta["blend"] == {"base": base_ckpt.name, "base_step": 10, "weight": 0.25}
+    x = torch.rand(1, 1, 64, 64)
+    t_ = torch.full((1,), 5.0)
+    with torch.no_grad():
+        torch.testing.assert_close(model.module(x, x, t_), mixed.eval()(x, x, t_))
+    for w in ("1.5", "-0.1", "half"):
+        bad = tmp_path / f"bad{w}.ts"
+        assert main(["export", str(tuned_ckpt), str(bad), "--blend", str(base_ckpt), w]) == 2
+        assert not bad.exists()
+    other_cfg = cfg.replace(
+        model=dataclasses.replace(cfg.model, attention=not cfg.model.attention),
+        train=dataclasses.replace(cfg.train, out_dir=str(tmp_path / "other"), iterations=1),
+    )
+    other = fit(other_cfg, synthetic_pairs(2), progress=False).last_checkpoint
+    with pytest.raises(ModelError, match="another model section"):
+        export_checkpoint(tuned_ckpt, tmp_path / "x.ts", blend=(other, 0.5))
+    assert not (tmp_path / "x.ts").exists()

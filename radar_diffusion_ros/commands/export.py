@@ -42,6 +42,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "linear in the frame count, e.g. 0.47:0.1:0.2 1.55:0.03:0.03",
     )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
+    p.add_argument(
+        "--blend",
+        nargs=2,
+        default=None,
+        metavar=("BASE", "W"),
+        help="export W * checkpoint + (1 - W) * BASE's weights, BASE the checkpoint this one "
+        "was fine-tuned from (a weight-space ensemble: keeps part of what fine-tuning "
+        "traded away; choose W on validation)",
+    )
     p.set_defaults(func=run)
 
 
@@ -65,6 +74,7 @@ def _mount_pairs(values: list[str]) -> list[list[float]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.training.checkpoint import export_checkpoint
 
     inference = {
@@ -80,8 +90,22 @@ def run(args: argparse.Namespace) -> int:
     if args.occupancy_threshold_by_mount:
         by_mount = _mount_pairs(args.occupancy_threshold_by_mount)
         inference["occupancy_threshold_by_mount"] = by_mount
+    blend = None
+    if args.blend:
+        try:
+            blend = (args.blend[0], float(args.blend[1]))
+        except ValueError:
+            raise InputError(f"--blend: weight {args.blend[1]!r} is not a number") from None
     path, meta = export_checkpoint(
-        args.checkpoint, args.output, ema=not args.raw, inference=inference, format=args.format
+        args.checkpoint,
+        args.output,
+        ema=not args.raw,
+        inference=inference,
+        format=args.format,
+        blend=blend,
     )
-    print(f"wrote {path} ({meta['kind']}, step {meta['step']}, {meta['parameters']:,} parameters)")
+    made = f"{meta['kind']}, step {meta['step']}, {meta['parameters']:,} parameters"
+    if blend:
+        made += f", blended {blend[1]:g} : {1 - blend[1]:g} with {meta['blend']['base']}"
+    print(f"wrote {path} ({made})")
     return 0
