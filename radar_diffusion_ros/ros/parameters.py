@@ -76,7 +76,8 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     "occupancy_threshold": (
         0.0,
         "occupancy probability (0..1) at or above which a pixel becomes a point, for models "
-        "with an occupancy output; 0: the model's",
+        "with an occupancy output; 0: the model's own (per radar mount and number of frames "
+        "in the buffer)",
         False,
         {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=1.0)]},
     ),
