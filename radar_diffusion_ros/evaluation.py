@@ -131,14 +131,9 @@ def model_methods(
                         last[n] = (s.frame_id, res, time.perf_counter() - t0)
                     _, res, seconds = last[n]
                     t0 = time.perf_counter()
-                    if has_occ:
-                        p = (
-                            enh.occupancy_threshold_for(s.radar_height, frames=len(s.clouds))
-                            if othr is None
-                            else othr
-                        )
-                        out = enh.compose(res.height, res.occupancy, p)
-                    else:
+                    if has_occ and othr is not None:
+                        out = enh.compose(res.height, res.occupancy, othr)
+                    else:  # enhance() already decoded at the model's own threshold
                         out = res.bev_float
                     pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
                     return pts, seconds + time.perf_counter() - t0

@@ -25,8 +25,7 @@ reorder a tensor to planar and back around every reshape that splits its channel
 GroupNorm is exported as 4-D reductions and broadcasts (:class:`ChannelsLastGroupNorm`), not
 as the exporter's reshape to ``(B, groups, -1)`` + InstanceNormalization (in OpenVINO's
 profile those reorders cost about as much as the convolutions), and the linear attention
-works on ``(B, H*W, C)`` tokens, the
-NHWC memory order itself (:class:`TokenLinearAttention`).
+works on ``(B, H*W, C)`` tokens, the NHWC memory order itself (:class:`TokenLinearAttention`).
 
 Needs the optional ``onnx`` package (``pip install radar_diffusion_ros[fast]``).
 """

@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _mount_pairs(values: list[str]) -> list[list[float]]:
+def _mount_rows(values: list[str]) -> list[list[float]]:
     """``HEIGHT:P`` or ``HEIGHT:P:P_FULL`` values as rows sorted by height (the config checks
     the rest: one form for all, ranges, distinct heights)."""
     from radar_diffusion_ros.errors import InputError
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None
     }
     if args.occupancy_threshold_by_mount:
-        by_mount = _mount_pairs(args.occupancy_threshold_by_mount)
+        by_mount = _mount_rows(args.occupancy_threshold_by_mount)
         inference["occupancy_threshold_by_mount"] = by_mount
     blend = None
     if args.blend:
