@@ -215,7 +215,10 @@ class ModelConfig:
     # bev.z_reference 'ground'): a ground-referenced window shows the same slice of the world
     # on every car, but a 0.5 m and a 1.6 m radar see it differently (multipath, occlusion,
     # ground returns), so the network is told which it is looking through.
-    input_channels: tuple[Literal["range", "mount"], ...] = ()
+    # ``history``: the number of radar frames aggregated into the BEV / bev.num_frames,
+    # constant over the image: a snapshot and a full buffer of the same scene differ in
+    # density and ghost rate, and the node starts every drive (and every pose gap) with one.
+    input_channels: tuple[Literal["range", "mount", "history"], ...] = ()
     # Diffusion models: a second output channel, the logit of "LiDAR occupies this pixel"
     # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches
     # inference.occupancy_threshold and takes their height from the sampled BEV.

@@ -272,6 +272,7 @@ class Enhancer:
         mu: np.ndarray,
         settings: SamplingSettings | None = None,
         radar_height: float | None = None,
+        frames: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         s = settings or self._settings
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
@@ -286,6 +287,7 @@ class Enhancer:
             self.sampler,
             self._fov,
             radar_height=radar_height,
+            frames=frames,
         )
         return height[0, 0].cpu().numpy(), None if occ is None else occ[0, 0].cpu().numpy()
 
@@ -304,12 +306,15 @@ class Enhancer:
         mu: np.ndarray,
         settings: SamplingSettings | None = None,
         radar_height: float | None = None,
+        frames: int | None = None,
     ) -> np.ndarray:
         """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1] (``radar_height``:
-        the mount, for models with a ``mount`` channel; None: the model's default)."""
+        the mount, for models with a ``mount`` channel; None: the model's default;
+        ``frames``: the radar frames the BEV aggregates; None: a full buffer)."""
         s = settings or self._settings
-        height, occupancy = self._generate(mu, s, radar_height)
-        return self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s))
+        height, occupancy = self._generate(mu, s, radar_height, frames)
+        thr = self.occupancy_threshold_for(radar_height, s, frames)
+        return self.compose(height, occupancy, thr)
 
     def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
         """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
@@ -343,8 +348,8 @@ class Enhancer:
         t1 = time.perf_counter()
         mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
-        height, occupancy = self._generate(mu, s, radar_height)
         frames = min(len(clouds), self.num_frames)
+        height, occupancy = self._generate(mu, s, radar_height, frames)
         out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s, frames))
         t3 = time.perf_counter()
         points = decode(out, bev_cfg, threshold=s.threshold)

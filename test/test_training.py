@@ -162,9 +162,13 @@ def test_data_source_history_suffix(tmp_path):
     # one snapshot of radar occupies fewer pixels than three aggregated ones, frame by frame
     occ_one, occ_full = (p.mu.reshape(len(p), -1).astype(bool).sum(1) for p in (one, full))
     assert (occ_one <= occ_full).all() and occ_one.sum() < occ_full.sum()
+    # each pair knows how many frames it holds: fewer at the clip's start
+    assert one.frames.tolist() == [1] * len(one)
+    assert full.frames.tolist() == [1, 2] + [3] * (len(full) - 2)
     assert len(list(cache.glob("*.npz"))) == 2
     again = load_or_build_pairs(f"{tmp_path / 'sim'}@1", cfg, cache)  # from its own cache
     np.testing.assert_array_equal(again.mu, one.mu)
+    np.testing.assert_array_equal(again.frames, one.frames)
     for bad in ("@0", "@4", "@x"):
         with pytest.raises(InputError, match="@N suffix"):
             load_or_build_pairs(f"{tmp_path / 'sim'}{bad}", cfg, cache)

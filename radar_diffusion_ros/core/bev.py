@@ -65,19 +65,30 @@ def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
 MOUNT_SCALE = 2.0  # m: the ``mount`` channel is the radar height over this
 
 
+def history_value(frames: int | np.ndarray, num_frames: int) -> np.ndarray:
+    """The ``history`` channel's value for ``frames`` aggregated radar frames."""
+    return np.asarray(frames, np.float32) / np.float32(num_frames)
+
+
 def extra_channels(
-    names: Sequence[str], cfg: BEVConfig, radar_height: float | None = None
+    names: Sequence[str],
+    cfg: BEVConfig,
+    radar_height: float | None = None,
+    frames: int | None = None,
 ) -> np.ndarray:
     """(C, H, W) float32 images, the model's extra inputs (``model.input_channels``).
 
     ``range``: distance of each pixel centre from the radar over the farthest corner's.
     ``mount``: the radar's height above the ground (default ``cfg.radar_height``) over
     :data:`MOUNT_SCALE`, the same value everywhere.
+    ``history``: ``frames`` radar frames in the BEV (default: a full buffer) over
+    ``cfg.num_frames``, the same value everywhere.
     """
     x, y = _pixel_centres(cfg)
     far = np.hypot(max(abs(v) for v in cfg.x_range), max(abs(v) for v in cfg.y_range))
     out = []
     h = cfg.radar_height if radar_height is None else float(radar_height)
+    n = cfg.num_frames if frames is None else frames
     for name in names:
         if name == "range":
             out.append(np.hypot(x, y) / far)
@@ -85,6 +96,10 @@ def extra_channels(
             if not (np.isfinite(h) and h >= 0):
                 raise InputError(f"radar height must be a finite number >= 0, got {h}")
             out.append(np.full(x.shape, h / MOUNT_SCALE))
+        elif name == "history":
+            if not 1 <= n <= cfg.num_frames:
+                raise InputError(f"radar frame count must be 1..{cfg.num_frames}, got {n}")
+            out.append(np.full(x.shape, history_value(n, cfg.num_frames)))
         else:
             raise InputError(f"unknown input channel {name!r}")
     return np.stack(out).astype(np.float32) if out else np.zeros((0, *x.shape), np.float32)

@@ -20,13 +20,16 @@ from radar_diffusion_ros.core.sde import MeanRevertingSDE
 __all__ = ["compose_bev", "generate", "generate_bev", "with_extra_channels"]
 
 
-def with_extra_channels(mu: Tensor, cfg: Config, radar_height: float | None = None) -> Tensor:
+def with_extra_channels(
+    mu: Tensor, cfg: Config, radar_height: float | None = None, frames: int | None = None
+) -> Tensor:
     """``mu`` (B, 1, H, W) of the whole BEV with the model's extra input channels appended
-    (``radar_height``: the mount of every BEV in the batch; None: the model's default)."""
+    (``radar_height``: the mount of every BEV in the batch; None: the model's default;
+    ``frames``: the radar frames each aggregates; None: a full ``bev.num_frames`` buffer)."""
     names = cfg.model.input_channels
     if not names:
         return mu
-    extra = extra_channels(names, cfg.bev, radar_height)
+    extra = extra_channels(names, cfg.bev, radar_height, frames)
     extra = torch.from_numpy(extra).to(mu.device, mu.dtype)
     return torch.cat([mu, extra[None].expand(mu.shape[0], -1, -1, -1)], dim=1)
 
@@ -42,16 +45,18 @@ def generate(
     fov: Tensor | None = None,
     bf16: bool | None = None,
     radar_height: float | None = None,
+    frames: int | None = None,
 ) -> tuple[Tensor, Tensor | None]:
     """``(height, occupancy)``: the generated BEV in [0, 1] (B, 1, H, W), and for models with
     an occupancy output its probability (same shape), else None; both blank outside ``fov``.
 
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
     evaluations (the occupancy is the last evaluation's); the RadarHD baseline is one pass.
-    ``radar_height``: the radar's mount, for models with a ``mount`` input channel.
+    ``radar_height``: the radar's mount, for models with a ``mount`` input channel;
+    ``frames``: the radar frames in ``mu``, for models with a ``history`` channel.
     """
     use_bf16 = cfg.inference.bf16 if bf16 is None else bf16
-    cond = with_extra_channels(mu, cfg, radar_height)
+    cond = with_extra_channels(mu, cfg, radar_height, frames)
     amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=use_bf16)
     occupancy: Tensor | None = None
     with torch.inference_mode(), amp:

@@ -24,8 +24,10 @@ __all__ = ["BEVPairs", "build_pairs", "load_or_build_pairs"]
 
 
 class BEVPairs:
-    """Stacked uint8 pairs: ``mu`` (N, H, W) radar BEVs and ``x0`` (N, H, W) LiDAR BEVs, and
-    ``radar_height`` (N,) the mount (m above the ground) each pair was rasterised for."""
+    """Stacked uint8 pairs: ``mu`` (N, H, W) radar BEVs and ``x0`` (N, H, W) LiDAR BEVs,
+    ``radar_height`` (N,) the mount (m above the ground) each pair was rasterised for, and
+    ``frames`` (N,) how many radar frames each ``mu`` aggregates (fewer than the buffer at the
+    start of a clip, 1 for single-frame datasets; default 1)."""
 
     def __init__(
         self,
@@ -33,14 +35,19 @@ class BEVPairs:
         x0: np.ndarray,
         frame_ids: list[str],
         radar_height: np.ndarray | None = None,
+        frames: np.ndarray | None = None,
     ) -> None:
         if mu.shape != x0.shape or mu.ndim != 3 or len(frame_ids) != len(mu):
             raise DatasetError(f"inconsistent BEV pairs: mu {mu.shape}, x0 {x0.shape}")
         heights = np.zeros(len(mu)) if radar_height is None else np.asarray(radar_height)
         if heights.shape != (len(mu),):
             raise DatasetError(f"inconsistent BEV pairs: {heights.shape} mounts for {len(mu)}")
+        counts = np.ones(len(mu)) if frames is None else np.asarray(frames)
+        if counts.shape != (len(mu),) or (counts < 1).any():
+            raise DatasetError(f"inconsistent BEV pairs: frame counts {counts} for {len(mu)}")
         self.mu, self.x0, self.frame_ids = mu, x0, frame_ids
         self.radar_height = heights.astype(np.float32)
+        self.frames = counts.astype(np.int16)
 
     def __len__(self) -> int:
         return len(self.mu)
@@ -52,6 +59,7 @@ class BEVPairs:
             np.concatenate([p.x0 for p in parts]),
             [f for p in parts for f in p.frame_ids],
             np.concatenate([p.radar_height for p in parts]),
+            np.concatenate([p.frames for p in parts]),
         )
 
 
@@ -59,7 +67,7 @@ def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPair
     """Rasterise every frame that has a LiDAR scan and a pose into a (mu, x0) pair."""
     from tqdm import tqdm
 
-    mus, x0s, ids, mounts = [], [], [], []
+    mus, x0s, ids, mounts, counts = [], [], [], [], []
     for i in tqdm(range(len(dataset)), desc="BEV pairs", unit="frame", disable=not progress):
         hist = dataset.history(i, cfg.bev.num_frames)
         frame = dataset[i]
@@ -72,9 +80,10 @@ def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPair
         x0s.append(lidar_bev(frame.lidar, frame.T_radar_lidar, bev, cfg.ground))
         ids.append(frame.frame_id)
         mounts.append(cfg.bev.radar_height if frame.radar_height is None else frame.radar_height)
+        counts.append(len(clouds))
     if not mus:
         raise DatasetError("no frame with both a LiDAR scan and a valid pose")
-    return BEVPairs(np.stack(mus), np.stack(x0s), ids, np.array(mounts))
+    return BEVPairs(np.stack(mus), np.stack(x0s), ids, np.array(mounts), np.array(counts))
 
 
 def _cache_key(dataset: Dataset, source: str, cfg: Config) -> str:
@@ -128,9 +137,9 @@ def load_or_build_pairs(
     path_npz = cache_dir / f"{Path(path).resolve().name}-{tag}-{key}.npz"
     if path_npz.is_file():
         with np.load(path_npz) as z:
-            if "radar_height" in z:  # caches of earlier versions lack it: built again
+            if "frames" in z:  # caches of earlier versions lack it: built again
                 ids = [str(s) for s in z["frame_ids"]]
-                return BEVPairs(z["mu"], z["x0"], ids, z["radar_height"])
+                return BEVPairs(z["mu"], z["x0"], ids, z["radar_height"], z["frames"])
     pairs = build_pairs(dataset, cfg)
     with atomic_path(path_npz) as tmp:
         np.savez_compressed(
@@ -139,5 +148,6 @@ def load_or_build_pairs(
             x0=pairs.x0,
             frame_ids=np.array(pairs.frame_ids),
             radar_height=pairs.radar_height,
+            frames=pairs.frames,
         )
     return pairs

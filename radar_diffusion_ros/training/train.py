@@ -21,7 +21,7 @@ import torch
 import torch.distributed as dist
 
 from radar_diffusion_ros.config import Config
-from radar_diffusion_ros.core.bev import MOUNT_SCALE
+from radar_diffusion_ros.core.bev import MOUNT_SCALE, history_value
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
@@ -51,7 +51,7 @@ class PairBatcher:
     images in [0, 1] (a soft occupancy target made from the full BEVs) are cropped and flipped
     with the pairs and returned as a third tensor. ``extra`` (C, H, W): the model's extra input
     channels, appended to mu; channel ``mount_channel`` (if given) takes each pair's own mount
-    (``pairs.radar_height / MOUNT_SCALE``).
+    (``pairs.radar_height / MOUNT_SCALE``), and ``history_channel`` its own frame count.
     """
 
     def __init__(
@@ -64,9 +64,12 @@ class PairBatcher:
         target: np.ndarray | None = None,
         extra: np.ndarray | None = None,
         mount_channel: int | None = None,
+        history_channel: int | None = None,
+        num_frames: int = 1,
     ):
         self.pairs, self.batch_size, self.crop, self.flip = pairs, batch_size, crop, flip
         self.target, self.extra, self.mount_channel = target, extra, mount_channel
+        self.history_channel, self.num_frames = history_channel, num_frames
         self.rng = np.random.default_rng(seed)
 
     def __call__(self) -> tuple[torch.Tensor, ...]:
@@ -102,6 +105,9 @@ class PairBatcher:
                 ex[:, self.mount_channel] = (self.pairs.radar_height[idx] / MOUNT_SCALE)[
                     :, None, None
                 ]
+            if self.history_channel is not None:
+                value = history_value(self.pairs.frames[idx], self.num_frames)
+                ex[:, self.history_channel] = value[:, None, None]
             mu_t = torch.cat([mu_t, torch.from_numpy(np.ascontiguousarray(ex))], dim=1)
         if soft is None:
             return mu_t, to(x0)
@@ -284,6 +290,8 @@ def fit(
         target=soft,
         extra=extra,
         mount_channel=names.index("mount") if "mount" in names else None,
+        history_channel=names.index("history") if "history" in names else None,
+        num_frames=cfg.bev.num_frames,
     )
 
     net = build_network(cfg.model).to(device)
