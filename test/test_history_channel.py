@@ -85,3 +85,40 @@ def test_a_history_model_trains_exports_and_follows_the_frame_count(tmp_path):
         np.testing.assert_array_equal(res.bev_float, want)
     with pytest.raises(InputError, match="frame count"):
         enh.enhance_bev(mu, frames=6)
+
+
+def test_blend_with_the_run_it_grew_from(tmp_path):
+    """--blend BASE W with BASE the model a channel was added to: BASE counts with zero
+    weights on the new channel (where the fine-tune started), so W = 0 computes BASE."""
+
+    from radar_diffusion_ros.errors import ModelError
+    from radar_diffusion_ros.export import load_model
+    from radar_diffusion_ros.training.checkpoint import export_checkpoint, load_checkpoint_network
+
+    pairs = history_pairs(4)
+    base_cfg = mount_config(str(tmp_path / "a"), ("range", "mount"), iterations=5)
+    base = fit(base_cfg, pairs, progress=False).last_checkpoint
+    cfg = mount_config(
+        str(tmp_path / "b"), CHANNELS, iterations=5, init_from=str(base), lr=1e-2
+    )  # fmt: skip
+    tuned = fit(cfg, pairs, progress=False).last_checkpoint
+    base_net = load_checkpoint_network(base)[0].eval()
+    tuned_net = load_checkpoint_network(tuned)[0].eval()
+    g = torch.Generator().manual_seed(0)
+    x, cond = torch.rand(1, 1, 32, 32, generator=g), torch.rand(1, 4, 32, 32, generator=g)
+    t = torch.tensor([7])
+    outs = {}
+    for w in (0.0, 0.5):
+        path, _ = export_checkpoint(tuned, tmp_path / f"w{w}.ts", blend=(base, w))
+        with torch.no_grad():
+            outs[w] = load_model(path).module(x, cond, t)
+    with torch.no_grad():
+        torch.testing.assert_close(outs[0.0], base_net(x, cond[:, :3], t))
+        assert not torch.allclose(outs[0.5], outs[0.0])
+        assert not torch.allclose(outs[0.5], tuned_net(x, cond, t))
+    # a base with other channels than a prefix is another network
+    other = mount_config(str(tmp_path / "c"), ("mount",), iterations=1)
+    other_ckpt = fit(other, pairs, progress=False).last_checkpoint
+    with pytest.raises(ModelError, match="another model section"):
+        export_checkpoint(tuned, tmp_path / "x.ts", blend=(other_ckpt, 0.5))
+    assert not (tmp_path / "x.ts").exists()

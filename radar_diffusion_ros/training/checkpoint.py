@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,21 @@ def load_checkpoint_network(
     return net.eval(), cfg, state
 
 
+def adapted_state(saved: dict[str, torch.Tensor], net: torch.nn.Module) -> dict[str, torch.Tensor]:
+    """``saved`` weights for ``net``: its first layer may take more input channels (the new
+    input columns start at zero, so it computes what the saved network computed) and it may
+    lack modules ``saved`` has (attention)."""
+    out = {}
+    for key, new in net.state_dict().items():
+        old = saved[key]
+        if old.shape != new.shape:
+            grown = torch.zeros_like(new)
+            grown[:, : old.shape[1]] = old
+            old = grown
+        out[key] = old
+    return out
+
+
 def blend_networks(tuned: torch.nn.Module, base: torch.nn.Module, weight: float) -> torch.nn.Module:
     """``tuned`` with every floating-point weight set to ``weight * tuned + (1 - weight) *
     base``: a weight-space ensemble of a fine-tuned network and the one it started from
@@ -74,8 +89,9 @@ def export_checkpoint(
     ``torchscript`` (frozen, :func:`~radar_diffusion_ros.export.export_model`) or ``onnx``
     (:func:`~radar_diffusion_ros.export_onnx.export_onnx_model`, needs the ``onnx`` extra).
     ``blend = (BASE, w)`` exports ``w * checkpoint + (1 - w) * BASE`` (:func:`blend_networks`;
-    BASE's model section must be the checkpoint's), recorded in the model's meta."""
-    from radar_diffusion_ros.core.networks import count_parameters
+    BASE's model section must be the checkpoint's, or the one it was fine-tuned from with
+    fewer input channels, which then count with zero weights), recorded in the model's meta."""
+    from radar_diffusion_ros.core.networks import build_network, count_parameters
     from radar_diffusion_ros.export import export_model
 
     if format not in EXPORT_FORMATS:
@@ -85,8 +101,16 @@ def export_checkpoint(
     if blend is not None:
         base_path, weight = blend
         base, base_cfg, base_state = load_checkpoint_network(base_path, ema=ema)
-        if base_cfg.model != cfg.model:
+        names, base_names = cfg.model.input_channels, base_cfg.model.input_channels
+        grown = names[: len(base_names)] == base_names and len(names) > len(base_names)
+        if replace(base_cfg.model, input_channels=names) != cfg.model or not (
+            grown or names == base_names
+        ):
             raise ModelError(f"blend: {base_path} has another model section than {checkpoint}")
+        if grown:  # the run started from BASE with zero weights on the added channels
+            like = build_network(cfg.model)
+            like.load_state_dict(adapted_state(base.state_dict(), like))
+            base = like
         net = blend_networks(net, base, float(weight))
         blend_meta = {
             "base": Path(base_path).name,

@@ -25,6 +25,7 @@ from radar_diffusion_ros.core.bev import MOUNT_SCALE, history_value
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
+from radar_diffusion_ros.training.checkpoint import adapted_state
 
 __all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]
 
@@ -146,20 +147,6 @@ def _check_resumable(saved: Config, cfg: Config) -> None:
         )
 
 
-def _adapted(saved: dict[str, torch.Tensor], net: torch.nn.Module) -> dict[str, torch.Tensor]:
-    """``saved`` weights for ``net``: its first layer may take more input channels (the new
-    input columns start at zero) and it may lack modules ``saved`` has (attention)."""
-    out = {}
-    for key, new in net.state_dict().items():
-        old = saved[key]
-        if old.shape != new.shape:
-            grown = torch.zeros_like(new)
-            grown[:, : old.shape[1]] = old
-            old = grown
-        out[key] = old
-    return out
-
-
 def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: Any) -> None:
     """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``.
 
@@ -189,7 +176,7 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
         return
     prefix = "module."
     weights = {k[len(prefix) :]: v for k, v in state["ema"].items() if k.startswith(prefix)}
-    net.load_state_dict(_adapted(weights, net))
+    net.load_state_dict(adapted_state(weights, net))
     ema.module.load_state_dict(net.state_dict())
 
 
