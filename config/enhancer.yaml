@@ -4,10 +4,11 @@
 #   /diagnostics (out).
 /**:
   ros__parameters:
-    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_mount.ts
-    # (trained on real Astyx HiRes2019 radar and simulated clips, with the radar's mount as
-    # an input: CC BY-NC-SA 4.0, see models/README.md); models/radar_diffusion_astyx_mount_fast.ts
-    # is its real-time option (no attention, forward 2.5x faster than TorchScript, a little
+    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_history.ts
+    # (trained on real Astyx HiRes2019 radar and simulated clips, with the radar's mount and
+    # the number of aggregated frames as inputs: CC BY-NC-SA 4.0, see models/README.md);
+    # models/radar_diffusion_astyx_mount.ts is the previous default (no history input);
+    # models/radar_diffusion_astyx_mount_fast.ts is the real-time option (no attention, forward 2.5x faster than TorchScript, a little
     # less accurate); models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""
     device: auto            # auto | cpu | cuda
