@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.config import Config, ModelConfig
 from radar_diffusion_ros.errors import ModelError
 
 __all__ = ["EXPORT_FORMATS", "blend_networks", "export_checkpoint", "load_checkpoint_network"]
@@ -40,6 +40,15 @@ def load_checkpoint_network(
         weights = state["net"]
     net.load_state_dict(weights)
     return net.eval(), cfg, state
+
+
+def added_channels(base: ModelConfig, model: ModelConfig) -> bool | None:
+    """Whether ``model`` takes ``base``'s input channels plus more after them (True), the same
+    ones (False), or others (None: its first layer's weights cannot come from ``base``)."""
+    names, base_names = model.input_channels, base.input_channels
+    if names == base_names:
+        return False
+    return True if names[: len(base_names)] == base_names else None
 
 
 def adapted_state(saved: dict[str, torch.Tensor], net: torch.nn.Module) -> dict[str, torch.Tensor]:
@@ -101,11 +110,9 @@ def export_checkpoint(
     if blend is not None:
         base_path, weight = blend
         base, base_cfg, base_state = load_checkpoint_network(base_path, ema=ema)
-        names, base_names = cfg.model.input_channels, base_cfg.model.input_channels
-        grown = names[: len(base_names)] == base_names and len(names) > len(base_names)
-        if replace(base_cfg.model, input_channels=names) != cfg.model or not (
-            grown or names == base_names
-        ):
+        grown = added_channels(base_cfg.model, cfg.model)
+        same = replace(base_cfg.model, input_channels=cfg.model.input_channels) == cfg.model
+        if not same or grown is None:
             raise ModelError(f"blend: {base_path} has another model section than {checkpoint}")
         if grown:  # the run started from BASE with zero weights on the added channels
             like = build_network(cfg.model)

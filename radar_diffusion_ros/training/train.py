@@ -25,7 +25,7 @@ from radar_diffusion_ros.core.bev import MOUNT_SCALE, history_value
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
-from radar_diffusion_ros.training.checkpoint import adapted_state
+from radar_diffusion_ros.training.checkpoint import adapted_state, added_channels
 
 __all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]
 
@@ -160,11 +160,11 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
     if not isinstance(state, dict) or "ema" not in state or "config" not in state:
         raise TrainingError(f"train.init_from: {path} is not a training checkpoint")
     saved = Config.from_dict(state["config"])
-    names, old_names = cfg.model.input_channels, saved.model.input_channels
-    grows = names[: len(old_names)] == old_names and len(names) > len(old_names)
+    grows = added_channels(saved.model, cfg.model)
     drops = bool(saved.model.attention) and not cfg.model.attention
+    names = cfg.model.input_channels
     rest = replace(saved.model, input_channels=names, attention=cfg.model.attention)
-    if rest != cfg.model or not (grows or names == old_names):
+    if rest != cfg.model or grows is None:
         raise TrainingError(
             f"train.init_from: {path} has another model section ({saved.model}); the network "
             "must be the same (or take extra input channels after its own, or drop its "
