@@ -30,6 +30,8 @@ __all__ = [
     "TrainConfig",
 ]
 
+MAX_ENSEMBLE = 8  # inference.ensemble: beyond this the network time grows for nothing
+
 
 def _check(cond: bool, msg: str) -> None:
     if not cond:
@@ -368,9 +370,19 @@ class InferenceConfig:
     # frames: five aggregated frames show the network more, so it is surer of itself, and the
     # single snapshot of a node at start-up (or of a snapshot dataset) needs a lower one.
     occupancy_threshold_by_mount: tuple[tuple[float, ...], ...] = ()
+    # Test-time ensemble: the network samples this many times in one batch, every second
+    # sample on the left-right mirror of the BEV (a road scene mirrored is still a road
+    # scene), each with its own noise; the occupancy probabilities are averaged and the
+    # heights averaged weighted by them. Averaging cancels part of the per-sample error where
+    # the model is unsure, at ensemble x the network time. 1: one sample.
+    ensemble: int = 1
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
+        _check(
+            1 <= self.ensemble <= MAX_ENSEMBLE,
+            f"{path}.ensemble must be in 1..{MAX_ENSEMBLE}, got {self.ensemble}",
+        )
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
         _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
         key = f"{path}.occupancy_threshold_by_mount"

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.config import MAX_ENSEMBLE, BEVConfig, Config
 from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
 from radar_diffusion_ros.core.generate import generate
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
@@ -75,15 +75,17 @@ def resolve_device(device: str) -> torch.device:
 
 @dataclass(frozen=True)
 class SamplingSettings:
-    """How one call samples: reverse-SDE steps, noise seed, output grey threshold and
+    """How one call samples: reverse-SDE steps, noise seed, output grey threshold,
     occupancy probability threshold (None: the model's for the frame's radar mount and
-    history, ``inference.occupancy_threshold_by_mount``). Passed per call (``Enhancer.enhance(...,
-    settings=...)``) or swapped whole, never edited in place."""
+    history, ``inference.occupancy_threshold_by_mount``) and test-time ensemble size
+    (``inference.ensemble``). Passed per call (``Enhancer.enhance(..., settings=...)``) or
+    swapped whole, never edited in place."""
 
     steps: int
     seed: int = 0
     threshold: float = 20.0
     occupancy_threshold: float | None = 0.5
+    ensemble: int = 1
 
 
 @dataclass
@@ -135,6 +137,7 @@ class Enhancer:
         occupancy_threshold: float | None = None,
         backend: str = "torchscript",
         threads: int | None = None,
+        ensemble: int | None = None,
     ) -> None:
         from radar_diffusion_ros.backends import open_network
 
@@ -167,6 +170,7 @@ class Enhancer:
                     if occupancy_threshold is None
                     else occupancy_threshold
                 ),
+                ensemble=inf.ensemble if ensemble is None else ensemble,
             )
         )
 
@@ -207,9 +211,13 @@ class Enhancer:
         occ = settings.occupancy_threshold
         if occ is not None and not 0 < float(occ) < 1:
             raise InputError(f"occupancy threshold is a probability in (0, 1), got {occ}")
+        n = settings.ensemble
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 1 <= n <= MAX_ENSEMBLE:
+            raise InputError(f"ensemble must be an integer in 1..{MAX_ENSEMBLE}, got {n!r}")
         return dataclasses.replace(
             settings,
             steps=int(steps),
+            ensemble=int(n),
             seed=int(settings.seed),
             threshold=float(settings.threshold),
             occupancy_threshold=None if occ is None else float(occ),
@@ -255,6 +263,7 @@ class Enhancer:
     seed = _Setting()
     threshold = _Setting()
     occupancy_threshold = _Setting()  # probability a pixel needs (models with occupancy)
+    ensemble = _Setting()  # samples averaged per frame (inference.ensemble)
 
     @property
     def num_frames(self) -> int:
@@ -291,6 +300,7 @@ class Enhancer:
             self._fov,
             radar_height=radar_height,
             frames=frames,
+            ensemble=s.ensemble,
         )
         return height[0, 0].cpu().numpy(), None if occ is None else occ[0, 0].cpu().numpy()
 

@@ -36,6 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--steps", type=int, nargs="*", default=None, help="step counts to evaluate")
     p.add_argument(
+        "--ensemble",
+        type=int,
+        nargs="+",
+        default=None,
+        help="test-time ensemble sizes to evaluate (samples averaged per frame, every second "
+        "on the mirrored BEV; default: the model's)",
+    )
+    p.add_argument(
         "--thresholds",
         type=float,
         nargs="*",
@@ -159,7 +167,14 @@ def run(args: argparse.Namespace) -> int:
             enh = Enhancer.from_file(path, seed=args.seed)
             name = "model" if len(paths) == 1 else f"model {Path(str(path)).stem}"
             methods.update(
-                model_methods(enh, name, args.steps, args.thresholds, args.occupancy_thresholds)
+                model_methods(
+                    enh,
+                    name,
+                    args.steps,
+                    args.thresholds,
+                    args.occupancy_thresholds,
+                    args.ensemble,
+                )
             )
     empty = np.zeros((0, 4), np.float32)
     if args.enhanced:

@@ -43,6 +43,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.add_argument(
+        "--ensemble",
+        type=int,
+        default=None,
+        help="default test-time ensemble size to embed (samples averaged per frame, every "
+        "second on the mirrored BEV; choose on validation)",
+    )
+    p.add_argument(
         "--blend",
         nargs=2,
         default=None,
@@ -84,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
             ("threshold", args.threshold),
             ("occupancy_threshold", args.occupancy_threshold),
             ("sampler", args.sampler),
+            ("ensemble", args.ensemble),
         )
         if v is not None
     }

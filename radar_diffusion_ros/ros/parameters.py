@@ -19,7 +19,7 @@ __all__ = ["PARAMETERS", "QOS_CHOICES", "RUNTIME_PARAMETERS", "describe", "make_
 
 QOS_CHOICES = ("sensor_data", "best_effort", "reliable")
 # Parameters applied while running; every other parameter is read-only after start-up.
-RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold", "occupancy_threshold")
+RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold", "occupancy_threshold", "ensemble")
 
 
 def make_qos(name: str, depth: int) -> QoSProfile:
@@ -80,6 +80,13 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
         "in the buffer)",
         False,
         {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=1.0)]},
+    ),
+    "ensemble": (
+        0,
+        "samples averaged per frame, every second one on the mirrored BEV (1..8; each costs "
+        "one more network pass); 0: the model's own",
+        False,
+        {"integer_range": [IntegerRange(from_value=0, to_value=8, step=1)]},
     ),
     "num_frames": _input("num_frames", "radar frames aggregated into one BEV (pose-aligned)"),
     "radar_frame": _input(
