@@ -173,3 +173,31 @@ def test_range_channel_tells_a_crop_where_it_is(tmp_path):
     assert out.shape == pairs.mu[0].shape and np.isfinite(out).all()
     with pytest.raises(ConfigError, match="duplicates"):
         Config.from_dict({"model": {"input_channels": ["range", "range"]}})
+
+
+def test_multi_step_sampling_renoises_the_expected_bev_not_the_bare_heights(sde):
+    """The height head predicts everywhere; the sampler must carry on from height x
+    occupancy (blank where the head says blank), or the next step reads the whole image as
+    occupied. The output keeps the last evaluation's heights and occupancy."""
+    from radar_diffusion_ros.core.generate import generate
+    from radar_diffusion_ros.core.samplers import sample_fewstep_posterior
+
+    cfg = occupancy_config("unused")
+    seen: list[torch.Tensor] = []
+
+    def sure_blank(x_t, cond, t):  # height 1 everywhere, occupancy ~0 everywhere
+        seen.append(x_t.clone())
+        return torch.cat([torch.ones_like(x_t), torch.full_like(x_t, -30.0)], dim=1)
+
+    mu = torch.rand(1, 1, 16, 16, generator=torch.Generator().manual_seed(1))
+    height, occ = generate(sure_blank, sde, cfg, mu, 2, torch.Generator().manual_seed(0))
+    states: list[torch.Tensor] = []
+    sample_fewstep_posterior(
+        lambda x_t, m, t: (states.append(x_t.clone()), torch.zeros_like(x_t))[1],
+        sde,
+        mu,
+        2,
+        generator=torch.Generator().manual_seed(0),
+    )
+    assert len(seen) == 2 and torch.allclose(seen[1], states[1], atol=1e-6)
+    assert torch.equal(height, torch.ones_like(mu)) and occ is not None and occ.max() < 1e-6

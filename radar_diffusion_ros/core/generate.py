@@ -66,6 +66,11 @@ def average_samples(x0: Tensor, occupancy: Tensor | None, n: int) -> tuple[Tenso
     return torch.where(weight > 1e-6, weighted, heights.mean(0)), probs.mean(0)
 
 
+def expected_bev(height: Tensor, occupancy: Tensor) -> Tensor:
+    """The BEV a height and an occupancy probability expect: ``height * occupancy``."""
+    return height * occupancy
+
+
 def generate(
     net: Callable[..., Tensor],
     sde: MeanRevertingSDE | None,
@@ -116,11 +121,25 @@ def generate(
                 last[:] = [out[:, -1:]]  # the newest evaluation's occupancy logit
                 return out[:, :-1]
 
-            denoiser = make_denoiser(fp32_net, sde, cfg.model.prediction)
+            height_of = make_denoiser(fp32_net, sde, cfg.model.prediction)
+            heights: list[Tensor] = []
+
+            def denoiser(x_t: Tensor, m: Tensor, t: Tensor) -> Tensor:
+                x0_hat = height_of(x_t, m, t)
+                if not last:
+                    return x0_hat
+                # The height head predicts a height everywhere and the occupancy head says
+                # where it holds; the sampler re-noises its x0 estimate for the next step, so
+                # it gets the expected BEV (blank where the head is sure of blank), the kind
+                # of image the network saw x_t made from in training. Heights alone would
+                # read as occupied everywhere at the next step.
+                heights[:] = [x0_hat]
+                return expected_bev(x0_hat, torch.sigmoid(last[0]))
+
             run = get_sampler(sampler or cfg.inference.sampler)
             x0 = run(denoiser, sde, mu, steps, generator=generator)
-            if last:
-                occupancy = torch.sigmoid(last[0])
+            if last:  # the newest evaluation's height and occupancy, to compose at any p
+                x0, occupancy = heights[0], torch.sigmoid(last[0])
         x0 = x0.float().clamp(0.0, 1.0)
         if n > 1:
             x0, occupancy = average_samples(x0, occupancy, n)
