@@ -365,10 +365,13 @@ class InferenceConfig:
     # mount-conditioned model is surer of itself on some rigs than on others (a 64-beam LiDAR
     # taught it at 0.5 m, a 16-beam one at 1.55 m), so the probability that is best for the
     # Chamfer distance differs by mount; each entry is chosen on validation frames of its rig.
-    # [[height, threshold for one radar frame, threshold for a full bev.num_frames buffer],
-    # ...] (every entry of three) makes it depend on the history too, linear in the number of
-    # frames: five aggregated frames show the network more, so it is surer of itself, and the
-    # single snapshot of a node at start-up (or of a snapshot dataset) needs a lower one.
+    # [[height, threshold for one radar frame, ..., threshold for a full bev.num_frames
+    # buffer], ...] (every row of the same length, 3 to 1 + num_frames) makes it depend on
+    # the history too: the thresholds are for frame counts evenly spaced from 1 to
+    # num_frames, linear in between (three entries: linear from one frame to a full buffer;
+    # 1 + num_frames: one per frame count). Aggregated frames show the network more, so it
+    # is surer of itself, and the single snapshot of a node at start-up (or of a snapshot
+    # dataset) needs another threshold than a full buffer.
     occupancy_threshold_by_mount: tuple[tuple[float, ...], ...] = ()
     # Test-time ensemble: the network samples this many times in one batch, every second
     # sample on the left-right mirror of the BEV (a road scene mirrored is still a road
@@ -388,9 +391,9 @@ class InferenceConfig:
         key = f"{path}.occupancy_threshold_by_mount"
         rows = self.occupancy_threshold_by_mount
         _check(
-            all(len(r) == 2 for r in rows) or all(len(r) == 3 for r in rows),
+            len({len(r) for r in rows}) <= 1 and all(len(r) >= 2 for r in rows),
             f"{key} entries are all [height, threshold] or all [height, threshold for one "
-            "frame, threshold for a full buffer]",
+            "frame, ..., threshold for a full buffer] of one length",
         )
         heights = [r[0] for r in rows]
         _check(all(math.isfinite(h) and h >= 0 for h in heights), f"{key}: heights >= 0 m")
@@ -406,14 +409,17 @@ class InferenceConfig:
         if not rows:
             return self.occupancy_threshold
         heights = [r[0] for r in rows]
-        single = float(np.interp(radar_height, heights, [r[1] for r in rows]))
-        if len(rows[0]) == 2:
-            return single
-        full = float(np.interp(radar_height, heights, [r[2] for r in rows]))
+        # this mount's thresholds, for frame counts evenly spaced from 1 to num_frames
+        at_mount = [
+            float(np.interp(radar_height, heights, [r[c] for r in rows]))
+            for c in range(1, len(rows[0]))
+        ]
+        if len(at_mount) == 1:
+            return at_mount[0]
         if frames is None or num_frames <= 1:
-            return full
+            return at_mount[-1]
         share = (min(max(frames, 1), num_frames) - 1) / (num_frames - 1)
-        return single + share * (full - single)
+        return float(np.interp(share * (len(at_mount) - 1), range(len(at_mount)), at_mount))
 
 
 @dataclass(frozen=True)
@@ -438,6 +444,12 @@ class Config:
         _check(
             "mount" not in self.model.input_channels or self.bev.z_reference == "ground",
             "model.input_channels 'mount' needs bev.z_reference 'ground' (a known mount)",
+        )
+        rows = self.inference.occupancy_threshold_by_mount
+        _check(
+            not rows or len(rows[0]) <= 1 + max(2, self.bev.num_frames),
+            f"inference.occupancy_threshold_by_mount rows have {len(rows[0]) - 1 if rows else 0} "
+            f"thresholds, more than the {self.bev.num_frames} frame counts of bev.num_frames",
         )
         depth = self.model.depth
         if self.train.crop is not None:

@@ -181,7 +181,15 @@ def test_occupancy_threshold_per_mount_and_history(tmp_path):
     assert inf.occupancy_threshold_at(1.0, 1, 5) == pytest.approx(0.065)
     assert inf.occupancy_threshold_at(1.0, 5, 5) == pytest.approx(0.165)
     assert inf.occupancy_threshold_at(2.0, 3, 5) == pytest.approx(0.03)
-    for bad in ([[0.5, 0.1, 0.3], [1.5, 0.03]], [[0.5, 0.1, 1.0]], [[0.5, 0.1, 0.2, 0.3]]):
+    # one threshold per frame count (1 + num_frames entries): exact there, linear between
+    per_count = InferenceConfig(occupancy_threshold_by_mount=((0.5, 0.1, 0.3, 0.35, 0.3, 0.2),))
+    got = [per_count.occupancy_threshold_at(0.5, k, 5) for k in range(1, 6)]
+    assert got == pytest.approx([0.1, 0.3, 0.35, 0.3, 0.2])
+    odd = InferenceConfig(occupancy_threshold_by_mount=((0.5, 0.1, 0.2, 0.4),))  # at 1, 3, 5
+    assert odd.occupancy_threshold_at(0.5, 2, 5) == pytest.approx(0.15)
+    assert odd.occupancy_threshold_at(0.5, 4, 5) == pytest.approx(0.3)
+    six = [[0.5, 0.1, 0.2, 0.3, 0.3, 0.3, 0.3]]  # six thresholds for five frame counts
+    for bad in ([[0.5, 0.1, 0.3], [1.5, 0.03]], [[0.5, 0.1, 1.0]], six):
         with pytest.raises(ConfigError, match="occupancy_threshold_by_mount"):
             Config.from_dict({"inference": {"occupancy_threshold_by_mount": bad}})
 
@@ -196,7 +204,7 @@ def test_occupancy_threshold_per_mount_and_history(tmp_path):
     )
     bad = ["export", str(ckpt), str(tmp_path / "x.ts"), "--occupancy-threshold-by-mount"]
     assert main([*bad, "0.47:0.2:0.6", "1.55:0.3"]) == 2  # mixed forms: one clear error
-    assert main([*bad, "0.47:0.2:0.6:0.7"]) == 2
+    assert main([*bad, "0.47:0.2:0.6:0.7:0.7:0.7:0.7"]) == 2  # more than num_frames
     assert not (tmp_path / "x.ts").exists()
     enh = Enhancer.from_file(out)
     n = enh.num_frames

@@ -35,11 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--occupancy-threshold-by-mount",
         nargs="+",
         default=None,
-        metavar="HEIGHT:P[:P_FULL]",
+        metavar="HEIGHT:P[:...:P_FULL]",
         help="occupancy threshold per radar mount (m above the ground), interpolated in "
         "between, e.g. 0.47:0.1 1.55:0.03 (mount-conditioned models; choose on validation); "
-        "HEIGHT:P:P_FULL gives P for one radar frame and P_FULL for a full num_frames buffer, "
-        "linear in the frame count, e.g. 0.47:0.1:0.2 1.55:0.03:0.03",
+        "HEIGHT:P:...:P_FULL gives thresholds from one radar frame to a full num_frames "
+        "buffer, for frame counts evenly spaced in between and linear between them, e.g. "
+        "0.47:0.1:0.2 1.55:0.03:0.03, or one per frame count 0.47:0.1:0.3:0.35:0.3:0.3",
     )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.add_argument(
@@ -62,8 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _mount_rows(values: list[str]) -> list[list[float]]:
-    """``HEIGHT:P`` or ``HEIGHT:P:P_FULL`` values as rows sorted by height (the config checks
-    the rest: one form for all, ranges, distinct heights)."""
+    """``HEIGHT:P[:...:P_FULL]`` values as rows sorted by height (the config checks the rest:
+    one length for all, ranges, distinct heights, no more thresholds than frame counts)."""
     from radar_diffusion_ros.errors import InputError
 
     rows = []
@@ -72,10 +73,8 @@ def _mount_rows(values: list[str]) -> list[list[float]]:
             row = [float(x) for x in v.split(":")]
         except ValueError:
             row = []
-        if len(row) not in (2, 3):
-            raise InputError(
-                f"--occupancy-threshold-by-mount: {v!r} is not HEIGHT:P or HEIGHT:P:P_FULL"
-            )
+        if len(row) < 2:
+            raise InputError(f"--occupancy-threshold-by-mount: {v!r} is not HEIGHT:P[:...:P_FULL]")
         rows.append(row)
     return sorted(rows)
 
