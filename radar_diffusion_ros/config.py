@@ -294,8 +294,31 @@ class LossConfig:
     # > 0: a distance-aware soft target instead, exp(-d / occupancy_softness) with d (m) the
     # distance to the nearest LiDAR pixel (occupancy_dilation is then unused).
     occupancy_softness: float = 0.0
+    # [[mount height m, dilation], ...]: each training pair takes the dilation of the row
+    # nearest its radar mount instead of occupancy_dilation. The tolerance belongs to the
+    # reference LiDAR: a 16-beam scan (the high Astyx rig) hits a wall in rings with gaps
+    # between them, so "near a LiDAR pixel" is the fair target there, while a 64-beam scan
+    # (the low rigs) draws the wall itself, and a target three pixels wide teaches the head
+    # to paint every thin structure thick. Empty: occupancy_dilation for every pair.
+    occupancy_dilation_by_mount: tuple[tuple[float, ...], ...] = ()
+
+    def dilation_at(self, radar_height: np.ndarray) -> np.ndarray:
+        """The occupancy-target dilation of pairs from radars ``radar_height`` m high (N,)."""
+        heights = np.asarray(radar_height, dtype=float)
+        rows = self.occupancy_dilation_by_mount
+        if not rows:
+            return np.full(heights.shape, self.occupancy_dilation, dtype=int)
+        mounts = np.array([r[0] for r in rows])
+        nearest = np.abs(heights[:, None] - mounts[None, :]).argmin(axis=1)
+        return np.array([int(rows[j][1]) for j in nearest], dtype=int)
 
     def validate(self, path: str = "loss") -> None:
+        rows = self.occupancy_dilation_by_mount
+        _check(
+            all(len(r) == 2 and r[0] >= 0 and r[1] >= 0 and float(r[1]).is_integer() for r in rows),
+            f"{path}.occupancy_dilation_by_mount entries are [mount height >= 0 m, dilation "
+            "(a whole number of pixels >= 0)]",
+        )
         _check(self.w >= 0, f"{path}.w must be >= 0, got {self.w}")
         _check(self.occupancy_weight >= 0, f"{path}.occupancy_weight must be >= 0")
         _check(self.occupancy_dilation >= 0, f"{path}.occupancy_dilation must be >= 0")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -15,6 +16,7 @@ from radar_diffusion_ros.core.bev import MOUNT_SCALE, extra_channels
 from radar_diffusion_ros.core.networks import build_network
 from radar_diffusion_ros.datasets.pairs import BEVPairs
 from radar_diffusion_ros.errors import ConfigError, DatasetError, InputError
+from radar_diffusion_ros.training.checkpoint import load_checkpoint_network
 from radar_diffusion_ros.training.train import PairBatcher, TrainingError, fit
 
 GROUND = {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3, "radar_height": 0.47}
@@ -241,3 +243,40 @@ def test_init_from_drops_the_attention_of_a_larger_network(tmp_path):
         old = teacher[f"module.{k}"]
         if old.shape == v.shape:
             assert torch.allclose(v, old, atol=1.1e-3), k
+
+
+def test_occupancy_target_tolerance_per_mount(tmp_path):
+    """loss.occupancy_dilation_by_mount: each pair's target is dilated by the row nearest its
+    mount (exact LiDAR pixels for the low rig, 3 x 3 for the high one here), and a run with
+    it trains on those targets, cropped and mirrored with the pairs."""
+    from radar_diffusion_ros.config import LossConfig
+    from radar_diffusion_ros.training.objectives import dilated_occupancy
+    from radar_diffusion_ros.training.train import PairBatcher
+
+    loss = LossConfig(occupancy_dilation=2, occupancy_dilation_by_mount=((0.47, 0), (1.55, 1)))
+    np.testing.assert_array_equal(loss.dilation_at(np.array([0.3, 0.9, 1.1, 2.0])), [0, 0, 1, 1])
+    np.testing.assert_array_equal(LossConfig(occupancy_dilation=2).dilation_at([1.55]), [2])
+    for bad in ([[0.47]], [[0.47, -1]], [[0.47, 0.5]], [[-0.1, 1]]):
+        with pytest.raises(ConfigError, match="occupancy_dilation_by_mount"):
+            Config.from_dict({"loss": {"occupancy_dilation_by_mount": bad}})
+
+    pairs = mounted_pairs(4)  # mounts 0.47, 1.55, 0.47, 1.55
+    target = dilated_occupancy(pairs.x0, loss.dilation_at(pairs.radar_height))
+    lidar = pairs.x0 > 0
+    np.testing.assert_array_equal(target[0], lidar[0])  # low rig: the LiDAR pixels
+    grown = cv2.dilate(lidar[1].astype(np.uint8), np.ones((3, 3), np.uint8))
+    np.testing.assert_array_equal(target[1], grown)  # high rig: within one pixel
+    assert target[1].sum() > lidar[1].sum()
+    mu, x0, got = PairBatcher(pairs, 4, 32, True, seed=3, target=target)()
+    assert got.shape == mu.shape and torch.equal(
+        got >= (x0 > 0).float(), torch.ones_like(got, dtype=bool)
+    )
+
+    cfg = mount_config(str(tmp_path / "m"), ("range", "mount"), iterations=20, log_every=10)
+    cfg = cfg.replace(
+        loss=dataclasses.replace(cfg.loss, occupancy_dilation_by_mount=((0.47, 0), (1.55, 1)))
+    )
+    result = fit(cfg, pairs, progress=False)
+    assert result.step == 20
+    _, saved, _ = load_checkpoint_network(result.last_checkpoint)
+    assert saved.loss.occupancy_dilation_by_mount == ((0.47, 0), (1.55, 1))  # self-describing

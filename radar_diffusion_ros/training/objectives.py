@@ -37,6 +37,18 @@ def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.nda
     return out
 
 
+def dilated_occupancy(x0: np.ndarray, dilations: np.ndarray) -> np.ndarray:
+    """(N, H, W) uint8: 1 where LiDAR occupies a pixel within ``dilations[i]`` pixels
+    (Chebyshev) in BEV i, else 0; from the full BEVs, so LiDAR just outside a crop counts."""
+    import cv2
+
+    out = (x0 > 0).astype(np.uint8)
+    for i, d in enumerate(dilations):
+        if d > 0:
+            out[i] = cv2.dilate(out[i], np.ones((2 * int(d) + 1,) * 2, np.uint8))
+    return out
+
+
 def occupancy_target(x0: Tensor, dilation: int) -> Tensor:
     """1 where LiDAR occupies a pixel within ``dilation`` pixels (Chebyshev), else 0."""
     occ = (x0 > 0).float()

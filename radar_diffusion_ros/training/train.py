@@ -262,6 +262,10 @@ def fit(
 
         # From the full BEVs, so that LiDAR just outside a crop still counts.
         soft = soft_occupancy(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_softness)
+    elif cfg.model.occupancy_head and cfg.loss.occupancy_dilation_by_mount:
+        from radar_diffusion_ros.training.objectives import dilated_occupancy
+
+        soft = dilated_occupancy(pairs.x0, cfg.loss.dilation_at(pairs.radar_height))
     extra = None
     if cfg.model.input_channels:
         from radar_diffusion_ros.core.bev import extra_channels

@@ -1,0 +1,58 @@
+# Candidate (session 8): config/train_history_anneal.yaml (1,500 iterations at 3e-5 from the
+# shipped history model) with the clean low-mount clips (the simulator of the sim test set)
+# listed twice. Why: on sim val no threshold of the shipped model is as good as the
+# simulator-only model on both CD and UCD (0.264 / 0.151 at p 0.3 vs 0.267 / 0.125).
+#   radar-diffusion train --config config/train_history_clean2.yaml [--resume]
+bev:
+  num_frames: 5
+  z_reference: ground
+  z_range: [-0.3, 2.2]
+  gamma: -0.3
+  radar_height: 0.47
+model:
+  kind: diffusion
+  preset: tiny
+  prediction: x0
+  occupancy_head: true
+  input_channels: [range, mount, history]
+loss:
+  objective: masked
+  space: x0
+  normalize: mask
+  w: 0.1
+  occupancy_weight: 1.0
+  occupancy_dilation: 1
+train:
+  data:
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/astyx/dataset_astyx_hires2019#0:300
+    - data/sim_vod/train
+    - data/sim_old/train
+    - data/sim_old/train
+    - data/sim_old32/train
+    - data/sim_old32/train
+    - data/sim_vod/train@1
+  val_data: [data/astyx/dataset_astyx_hires2019#300:400]
+  out_dir: runs/history_clean2
+  init_from: checkpoints/radar_diffusion_astyx_history_last.pt
+  cache_dir: cache
+  crop: 128
+  batch_size: 8
+  lr: 3.0e-5
+  iterations: 1500
+  ema_decay: 0.998
+  bf16: true
+  seed: 1
+  log_every: 50
+  ckpt_every: 250
+  val_every: 500
+  val_frames: 32
+  val_steps: 1
+inference:
+  steps: 1
+  threshold: 1.0
+  occupancy_threshold: 0.5
