@@ -4,10 +4,11 @@
 #   /diagnostics (out).
 /**:
   ros__parameters:
-    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_history.ts
+    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_sharp.ts
     # (trained on real Astyx HiRes2019 radar and simulated clips, with the radar's mount and
     # the number of aggregated frames as inputs: CC BY-NC-SA 4.0, see models/README.md);
-    # models/radar_diffusion_astyx_mount.ts is the previous default (no history input);
+    # models/radar_diffusion_astyx_history.ts is the previous default (3 x 3 occupancy targets
+    # everywhere), models/radar_diffusion_astyx_mount.ts the one before (no history input);
     # models/radar_diffusion_astyx_mount_fast.ts is the real-time option (no attention, forward 2.5x faster than TorchScript, a little
     # less accurate); models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""

@@ -30,6 +30,7 @@ __all__ = [
     "ASTYX_MODEL_NAME",
     "BASELINE_MODEL_NAME",
     "DEFAULT_MODEL_NAME",
+    "HISTORY_MODEL_NAME",
     "MOUNT_MODEL_NAME",
     "SIM_MODEL_NAME",
     "EnhancedFrame",
@@ -41,9 +42,10 @@ __all__ = [
 # The default: trained on real radar (Astyx HiRes2019, CC BY-NC-SA 4.0, models/README.md)
 # beside low-mount simulated clips, with the radar's mount and the number of aggregated
 # frames as inputs (models/README.md).
-DEFAULT_MODEL_NAME = "radar_diffusion_astyx_history.ts"
-MOUNT_MODEL_NAME = "radar_diffusion_astyx_mount.ts"  # the previous default: no history input
-ASTYX_MODEL_NAME = "radar_diffusion_astyx.ts"  # the one before: Astyx frames only
+DEFAULT_MODEL_NAME = "radar_diffusion_astyx_sharp.ts"
+HISTORY_MODEL_NAME = "radar_diffusion_astyx_history.ts"  # the previous default: 3 x 3 targets
+MOUNT_MODEL_NAME = "radar_diffusion_astyx_mount.ts"  # the one before: no history input
+ASTYX_MODEL_NAME = "radar_diffusion_astyx.ts"  # an earlier one: Astyx frames only
 SIM_MODEL_NAME = "radar_diffusion_tiny.ts"  # the simulator-only model
 BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
 
