@@ -21,6 +21,7 @@ from radar_diffusion_ros.errors import ConfigError
 __all__ = [
     "average_samples",
     "compose_bev",
+    "expected_bev",
     "generate",
     "generate_bev",
     "mirrored_batch",
