@@ -45,7 +45,10 @@ def with_extra_channels(
 
 def mirrored_batch(x: Tensor, n: int) -> Tensor:
     """``n`` copies of the batch ``x`` (B, C, H, W) stacked along the batch, every second one
-    mirrored left-right (the BEV's columns are y): the inputs of an ``n``-sample ensemble."""
+    mirrored left-right (the BEV's columns are y): the inputs of an ``n``-sample ensemble
+    (``x`` itself for one sample)."""
+    if n == 1:
+        return x
     return torch.cat([x.flip(-1) if i % 2 else x for i in range(n)], dim=0)
 
 

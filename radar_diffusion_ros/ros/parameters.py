@@ -12,6 +12,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from radar_diffusion_ros.config import MAX_ENSEMBLE
 from radar_diffusion_ros.errors import ConfigError
 from radar_diffusion_ros.ingest import NodeConfig
 
@@ -83,10 +84,10 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     ),
     "ensemble": (
         0,
-        "samples averaged per frame, every second one on the mirrored BEV (1..8; each costs "
-        "one more network pass); 0: the model's own",
+        f"samples averaged per frame, every second one on the mirrored BEV (1..{MAX_ENSEMBLE}; "
+        "each costs one more network pass); 0: the model's own",
         False,
-        {"integer_range": [IntegerRange(from_value=0, to_value=8, step=1)]},
+        {"integer_range": [IntegerRange(from_value=0, to_value=MAX_ENSEMBLE, step=1)]},
     ),
     "num_frames": _input("num_frames", "radar frames aggregated into one BEV (pose-aligned)"),
     "radar_frame": _input(

@@ -38,14 +38,12 @@ def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.nda
 
 
 def dilated_occupancy(x0: np.ndarray, dilations: np.ndarray) -> np.ndarray:
-    """(N, H, W) uint8: 1 where LiDAR occupies a pixel within ``dilations[i]`` pixels
-    (Chebyshev) in BEV i, else 0; from the full BEVs, so LiDAR just outside a crop counts."""
-    import cv2
-
-    out = (x0 > 0).astype(np.uint8)
+    """(N, H, W) uint8: :func:`occupancy_target` of BEV i at ``dilations[i]``; from the full
+    BEVs, so LiDAR just outside a crop counts."""
+    out = np.empty(x0.shape, np.uint8)
     for i, d in enumerate(dilations):
-        if d > 0:
-            out[i] = cv2.dilate(out[i], np.ones((2 * int(d) + 1,) * 2, np.uint8))
+        bev = torch.from_numpy(np.ascontiguousarray(x0[i]))[None, None]
+        out[i] = occupancy_target(bev, int(d))[0, 0].numpy()
     return out
 
 
