@@ -170,8 +170,10 @@ class Ingest:
             self.accepted += 1
         return IngestResult(True, reset=bool(reset))
 
-    def odometry(self, msg: Any) -> IngestResult:
-        """A nav_msgs/Odometry of the base frame (ignored with ``use_odometry`` false)."""
+    def odometry(self, msg: Any, arrival: float | None = None) -> IngestResult:
+        """A nav_msgs/Odometry of the base frame received at ``arrival`` (the caller's clock,
+        as for radar; it lets the buffer learn the odometry's latency and notice an outage);
+        ignored with ``use_odometry`` false."""
         c = self.config
         if not c.use_odometry:
             return _IGNORED
@@ -196,7 +198,7 @@ class Ingest:
         stamp = stamp_to_sec(msg.header.stamp)
         with self.lock:
             try:
-                reset = self.buffer.add_odometry(stamp, T_odom_base @ self.T_base_radar)
+                reset = self.buffer.add_odometry(stamp, T_odom_base @ self.T_base_radar, arrival)
             except InputError as exc:
                 self.odom_skipped["invalid"] += 1
                 return IngestResult(False, "invalid", f"odometry: {exc}")

@@ -173,7 +173,8 @@ def test_interrupt_leaves_nothing(bag: Path, tmp_path: Path, enhancer, monkeypat
 
 
 def test_replay_follows_the_node_buffer() -> None:
-    """Radar before its odometry waits for it; without odometry it goes at the tolerance."""
+    """Radar before its odometry waits for it, as long as odometry can still come; once
+    odometry is silent it goes alone after a short grace."""
     from builtin_interfaces.msg import Time
     from nav_msgs.msg import Odometry
 
@@ -207,13 +208,18 @@ def test_replay_follows_the_node_buffer() -> None:
     ((when, b),) = r.odometry(60 * ms, odom(100 * ms, 1.0))  # interpolated at 50 ms
     assert when == 60 * ms and b.poses[-1][0, 3] == pytest.approx(0.5) and len(b.clouds) == 2
     assert r.radar(150 * ms, cloud(150 * ms)) == []
-    assert r.advance(249 * ms) == []
-    ((when, b),) = r.advance(250 * ms)  # timed out: extrapolated 50 ms past the last odometry
-    assert when == 250 * ms and b.newest_has_pose and b.poses[-1][0, 3] == pytest.approx(1.5)
+    # The wait: the tolerance plus the odometry's learned latency (80 ms: it comes 20 ms
+    # early per stamp, with 100 ms between samples), but no longer than odometry can still
+    # come (two odometry gaps of 60 ms plus the tolerance after the last one, at 60 ms).
+    assert r.buffer.odom_latency == pytest.approx(0.08)
+    assert r.advance(279 * ms) == []
+    ((when, b),) = r.advance(280 * ms)  # timed out: extrapolated 50 ms past the last odometry
+    assert when == 280 * ms and b.newest_has_pose and b.poses[-1][0, 3] == pytest.approx(1.5)
     assert r.radar(400 * ms, cloud(400 * ms, n=0)) == [] and r.skipped["empty"] == 1
     assert r.radar(900 * ms, cloud(900 * ms)) == []
-    ((when, b),) = r.finish()  # no odometry within 0.1 s: the node sends it alone, unposed
-    assert when == 1000 * ms and not b.newest_has_pose
+    # Odometry silent since 60 ms: the frame waits only a quarter radar period (100 ms).
+    ((when, b),) = r.finish()  # the node sends it alone, unposed
+    assert when == 925 * ms and not b.newest_has_pose
 
 
 def test_radar_height_reaches_a_ground_referenced_model(bag: Path, tmp_path: Path) -> None:

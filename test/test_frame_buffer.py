@@ -207,3 +207,87 @@ def test_invalid_settings_rejected():
         FrameBuffer(odom_tolerance=-1)
     with pytest.raises(InputError):
         FrameBuffer(max_age=0)
+
+
+# --- odometry outages and slow odometry (a simulated clock: the node's take/wait loop) -----
+
+
+def drive(
+    buf: FrameBuffer,
+    seconds: float,
+    radar_hz: float = 13.0,
+    odom_hz: float = 50.0,
+    odom_delay: float = 0.0,
+    outage: tuple[float, float] | None = None,
+) -> list[tuple[float, object]]:
+    """Run radar, odometry and the node's take loop on one clock (arrival = now; odometry
+    of stamp t arrives at t + odom_delay, none with a stamp inside ``outage``). Returns
+    ``(time, Batch)`` of every answer."""
+    events = [(k / radar_hz, "radar") for k in range(int(seconds * radar_hz))]
+    for k in range(int(seconds * odom_hz)):
+        t = k / odom_hz
+        if outage is None or not outage[0] <= t < outage[1]:
+            events.append((t + odom_delay, "odom", t))
+    events.sort(key=lambda e: e[0])
+    answers, i, now, step = [], 0, 0.0, 1e-3
+    while now < seconds:
+        while i < len(events) and events[i][0] <= now:
+            e = events[i]
+            if e[1] == "radar":
+                buf.add_radar(e[0], cloud(), arrival=now)
+            else:
+                buf.add_odometry(e[2], yaw_pose(20.0 * e[2], x=2.0 * e[2]), arrival=now)
+            i += 1
+        batch = buf.take(now)
+        if batch is not None:
+            answers.append((now, batch))
+        now += step
+    return answers
+
+
+def test_odometry_outage_degrades_to_single_frames_and_recovers():
+    buf = FrameBuffer(num_frames=5, odom_tolerance=0.1)
+    answers = drive(buf, 20.0, outage=(5.0, 15.0))
+    before = [b for t, b in answers if 2.0 <= t < 5.0]
+    during = [b for t, b in answers if 5.0 <= t < 15.0]
+    assert all(len(b.clouds) == 5 and b.newest_has_pose for b in before)
+    # 13 Hz for 10 s: ~130 frames; the old wait answered none of them.
+    assert len(during) >= 0.9 * 130
+    assert sum(not b.newest_has_pose for b in during) >= 0.9 * len(during)
+    # Back within 1 s: full 5-frame, pose-aligned aggregates again.
+    back = [(t, b) for t, b in answers if t >= 15.0]
+    first_full = next(t for t, b in back if len(b.clouds) == 5 and b.newest_has_pose)
+    assert first_full - 15.0 < 1.0
+    # Frames during the outage never get poses interpolated across it.
+    assert all(len(b.clouds) <= 5 for _, b in back)
+
+
+def test_slow_late_odometry_still_aggregates_every_frame():
+    """5 Hz odometry arriving 150 ms after its stamp: the newest radar frame is never
+    covered before the next one comes, so it goes at once with an extrapolated pose."""
+    buf = FrameBuffer(num_frames=5, odom_tolerance=0.1)
+    answers = drive(buf, 10.0, odom_hz=5.0, odom_delay=0.15)
+    late = [b for t, b in answers if t >= 2.0]
+    assert len(late) >= 0.95 * 8 * 13  # every radar frame answered
+    assert all(b.newest_has_pose for b in late)
+    assert sum(len(b.clouds) == 5 for b in late) >= 0.9 * len(late)
+    assert max(b.waited for b in late) < 0.02
+    assert buf.odom_latency == pytest.approx(0.35, abs=0.01)
+
+
+def test_wait_is_not_restarted_by_newer_frames():
+    buf = FrameBuffer(num_frames=5, odom_tolerance=0.1)
+    buf.add_radar(1.0, cloud(), arrival=0.0)
+    buf.add_radar(1.077, cloud(), arrival=0.077)  # replaces the waiting frame
+    assert buf.wait_time(0.08) == pytest.approx(0.02)
+    batch = buf.take(0.1)
+    assert batch is not None and batch.newest.stamp == 1.077 and batch.superseded == 1
+
+
+def test_no_interpolation_across_an_odometry_gap():
+    h = OdometryHistory(max_gap=1.0)
+    h.add(0.0, yaw_pose(0, x=0.0))
+    h.add(10.0, yaw_pose(90, x=50.0))
+    assert h.pose_at(5.0, tolerance=0.1) is None
+    h.add(10.5, yaw_pose(90, x=51.0))
+    assert h.pose_at(10.25, tolerance=0.1) is not None

@@ -419,11 +419,9 @@ def test_time_going_backwards_resets_the_buffer(harness):
 def test_missing_odometry_goes_on_with_the_newest_frame(harness):
     h = harness
     n = h.snap()["frames_without_odometry"]
-    h.t += 5.0  # far past the last odometry
-    start = time.monotonic()
+    h.t += 5.0  # far past the last odometry (how long it waits: test_frame_buffer.py)
     h.radar(random_radar(), h.t)
     h.wait_output(h.t)
-    assert time.monotonic() - start >= 0.1  # it waited for the tolerance first
     assert h.snap()["frames_without_odometry"] == n + 1
     assert h.snap()["last_frames_aggregated"] == 1
 
@@ -432,6 +430,7 @@ def test_odometry_after_the_radar_and_too_late(harness):
     """Odometry reaching the radar stamp after the radar message, within odom_tolerance, still
     gives the frame its pose; odometry later than that finds it enhanced alone, unposed."""
     h = harness
+    h.wait_output(h.frame())  # a posed frame before (no pose is interpolated across a gap)
     n = h.snap()["frames_without_odometry"]
     h.t += 0.077
     h.odom(h.t - 0.02)

@@ -188,7 +188,6 @@ class RadarReplay:
         self.buffer = self.ingest.buffer
         self.skipped = self.ingest.skipped  # radar messages, by the node's reasons
         self.odom_skipped = self.ingest.odom_skipped
-        self._tol_ns = round(self.options.odom_tolerance * 1e9)
         self._t0: int | None = None
         self._arrival_ns = 0  # receive time of the pending (newest) frame
 
@@ -207,23 +206,34 @@ class RadarReplay:
             self._t0 = int(t_ns)
         return (int(t_ns) - self._t0) * 1e-9
 
+    def _deadline_ns(self) -> int | None:
+        """Bag time (ns) at which the pending frame stops waiting for odometry: the buffer's
+        wait (``FrameBuffer.deadline``) counted from its frame's receive time, in integer
+        nanoseconds so no float rounding of the clock changes which frames are aggregated."""
+        due = self.buffer.deadline()
+        if due is None:
+            return None
+        frame, wait = due
+        return int(frame.token.log_time) + round(wait * 1e9)
+
     def _ready(self, t_ns: int, final: bool = False) -> list[tuple[int, Batch]]:
-        """The pending frame if it is ready at bag time ``t_ns``. Time-outs are decided here
-        in integer nanoseconds; ``take`` then gets +inf (timed out) or -inf (only if the pose
-        is known), so no float rounding of the clock changes which frames are aggregated."""
-        if not self.buffer.pending:
+        """The pending frame if it is ready at bag time ``t_ns``. Time-outs are decided here;
+        ``take`` then gets +inf (timed out) or -inf (only if the pose is known)."""
+        deadline = self._deadline_ns()
+        if deadline is None:
             return []
-        timed_out = final or t_ns - self._arrival_ns >= self._tol_ns
+        timed_out = final or t_ns >= deadline
         batch = self.buffer.take(math.inf if timed_out else -math.inf)
         if batch is None:
             return []
-        when = self._arrival_ns + self._tol_ns if timed_out else t_ns
-        return [(max(int(when), self._arrival_ns), batch)]
+        when = max(deadline, self._arrival_ns) if timed_out else t_ns
+        return [(int(when), batch)]
 
     def advance(self, t_ns: int) -> list[tuple[int, Batch]]:
         """Bag time moved to ``t_ns``: a pending frame whose odometry wait ran out is taken."""
         self._clock(t_ns)
-        if self.buffer.pending and t_ns - self._arrival_ns >= self._tol_ns:
+        deadline = self._deadline_ns()
+        if deadline is not None and t_ns >= deadline:
             return self._ready(t_ns)
         return []
 
@@ -238,14 +248,14 @@ class RadarReplay:
 
     def odometry(self, t_ns: int, msg: Any) -> list[tuple[int, Batch]]:
         """A nav_msgs/Odometry received at ``t_ns`` (the node's odometry callback)."""
-        self._clock(t_ns)
-        if not self.ingest.odometry(msg).accepted:
+        if not self.ingest.odometry(msg, self._clock(t_ns)).accepted:
             return []
         return self._ready(t_ns)
 
     def finish(self) -> list[tuple[int, Batch]]:
         """End of the bag: a frame still waiting for odometry is taken as if timed out."""
-        return self._ready(self._arrival_ns + self._tol_ns, final=True)
+        deadline = self._deadline_ns()
+        return [] if deadline is None else self._ready(deadline, final=True)
 
 
 def last_diagnostics(bag: str | Path, name_prefix: str = "radar_enhancer") -> dict[str, str]:

@@ -1,11 +1,24 @@
 """Pose-aligned radar frame buffer for online enhancement (pure: no ROS, no threads).
 
 The buffer keeps the last ``num_frames`` radar clouds and an odometry history. Each cloud
-gets the odometry pose interpolated at its stamp (linear translation, SLERP rotation). The
-newest cloud may wait, up to ``odom_tolerance`` seconds of wall time, for odometry that has
-not reached its stamp yet; after that the batch goes on with the frames that have poses (at
-least the newest), which is flagged so the caller can warn. Stamps going backwards (a bag
-loop) clear everything, since old poses then belong to another trajectory.
+gets the odometry pose interpolated at its stamp (linear translation, SLERP rotation; never
+across a gap in the odometry longer than ``max_age``). The newest cloud may wait for
+odometry that has not reached its stamp yet, but only while that odometry can still come:
+
+- the wait is ``odom_tolerance`` plus the odometry's observed latency (how long after a
+  radar frame the odometry covering its stamp usually arrives: the odometry's delay relative
+  to the radar's, plus one odometry period), and it is not restarted when a newer frame
+  replaces the waiting one;
+- when that latency is longer than a radar period plus the tolerance the wait is pointless
+  (the next frame would replace the waiting one first), so the newest frame goes at once
+  with its pose extrapolated, up to ``odom_tolerance`` plus the latency past the newest
+  odometry;
+- when odometry has gone silent (nothing for two odometry periods plus the tolerance, or
+  never any and one frame already waited) a frame waits only a quarter radar period, then
+  goes alone; the full buffer is back as soon as odometry covers new frames again.
+
+Stamps going backwards (a bag loop) clear everything, since old poses then belong to another
+trajectory.
 
 Times: ``stamp`` arguments are message stamps in seconds; ``now``/``arrival`` are a
 monotonic wall clock in seconds, supplied by the caller so the logic is testable.
@@ -14,6 +27,7 @@ monotonic wall clock in seconds, supplied by the caller so the logic is testable
 from __future__ import annotations
 
 import bisect
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -28,11 +42,16 @@ __all__ = ["Batch", "FrameBuffer", "OdometryHistory", "RadarFrame"]
 class OdometryHistory:
     """Time-sorted odometry poses (T_world_sensor), trimmed to the last ``horizon`` seconds."""
 
-    def __init__(self, horizon: float = 10.0, max_samples: int = 10000) -> None:
+    def __init__(
+        self, horizon: float = 10.0, max_samples: int = 10000, max_gap: float = math.inf
+    ) -> None:
         if horizon <= 0:
             raise InputError(f"odometry horizon must be positive, got {horizon}")
+        if not max_gap > 0:
+            raise InputError(f"odometry max_gap must be positive, got {max_gap}")
         self.horizon = float(horizon)
         self.max_samples = int(max_samples)
+        self.max_gap = float(max_gap)  # no interpolation between samples further apart
         self._stamps: list[float] = []
         self._poses: list[np.ndarray] = []
 
@@ -82,7 +101,8 @@ class OdometryHistory:
     def pose_at(self, stamp: float, tolerance: float) -> np.ndarray | None:
         """Pose at ``stamp``: interpolated between the bracketing samples, or, within
         ``tolerance`` seconds outside the history, extrapolated (translation) from the two
-        nearest samples with the rotation held. None when no usable sample is near enough."""
+        nearest samples with the rotation held. None when no usable sample is near enough,
+        or the bracketing samples are more than ``max_gap`` apart."""
         s = self._stamps
         if not s:
             return None
@@ -90,6 +110,8 @@ class OdometryHistory:
         if i < len(s) and s[i] == stamp:
             return self._poses[i].copy()
         if 0 < i < len(s):
+            if s[i] - s[i - 1] > self.max_gap:  # an outage: the path in between is unknown
+                return None
             return interpolate_pose(stamp, s[i - 1], self._poses[i - 1], s[i], self._poses[i])
         if i == len(s):  # after the newest sample
             if stamp - s[-1] > tolerance:
@@ -131,14 +153,31 @@ class Batch:
     waited: float  # wall seconds the newest frame spent in the buffer
 
 
+class _Rate:
+    """Median of the recent values of one timing (offsets, periods): robust to jitter."""
+
+    def __init__(self, size: int = 9) -> None:  # ~2 s of 5 Hz odometry: adapts quickly
+        self._values: deque[float] = deque(maxlen=size)
+        self.value: float | None = None
+
+    def add(self, v: float) -> None:
+        self._values.append(v)
+        self.value = float(np.median(self._values))
+
+    def clear(self) -> None:
+        self._values.clear()
+        self.value = None
+
+
 class FrameBuffer:
     """Last ``num_frames`` radar frames plus odometry; hands out the newest frame once.
 
     ``take(now)`` returns a Batch for the newest unprocessed frame when its pose is known,
-    or when it has waited ``odom_tolerance`` seconds; otherwise None (call again later;
-    ``wait_time(now)`` says how long). Frames older than ``max_age`` seconds (by stamp)
-    before the newest are not aggregated. Frames replaced (or reset) before being taken are
-    counted in ``superseded``; replaced ones still contribute to later aggregates.
+    or when its odometry wait is over (see the module docstring; ``deadline()`` says when);
+    otherwise None (call again later; ``wait_time(now)`` says how long). Frames older than
+    ``max_age`` seconds (by stamp) before the newest are not aggregated. Frames replaced (or
+    reset) before being taken are counted in ``superseded``; replaced ones still contribute
+    to later aggregates.
     """
 
     def __init__(
@@ -159,12 +198,19 @@ class FrameBuffer:
         self.odom_tolerance = float(odom_tolerance)
         self.max_age = float(max_age)
         self.use_odometry = bool(use_odometry)
-        self.odometry = OdometryHistory(horizon=max(odom_horizon, 2 * max_age))
+        self.odometry = OdometryHistory(horizon=max(odom_horizon, 2 * max_age), max_gap=max_age)
         self._frames: deque[RadarFrame] = deque(maxlen=self.num_frames)
         self._pending = False  # the newest frame has not been taken yet
+        self._anchor: RadarFrame | None = None  # the frame the running wait counts from
         self.resets = 0
         self.superseded = 0
         self._superseded_since_take = 0
+        # Observed timing (arrival - stamp offsets, periods), for the odometry wait.
+        self._radar_offset, self._radar_period = _Rate(), _Rate()
+        self._odom_offset, self._odom_period, self._odom_gap = _Rate(), _Rate(), _Rate()
+        self._last_radar_arrival: float | None = None
+        self._last_odom_arrival: float | None = None
+        self._waited_without_odometry = False  # a frame timed out with no odometry ever
 
     def __len__(self) -> int:
         return len(self._frames)
@@ -177,11 +223,43 @@ class FrameBuffer:
     def frames(self) -> list[RadarFrame]:
         return list(self._frames)
 
+    @property
+    def odom_latency(self) -> float:
+        """Seconds after a radar frame's arrival by which the odometry covering its stamp
+        usually arrives (0 until odometry with arrival times has been seen)."""
+        o, r, p = self._odom_offset.value, self._radar_offset.value, self._odom_period.value
+        if o is None or r is None or p is None:
+            return 0.0
+        # Clamped: a pose more than max_age past the odometry is a guess, not a latency.
+        return min(max(0.0, o - r + p), self.max_age)
+
+    @property
+    def extrapolation_limit(self) -> float:
+        """How far past the newest odometry the newest frame's pose may be extrapolated."""
+        return self.odom_tolerance + self.odom_latency
+
+    def odometry_silent(self, now: float) -> bool:
+        """True when odometry is missing: none for two odometry periods plus the tolerance
+        (none at all: once a frame has waited for it in vain)."""
+        if not self.use_odometry:
+            return False
+        if self._last_odom_arrival is None:
+            return len(self.odometry) == 0 and self._waited_without_odometry
+        gap = self._odom_gap.value or 0.0
+        return now - self._last_odom_arrival > 2 * gap + self.odom_tolerance
+
     def reset(self) -> None:
         """Forget all frames and odometry."""
         self._clear_frames()
         self.odometry.clear()
+        self._forget_odometry_timing()
         self.resets += 1
+
+    def _forget_odometry_timing(self) -> None:
+        for rate in (self._odom_offset, self._odom_period, self._odom_gap):
+            rate.clear()
+        self._last_odom_arrival = None
+        self._waited_without_odometry = False
 
     def _clear_frames(self) -> None:
         if self._pending:  # an unprocessed frame is lost: count it like a superseded one
@@ -189,13 +267,29 @@ class FrameBuffer:
             self._superseded_since_take += 1
         self._frames.clear()
         self._pending = False
+        self._anchor = None
 
-    def add_odometry(self, stamp: float, pose: np.ndarray) -> bool:
-        """Add T_world_radar at ``stamp``. Returns True when time went backwards: the
-        history restarts, and frames from the old timeline (newer than this stamp by more
+    def add_odometry(self, stamp: float, pose: np.ndarray, arrival: float | None = None) -> bool:
+        """Add T_world_radar at ``stamp``, received at ``arrival`` (the caller's clock; None:
+        unknown, then its timing is not learned). Returns True when time went backwards:
+        the history restarts, and frames from the old timeline (newer than this stamp by more
         than ``max_age``) are dropped. Raises InputError for a bad stamp or pose."""
-        if self.odometry.add(stamp, pose) != "backwards":
+        last = self.odometry.last_stamp
+        result = self.odometry.add(stamp, pose)
+        if arrival is not None and math.isfinite(arrival):
+            if result == "ok" and last is not None:
+                self._odom_period.add(stamp - last)
+                if self._last_odom_arrival is not None:
+                    self._odom_gap.add(max(0.0, arrival - self._last_odom_arrival))
+            self._odom_offset.add(arrival - stamp)
+            self._last_odom_arrival = float(arrival)
+            self._waited_without_odometry = False
+        if result != "backwards":
             return False
+        self._forget_odometry_timing()  # offsets of the old timeline mean nothing now
+        self._radar_offset.clear()
+        if arrival is not None and math.isfinite(arrival):
+            self._last_odom_arrival = float(arrival)
         self.resets += 1
         if self._frames and self._frames[-1].stamp > stamp + self.max_age:
             self._clear_frames()
@@ -224,52 +318,96 @@ class FrameBuffer:
                 raise InputError(f"radar stamp {stamp:.6f} repeats the previous frame's")
             if stamp < newest:
                 self._clear_frames()
+                self._radar_offset.clear()
+                self._radar_period.clear()
                 last_odom = self.odometry.last_stamp
                 if last_odom is not None and last_odom > stamp + self.max_age:
                     self.odometry.clear()
+                    self._forget_odometry_timing()
                 self.resets += 1
                 reset = True
         if self._pending:
             self.superseded += 1
             self._superseded_since_take += 1
+        if self._last_radar_arrival is not None and not reset:
+            self._radar_period.add(max(0.0, arrival - self._last_radar_arrival))
+        self._last_radar_arrival = float(arrival)
+        self._radar_offset.add(arrival - stamp)
         pose = None if self.use_odometry else np.eye(4)
         self._frames.append(RadarFrame(float(stamp), points, float(arrival), frame_id, pose, token))
         self._pending = True
+        if self._anchor is None:  # a newer frame never restarts a running wait
+            self._anchor = self._frames[-1]
         return reset
 
-    def _pose(self, frame: RadarFrame, final: bool) -> np.ndarray | None:
+    def _pose(self, frame: RadarFrame, final: bool, tolerance: float) -> np.ndarray | None:
         """The frame's pose: cached once odometry covers its stamp; with ``final``, also
-        extrapolated within the tolerance (not cached, later odometry may do better)."""
+        extrapolated within ``tolerance`` (not cached, later odometry may do better)."""
         if frame.pose is not None:
             return frame.pose
         if self.odometry.covers(frame.stamp):
-            frame.pose = self.odometry.pose_at(frame.stamp, self.odom_tolerance)
+            frame.pose = self.odometry.pose_at(frame.stamp, tolerance)
             return frame.pose
-        return self.odometry.pose_at(frame.stamp, self.odom_tolerance) if final else None
+        return self.odometry.pose_at(frame.stamp, tolerance) if final else None
+
+    def _newest_known(self) -> bool:
+        """The newest frame's pose is known without extrapolation."""
+        return self._pose(self._frames[-1], final=False, tolerance=self.odom_tolerance) is not None
+
+    def deadline(self) -> tuple[RadarFrame, float] | None:
+        """``(frame, wait)``: the frame whose arrival the running odometry wait counts from,
+        and the wait in seconds after it (the pending frame goes then, with or without a
+        pose). None if nothing is pending."""
+        if not self._pending:
+            return None
+        anchor = self._anchor or self._frames[-1]
+        latency = self.odom_latency
+        period = self._radar_period.value
+        if period is not None and latency > period + self.odom_tolerance:
+            wait = 0.0  # odometry never covers the newest frame before the next one comes
+        else:
+            wait = min(self.odom_tolerance + latency, self.max_age)
+        # Odometry silent: wait only a quarter radar period (odometry that resumes together
+        # with the radar, or is sent just after it), never a full tolerance per frame.
+        grace = min(self.odom_tolerance, 0.25 * period) if period else self.odom_tolerance
+        if self._last_odom_arrival is not None:  # odometry due by then, or it is silent
+            gap = self._odom_gap.value or 0.0
+            silent_at = self._last_odom_arrival + 2 * gap + self.odom_tolerance
+            wait = min(wait, max(grace, silent_at - anchor.arrival))
+        elif self._waited_without_odometry and len(self.odometry) == 0:
+            wait = min(wait, grace)
+        return anchor, wait
 
     def wait_time(self, now: float) -> float | None:
         """Seconds until the pending frame stops waiting for odometry (0: ready now);
         None if nothing is pending."""
-        if not self._pending:
+        due = self.deadline()
+        if due is None:
             return None
-        newest = self._frames[-1]
-        if newest.pose is not None or self.odometry.covers(newest.stamp):
+        if self._newest_known():
             return 0.0
-        return max(0.0, newest.arrival + self.odom_tolerance - now)
+        anchor, wait = due
+        return max(0.0, anchor.arrival + wait - now)
 
     def take(self, now: float) -> Batch | None:
         """The batch for the newest unprocessed frame, or None if nothing is ready yet."""
-        if not self._pending:
+        due = self.deadline()
+        if due is None:
             return None
         newest = self._frames[-1]
-        timed_out = now - newest.arrival >= self.odom_tolerance
-        newest_pose = self._pose(newest, final=timed_out)
+        anchor, wait = due
+        timed_out = now >= anchor.arrival + wait
+        limit = self.extrapolation_limit
+        newest_pose = self._pose(newest, final=timed_out, tolerance=limit)
         if newest_pose is None and not timed_out:
             return None
         self._pending = False
+        self._anchor = None
         superseded, self._superseded_since_take = self._superseded_since_take, 0
         waited = max(0.0, now - newest.arrival)
         if newest_pose is None:  # odometry missing: the newest frame goes alone
+            if len(self.odometry) == 0:
+                self._waited_without_odometry = True
             return Batch(
                 [newest.points],
                 [np.eye(4)],
@@ -284,7 +422,7 @@ class FrameBuffer:
         for frame in list(self._frames)[:-1]:
             if newest.stamp - frame.stamp > self.max_age:
                 continue
-            pose = self._pose(frame, final=True)
+            pose = self._pose(frame, final=True, tolerance=limit)
             if pose is None:
                 without += 1
                 continue

@@ -33,6 +33,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import ConfigError, InputError, RadarDiffusionError
 from radar_diffusion_ros.ingest import Ingest, IngestResult, NodeConfig
+from radar_diffusion_ros.machine import cpu_capabilities
 from radar_diffusion_ros.realtime import StepGovernor
 from radar_diffusion_ros.ros.diagnostics import NodeStats, health, make_status
 from radar_diffusion_ros.ros.messages import make_mono8
@@ -147,8 +148,9 @@ class EnhancerNode(Node):
         enh = Enhancer.from_file(
             path, device=p["device"], seed=int(p["seed"]), backend=p["backend"], threads=threads
         )
-        if enh.backend_note:
-            self.get_logger().warning(f"backend: {enh.backend_note}")
+        self.get_logger().info(f"backend {enh.backend_name}: {enh.backend_why}")
+        if enh.backend_warning:
+            self.get_logger().warning(f"backend: {enh.backend_warning}")
         return enh
 
     def _apply_initial(self, p: dict[str, Any]) -> None:
@@ -230,7 +232,7 @@ class EnhancerNode(Node):
         self._report(result, "radar", msg.header.stamp)
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._report(self._ingest.odometry(msg), "odometry", msg.header.stamp)
+        self._report(self._ingest.odometry(msg, time.monotonic()), "odometry", msg.header.stamp)
 
     # --- worker thread -------------------------------------------------------------------
 
@@ -251,7 +253,7 @@ class EnhancerNode(Node):
             stats.add("newest_without_pose")
             self.get_logger().warning(
                 "no odometry near radar stamp "
-                f"{batch.newest.stamp:.3f} within {self._buffer.odom_tolerance} s: "
+                f"{batch.newest.stamp:.3f} within {self._buffer.extrapolation_limit:.3f} s: "
                 "enhancing the newest frame alone",
                 throttle_duration_sec=5.0,
             )
@@ -300,6 +302,7 @@ class EnhancerNode(Node):
         }
         with stats.lock:
             stats.counts["out"] += 1
+            stats.last_output = t_msg
             stats.latencies.append(latency)
             stats.timings = dict(result.timings)
             stats.last_steps = steps
@@ -327,6 +330,7 @@ class EnhancerNode(Node):
     def diagnostics_snapshot(self) -> dict[str, Any]:
         """Counters and figures reported on /diagnostics (also handy for tests)."""
         s, ing = self._stats, self._ingest
+        now = time.monotonic()
         with s.lock, self._cond:
             lat = sorted(s.latencies)
             skipped = ing.skipped + s.skipped  # input checks + the enhancer's rejections
@@ -339,6 +343,9 @@ class EnhancerNode(Node):
                 "odom_skipped": sum(ing.odom_skipped.values()),
                 "nonfinite_points_dropped": ing.nonfinite_points,
                 "frames_without_odometry": s.counts["newest_without_pose"],
+                "odometry_silent": self._buffer.odometry_silent(now),
+                "odometry_latency_ms": 1e3 * self._buffer.odom_latency,
+                "seconds_since_output": now - s.last_output,
                 "older_frames_without_pose": s.counts["older_without_pose"],
                 "inference_errors": s.counts["inference_errors"],
                 "buffer_resets": self._buffer.resets,
@@ -353,6 +360,8 @@ class EnhancerNode(Node):
                 "effective_sampling_steps": self._governor.steps_for(int(self._enh.steps)),
                 "steps_lowered": self._governor.lowered,
                 "backend": str(getattr(self._enh, "backend_name", "injected")),
+                "backend_why": str(getattr(self._enh, "backend_why", "")),
+                "cpu": cpu_capabilities().describe(),
             }
             snap.update({f"stage_ms_median.{k}": v for k, v in s.stages.medians_ms().items()})
             snap.update({f"skipped.{k}": v for k, v in sorted(skipped.items())})
@@ -371,7 +380,9 @@ class EnhancerNode(Node):
         snap["input_rate_hz"] = delta["frames_in"] / dt
         snap["output_rate_hz"] = delta["frames_out"] / dt
         budget = snap["latency_budget_ms"]
-        level, message = health(delta, 0 < budget < snap["latency_ms_median"])
+        level, message = health(
+            delta, 0 < budget < snap["latency_ms_median"], snap["seconds_since_output"]
+        )
         hardware = str(getattr(self._enh, "device", self._params["device"]))
         status = make_status(
             f"{self.get_name()}: radar enhancement", hardware, snap, level, message
