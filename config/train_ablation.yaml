@@ -40,7 +40,7 @@ train:
   iterations: 500
   init_from: checkpoints/radar_diffusion_tiny_last.pt
   ema_decay: 0.99  # short runs: an EMA over ~100 iterations, not the starting weights
-  bf16: true
+  bf16: auto           # bf16 autocast where the CPU has it natively (AMX, AVX512-BF16), else fp32
   seed: 0
   log_every: 50
   ckpt_every: 250

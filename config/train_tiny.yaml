@@ -31,7 +31,7 @@ train:
   lr: 1.5e-4
   iterations: 40000
   ema_decay: 0.999
-  bf16: true
+  bf16: auto           # bf16 autocast where the CPU has it natively (AMX, AVX512-BF16), else fp32
   seed: 0
   log_every: 50
   ckpt_every: 250

@@ -34,7 +34,7 @@ train:
   iterations: 6000
   init_from: checkpoints/radar_diffusion_tiny_last.pt
   ema_decay: 0.999
-  bf16: true
+  bf16: auto           # bf16 autocast where the CPU has it natively (AMX, AVX512-BF16), else fp32
   seed: 0
   log_every: 50
   ckpt_every: 250

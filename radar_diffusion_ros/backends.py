@@ -56,23 +56,31 @@ from torch import Tensor, nn
 
 from radar_diffusion_ros.backend_names import BACKENDS
 from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.generate import with_extra_channels
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
+from radar_diffusion_ros.machine import cpu_capabilities
 
 __all__ = [
     "BACKENDS",
     "Backend",
+    "BackendChoice",
     "CompiledBackend",
     "ModelSource",
+    "SelfCheck",
     "TorchBackend",
     "available_backends",
     "calibration_inputs",
     "check_threads",
+    "choose_backend",
     "make_backend",
     "open_backend",
     "open_network",
     "preferred_backend",
+    "self_check",
+    "self_check_inputs",
     "time_vector",
+    "torchscript_name",
 ]
 
 
@@ -297,47 +305,165 @@ def available_backends() -> list[str]:
 
 
 def preferred_backend(config: Config, available: Sequence[str] | None = None) -> str:
-    """The backend to run a model with by default: ``openvino-bf16`` for models that run in
-    bf16 (``inference.bf16``) when OpenVINO is installed (the fastest correct backend
-    measured on the project's 2-core AMX CPU, ``docs/backends.md``), else today's
-    ``torchscript-bf16``; fp32 models keep ``torchscript``."""
+    """The backend to run a model with by default (:func:`choose_backend` without the why)."""
+    return choose_backend(config, available)[0]
+
+
+def choose_backend(config: Config, available: Sequence[str] | None = None) -> tuple[str, str]:
+    """``(backend name, why)``, from what this CPU does natively and what is installed.
+
+    bf16 only where the model allows it (``inference.bf16``) and the CPU has it in hardware
+    (AMX / AVX512-BF16): emulated bf16 is ~10x slower than fp32 on AVX2 and further from
+    it. OpenVINO (``openvino-bf16`` or f32 ``openvino``) where installed, the fastest correct
+    runtime measured (``docs/backends.md``); else the TorchScript module.
+    """
     names = available_backends() if available is None else list(available)
-    if not config.inference.bf16:
-        return "torchscript"
-    return "openvino-bf16" if "openvino-bf16" in names else "torchscript-bf16"
+    caps = cpu_capabilities()
+    bf16 = bool(config.inference.bf16) and caps.native_bf16
+    if config.inference.bf16 and not bf16:
+        precision = f"fp32: no native bf16 on {caps.describe()}"
+    elif bf16:
+        precision = f"bf16: native on {caps.describe()}"
+    else:
+        precision = "fp32: the model's inference.bf16 is false"
+    want = "openvino-bf16" if bf16 else "openvino"
+    if want in names:
+        return want, f"{precision}; OpenVINO installed"
+    return ("torchscript-bf16" if bf16 else "torchscript"), f"{precision}; OpenVINO not installed"
+
+
+def torchscript_name(config: Config) -> str:
+    """The TorchScript backend a model runs as: bf16 autocast only where native."""
+    bf16 = bool(config.inference.bf16) and cpu_capabilities().native_bf16
+    return "torchscript-bf16" if bf16 else "torchscript"
+
+
+@dataclass(frozen=True)
+class SelfCheck:
+    """A backend's output against the fp32 TorchScript module on one fixed input."""
+
+    backend: str
+    relative_error: float  # ||got - fp32|| / ||fp32||
+    max_error: float  # max |got - fp32| / max |fp32|
+    finite: bool
+    tolerance: float
+
+    @property
+    def passed(self) -> bool:
+        return self.finite and self.relative_error <= self.tolerance
+
+    def describe(self) -> str:
+        verdict = "passed" if self.passed else "FAILED"
+        return (
+            f"self-check {verdict}: {self.backend} vs fp32 TorchScript, relative error "
+            f"{self.relative_error:.4f} (tolerance {self.tolerance}), max {self.max_error:.4f}"
+        )
+
+
+# bf16 runtimes sit at 0.5-2 % relative error on the shipped models; a runtime that is wrong
+# on this CPU (saturated int8, a broken kernel) is off by tens of percent.
+SELF_CHECK_TOLERANCE = 0.05
+
+
+def self_check_inputs(config: Config, seed: int = 0) -> tuple[Tensor, ...]:
+    """A fixed network input in the model's geometry: a sparse radar-like BEV (seeded blobs
+    of heights) and, for diffusion models, ``x_T`` of the SDE prior at ``t = T``. Pure: no
+    simulator or dataset, so every start checks the same input."""
+    gen = torch.Generator().manual_seed(seed)
+    h, w = config.bev.height, config.bev.width
+    occupied = torch.rand(1, 1, h, w, generator=gen) < 0.02
+    mu = occupied * (0.2 + 0.8 * torch.rand(1, 1, h, w, generator=gen))
+    cond = with_extra_channels(mu, config)
+    if config.model.kind == "radarhd":
+        return (cond,)
+    x_t = mu + config.sde.lambda_ * torch.randn(1, 1, h, w, generator=gen)
+    return x_t, cond, torch.tensor([config.sde.T])
+
+
+def self_check(
+    net: nn.Module, reference: nn.Module, config: Config, name: str, bf16: bool = False
+) -> SelfCheck:
+    """``net`` (a backend, or the TorchScript module run under bf16 autocast with ``bf16``)
+    against ``reference`` (the fp32 TorchScript module) on :func:`self_check_inputs`."""
+    args = self_check_inputs(config)
+    with torch.inference_mode():
+        want = reference(*args).float()
+        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+            got = net(*args).float()
+    finite = bool(torch.isfinite(got).all())
+    diff = (got - want).nan_to_num(nan=1e6, posinf=1e6, neginf=-1e6)
+    scale = max(float(want.norm()), 1e-6)
+    rel = float(diff.norm()) / scale
+    mx = float(diff.abs().max()) / max(float(want.abs().max()), 1e-6)
+    return SelfCheck(name, rel, mx, finite, SELF_CHECK_TOLERANCE)
+
+
+@dataclass(frozen=True)
+class BackendChoice:
+    """What runs a model: the network callable, its backend name, why it was chosen, and a
+    warning when the wanted one could not run here (unavailable, or failed its self-check)."""
+
+    net: nn.Module
+    name: str
+    why: str
+    warning: str | None = None
 
 
 def open_network(
-    model: LoadedModel, backend: str = "auto", threads: int | None = None, device: str = "cpu"
-) -> tuple[nn.Module, str, str | None]:
-    """``(network, backend name, note)``: what the Enhancer runs a loaded model with.
+    model: LoadedModel,
+    backend: str = "auto",
+    threads: int | None = None,
+    device: str = "cpu",
+    check: bool = True,
+) -> BackendChoice:
+    """What the Enhancer runs a loaded model with.
 
-    ``backend``: ``auto`` (:func:`preferred_backend` on CPU, falling back to the TorchScript
-    module if that backend cannot be built here; ``note`` then says why), ``torchscript``
-    (the loaded module, bf16 autocast as the model's ``inference.bf16`` says: the portable
-    path), or any other :data:`BACKENDS` name (an error if it cannot be built). ``threads``:
-    the backend's thread count (default: torch's).
+    ``backend``: ``auto`` (:func:`choose_backend` on CPU, falling back to the TorchScript
+    module if that backend cannot be built here), ``torchscript`` (the loaded module, bf16
+    autocast where the model allows it and the CPU has native bf16: the portable path), or
+    any other :data:`BACKENDS` name (an error if it cannot be built). ``threads``: the
+    backend's thread count (default: torch's). With ``check``, anything other than the fp32
+    module is compared with it on a fixed input first (:func:`self_check`); a backend that
+    fails is replaced by the fp32 module with a warning, never used.
     """
-    ts_name = "torchscript-bf16" if model.config.inference.bf16 else "torchscript"
-    if backend in ("torchscript", ts_name):
-        return model.module, ts_name, None
     if backend != "auto" and backend not in BACKENDS:
         valid = ", ".join(["auto", *BACKENDS])
         raise InputError(f"unknown backend {backend!r}; valid: {valid}")
     if device != "cpu":
-        if backend == "auto":
-            return model.module, ts_name, None
+        if backend in ("auto", "torchscript", "torchscript-bf16"):
+            name = "torchscript-bf16" if model.config.inference.bf16 else "torchscript"
+            return BackendChoice(model.module, name, f"the TorchScript module on {device}")
         raise InputError(f"backend {backend!r} runs on CPU only, not on {device}")
-    want = preferred_backend(model.config) if backend == "auto" else backend
-    if want == ts_name:
-        return model.module, ts_name, None
-    n = check_threads(torch.get_num_threads() if threads is None else threads)
-    try:
-        return make_backend(want, ModelSource(config=model.config, scripted=model), n), want, None
-    except (ImportError, ModelError, RuntimeError, OSError) as exc:
-        if backend != "auto":
-            raise ModelError(f"backend {want!r} cannot run this model here: {exc}") from exc
-        return model.module, ts_name, f"{want} unavailable ({exc}); running {ts_name}"
+    if backend == "auto":
+        want, why = choose_backend(model.config)
+    elif backend == "torchscript":
+        want, why = torchscript_name(model.config), f"asked for; {cpu_capabilities().describe()}"
+    else:
+        want, why = backend, f"asked for by name; {cpu_capabilities().describe()}"
+    if want in ("torchscript", "torchscript-bf16"):
+        net: nn.Module = model.module
+    else:
+        n = check_threads(torch.get_num_threads() if threads is None else threads)
+        try:
+            net = make_backend(want, ModelSource(config=model.config, scripted=model), n)
+        except (ImportError, ModelError, RuntimeError, OSError) as exc:
+            if backend != "auto":
+                raise ModelError(f"backend {want!r} cannot run this model here: {exc}") from exc
+            fallback = torchscript_name(model.config)
+            return BackendChoice(
+                model.module, fallback, why, f"{want} unavailable ({exc}); running {fallback}"
+            )
+    if not check or want == "torchscript":
+        return BackendChoice(net, want, why)
+    result = self_check(net, model.module, model.config, want, bf16=want == "torchscript-bf16")
+    if result.passed:
+        return BackendChoice(net, want, f"{why}; {result.describe()}")
+    return BackendChoice(
+        model.module,
+        "torchscript",
+        why,
+        f"{result.describe()}; running fp32 torchscript instead",
+    )
 
 
 def make_backend(

@@ -19,6 +19,7 @@ from torch import Tensor
 from radar_diffusion_ros.backends import Backend, calibration_inputs, time_vector
 from radar_diffusion_ros.core.networks import pad_to_multiple
 from radar_diffusion_ros.errors import InputError, ModelError
+from radar_diffusion_ros.machine import cpu_capabilities
 
 __all__ = ["OnnxRuntimeBackend", "OpenVINOBackend"]
 
@@ -120,6 +121,9 @@ class OnnxRuntimeBackend(_OnnxBackend):
                 per_channel=True,
                 activation_type=QuantType.QUInt8,
                 weight_type=QuantType.QInt8,
+                # Without VNNI, u8 x s8 products are summed in saturating 16-bit pairs
+                # (vpmaddubsw); 7-bit weights keep those sums in range.
+                reduce_range=not cpu_capabilities().vnni,
             )
             return dst.read_bytes()
 

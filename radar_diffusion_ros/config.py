@@ -343,7 +343,10 @@ class TrainConfig:
     weight_decay: float = 0.0
     iterations: int = 20000
     ema_decay: float = 0.999
-    bf16: bool = True
+    # bf16 autocast: ``auto`` where the device has it natively (a CPU with AMX or
+    # AVX512-BF16, a CUDA GPU with bf16), else fp32; emulated bf16 on an AVX2 CPU is ~20x
+    # slower than fp32. ``true`` forces it (with a warning where emulated).
+    bf16: bool | Literal["auto"] = "auto"
     seed: int = 0
     num_workers: int = 0
     log_every: int = 50

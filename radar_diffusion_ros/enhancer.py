@@ -125,7 +125,8 @@ class Enhancer:
     ``backend``: the runtime of the network (:func:`backends.open_network`): ``torchscript``
     (the loaded module, the default here), ``auto`` (the fastest correct one installed,
     what :meth:`from_file` uses) or a backend name; ``threads`` its thread count.
-    ``backend_name`` says what runs, ``backend_note`` why ``auto`` fell back, if it did.
+    ``backend_name`` says what runs, ``backend_why`` why (the CPU's native precisions, the
+    load-time self-check), ``backend_warning`` why the wanted backend did not run, if so.
     """
 
     def __init__(
@@ -147,9 +148,9 @@ class Enhancer:
         self.config: Config = model.config
         self.device = resolve_device(device)
         model = dataclasses.replace(model, module=model.module.to(self.device))
-        self.net, self.backend_name, self.backend_note = open_network(
-            model, backend, threads, self.device.type
-        )
+        choice = open_network(model, backend, threads, self.device.type)
+        self.net, self.backend_name = choice.net, choice.name
+        self.backend_why, self.backend_warning = choice.why, choice.warning
         self.sde = (
             MeanRevertingSDE(self.config.sde).to(self.device)
             if self.config.model.kind == "diffusion"
@@ -303,6 +304,9 @@ class Enhancer:
             radar_height=radar_height,
             frames=frames,
             ensemble=s.ensemble,
+            # The outer autocast only matters for the TorchScript module; other backends set
+            # their own precision (chosen from the CPU, backends.choose_backend).
+            bf16=self.backend_name == "torchscript-bf16",
         )
         return height[0, 0].cpu().numpy(), None if occ is None else occ[0, 0].cpu().numpy()
 

@@ -1,18 +1,48 @@
-"""What a measurement ran on: CPU model and flags from ``/proc/cpuinfo``, cores, affinity,
-library versions, load (used by the benchmark and the paper suite)."""
+"""What the CPU does natively, and what a measurement ran on.
+
+``cpu_capabilities()`` decides precision: bf16 only where the CPU has it in hardware (AMX or
+AVX512-BF16; elsewhere oneDNN emulates it, 10x slower than fp32 on AVX2 and less exact), int8
+exact only with VNNI (without it 8-bit dot products saturate, so weights are quantised to 7
+bits). ``ONEDNN_MAX_CPU_ISA`` caps what counts as native, as it caps oneDNN inside torch, so
+one variable emulates an AVX2 machine for the whole project. ``machine_info`` is the record
+the benchmarks and the paper suite store beside their numbers.
+"""
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-__all__ = ["machine_info"]
+__all__ = ["CpuCapabilities", "cpu_capabilities", "machine_info", "native_bf16"]
+
+# oneDNN's ISA names in ascending order (ONEDNN_MAX_CPU_ISA takes one of them).
+_ISA_ORDER = (
+    "SSE41",
+    "AVX",
+    "AVX2",
+    "AVX2_VNNI",
+    "AVX2_VNNI_2",
+    "AVX512_CORE",
+    "AVX512_CORE_VNNI",
+    "AVX512_CORE_BF16",
+    "AVX10_1_512",
+    "AVX512_CORE_FP16",
+    "AVX10_1_512_AMX",
+    "AVX512_CORE_AMX",
+    "AVX10_1_512_AMX_FP16",
+    "AVX512_CORE_AMX_FP16",
+)
+_ISA_RANK = {name: i for i, name in enumerate(_ISA_ORDER)}
+_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
+_VNNI_FLAGS = ("avx512_vnni", "avx_vnni", "amx_int8")
 
 
 def _cpu_model() -> str:
@@ -25,15 +55,90 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def _cpu_flags() -> list[str]:
+def _all_cpu_flags() -> frozenset[str]:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("flags"):
-                flags = set(line.split(":", 1)[1].split())
-                return sorted(f for f in flags if f.startswith(("avx512", "amx", "avx2")))
+                return frozenset(line.split(":", 1)[1].split())
     except OSError:
         pass
-    return []
+    return frozenset()
+
+
+def _cpu_flags() -> list[str]:
+    return sorted(
+        f for f in _all_cpu_flags() if f.startswith(("avx512", "amx", "avx2", "avx_vnni"))
+    )
+
+
+@dataclass(frozen=True)
+class CpuCapabilities:
+    """What this CPU runs natively, capped by ``ONEDNN_MAX_CPU_ISA`` when it is set."""
+
+    model: str
+    flags: frozenset[str]
+    isa_cap: str | None = None  # ONEDNN_MAX_CPU_ISA, upper-cased; None: no cap
+
+    def _allowed(self, isa: str) -> bool:
+        if self.isa_cap is None or self.isa_cap in ("ALL", "DEFAULT"):
+            return True
+        cap = _ISA_RANK.get(self.isa_cap)
+        return cap is not None and cap >= _ISA_RANK[isa]
+
+    @property
+    def native_bf16(self) -> bool:
+        """bf16 matrix maths in hardware (AMX-BF16 or AVX512-BF16), not emulated."""
+        return any(f in self.flags for f in _BF16_FLAGS) and self._allowed("AVX512_CORE_BF16")
+
+    @property
+    def vnni(self) -> bool:
+        """8-bit dot products without saturation (AVX512-VNNI, AVX-VNNI or AMX-INT8)."""
+        if "avx_vnni" in self.flags and self._allowed("AVX2_VNNI"):
+            return True
+        return any(f in self.flags for f in _VNNI_FLAGS) and self._allowed("AVX512_CORE_VNNI")
+
+    @property
+    def isa(self) -> str:
+        """The widest ISA in use, as oneDNN names it (after the cap)."""
+        if "amx_bf16" in self.flags and self._allowed("AVX512_CORE_AMX"):
+            return "AVX512_CORE_AMX"
+        if "avx512_bf16" in self.flags and self._allowed("AVX512_CORE_BF16"):
+            return "AVX512_CORE_BF16"
+        if "avx512f" in self.flags and self._allowed("AVX512_CORE"):
+            return "AVX512_CORE"
+        if "avx2" in self.flags and self._allowed("AVX2"):
+            return "AVX2"
+        return "SSE41"
+
+    def describe(self) -> str:
+        """One line for logs: the CPU, its ISA and what it does natively."""
+        cap = f", capped by ONEDNN_MAX_CPU_ISA={self.isa_cap}" if self.isa_cap else ""
+        bf16 = "native bf16" if self.native_bf16 else "no native bf16"
+        int8 = "VNNI int8" if self.vnni else "no VNNI"
+        return f"{self.model} ({self.isa}{cap}; {bf16}, {int8})"
+
+
+def _isa_cap() -> str | None:
+    cap = os.environ.get("ONEDNN_MAX_CPU_ISA") or os.environ.get("DNNL_MAX_CPU_ISA")
+    return cap.strip().upper() if cap and cap.strip() else None
+
+
+@functools.cache
+def _capabilities(cap: str | None) -> CpuCapabilities:
+    return CpuCapabilities(_cpu_model(), _all_cpu_flags(), cap)
+
+
+def cpu_capabilities() -> CpuCapabilities:
+    """This machine's CPU (read once; the cap is read from the environment at each call)."""
+    return _capabilities(_isa_cap())
+
+
+def native_bf16(device: torch.device | str = "cpu") -> bool:
+    """True where bf16 autocast on ``device`` runs in hardware (CPU: AMX / AVX512-BF16)."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return bool(torch.cuda.is_bf16_supported())
+    return device.type == "cpu" and cpu_capabilities().native_bf16
 
 
 def machine_info(device: torch.device) -> dict[str, Any]:
@@ -45,6 +150,10 @@ def machine_info(device: torch.device) -> dict[str, Any]:
     info: dict[str, Any] = {
         "cpu_model": _cpu_model(),
         "cpu_flags": _cpu_flags(),
+        "cpu_isa": (caps := cpu_capabilities()).isa,
+        "onednn_max_cpu_isa": caps.isa_cap,
+        "native_bf16": caps.native_bf16,
+        "vnni": caps.vnni,
         "logical_cores": os.cpu_count(),
         "cpu_affinity": affinity,
         "platform": platform.platform(),

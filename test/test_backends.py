@@ -12,6 +12,7 @@ from radar_diffusion_ros.backends import (
     BACKENDS,
     ModelSource,
     TorchBackend,
+    choose_backend,
     make_backend,
     open_backend,
     preferred_backend,
@@ -21,6 +22,7 @@ from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.networks import build_network
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.export import export_model, load_model
+from radar_diffusion_ros.machine import CpuCapabilities
 
 pytest.importorskip("onnx")
 
@@ -258,49 +260,111 @@ def test_export_command_writes_onnx(tmp_path):
     assert load_model(tmp_path / "m.ts").config == model.config
 
 
-def test_preferred_backend(tmp_path):
+AMX = CpuCapabilities("test Xeon", frozenset({"avx2", "avx512f", "avx512_vnni", "amx_bf16"}))
+AVX2 = CpuCapabilities("test EPYC", frozenset({"avx2"}))
+
+
+@pytest.fixture(params=[AMX, AVX2], ids=["amx", "avx2"])
+def cpu(request, monkeypatch):
+    """Each test runs as if on an AMX Xeon and on an AVX2-only EPYC."""
+    from radar_diffusion_ros import backends
+
+    monkeypatch.setattr(backends, "cpu_capabilities", lambda: request.param)
+    return request.param
+
+
+def test_cpu_capabilities_follow_flags_and_the_isa_cap():
+    assert AMX.native_bf16 and AMX.vnni and AMX.isa == "AVX512_CORE_AMX"
+    assert not AVX2.native_bf16 and not AVX2.vnni and AVX2.isa == "AVX2"
+    capped = CpuCapabilities(AMX.model, AMX.flags, "AVX2")
+    assert not capped.native_bf16 and not capped.vnni and capped.isa == "AVX2"
+    assert "capped by ONEDNN_MAX_CPU_ISA=AVX2" in capped.describe()
+    assert CpuCapabilities(AMX.model, AMX.flags, "AVX512_CORE_VNNI").vnni
+    assert not CpuCapabilities(AMX.model, AMX.flags, "AVX512_CORE_VNNI").native_bf16
+
+
+def test_preferred_backend_runs_bf16_only_where_native(tmp_path, cpu):
     cfg = _config(tmp_path, "diffusion")
     assert cfg.inference.bf16
-    assert preferred_backend(cfg, ["torchscript", "openvino-bf16"]) == "openvino-bf16"
-    assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript-bf16"
+    if cpu.native_bf16:
+        assert preferred_backend(cfg, ["torchscript", "openvino-bf16"]) == "openvino-bf16"
+        assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript-bf16"
+    else:  # emulated bf16 is slower than fp32 and further from it: never chosen
+        assert preferred_backend(cfg, list(BACKENDS)) == "openvino"
+        assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript"
+    why = choose_backend(cfg, ["torchscript"])[1]
+    assert cpu.model in why and ("native" in why)
     fp32 = Config.from_dict({**cfg.to_dict(), "inference": {"steps": 2, "bf16": False}})
-    assert preferred_backend(fp32, list(BACKENDS)) == "torchscript"
+    assert preferred_backend(fp32, list(BACKENDS)) == "openvino"
+    assert preferred_backend(fp32, ["torchscript", "torchscript-bf16"]) == "torchscript"
 
 
-def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch):
-    """What the Enhancer runs: TorchScript when asked, the preferred backend with ``auto``
-    (TorchScript with a note when it cannot be built), an error for a named one that fails."""
+def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch, cpu):
+    """What the Enhancer runs: TorchScript when asked (bf16 only where native), the
+    preferred backend with ``auto`` (TorchScript with a warning when it cannot be built), an
+    error for a named one that fails."""
     from radar_diffusion_ros import backends
     from radar_diffusion_ros.backends import open_network
     from radar_diffusion_ros.enhancer import Enhancer
 
     cfg = _config(tmp_path, "range")
     assert cfg.inference.bf16
+    ts_name = "torchscript-bf16" if cpu.native_bf16 else "torchscript"
     loaded = load_model(export_model(_random_network(cfg), cfg, tmp_path / "m.ts"))
-    net, name, note = open_network(loaded, "torchscript")
-    assert net is loaded.module and name == "torchscript-bf16" and note is None
-    net, name, _ = open_network(loaded, "auto", device="cuda")
-    assert net is loaded.module
+    choice = open_network(loaded, "torchscript")
+    assert choice.net is loaded.module and choice.name == ts_name and choice.warning is None
+    assert cpu.model in choice.why
+    assert open_network(loaded, "auto", device="cuda").net is loaded.module
     with pytest.raises(InputError, match="unknown backend"):
         open_network(loaded, "tensorrt")
     with pytest.raises(InputError, match="CPU only"):
         open_network(loaded, "ort", device="cuda")
     want = preferred_backend(cfg)
-    net, name, note = open_network(loaded, "auto", threads=1)
-    assert name == want and note is None
+    choice = open_network(loaded, "auto", threads=1)
+    assert choice.name == want and choice.warning is None
+    assert "self-check passed" in choice.why or want == "torchscript"
     enh = Enhancer.from_file(tmp_path / "m.ts", threads=1)  # from_file: auto
     assert enh.backend_name == want
-    assert Enhancer(loaded).backend_name == "torchscript-bf16"  # the constructor: as given
+    assert Enhancer(loaded).backend_name == ts_name  # the constructor: as given
 
     def broken(*args, **kwargs):
         raise ModelError("no graph")
 
     monkeypatch.setattr(backends, "make_backend", broken)
-    monkeypatch.setattr(backends, "preferred_backend", lambda config: "ort")
-    net, name, note = open_network(loaded, "auto")
-    assert net is loaded.module and name == "torchscript-bf16" and "no graph" in note
+    monkeypatch.setattr(backends, "choose_backend", lambda config: ("ort", "test"))
+    choice = open_network(loaded, "auto")
+    assert choice.net is loaded.module and choice.name == ts_name and "no graph" in choice.warning
     with pytest.raises(ModelError, match="cannot run this model"):
         open_network(loaded, "ort")
+
+
+class _Wrong(torch.nn.Module):
+    """A backend that runs but is wrong (as saturated int8 or a broken kernel would be)."""
+
+    def __init__(self, module):
+        super().__init__()
+        self.module = module
+
+    def forward(self, *args):
+        out = self.module(*args)
+        return out + 0.5 * out.abs().max() * torch.rand_like(out)
+
+
+def test_self_check_replaces_a_wrong_backend_with_fp32(tmp_path, monkeypatch):
+    from radar_diffusion_ros import backends
+    from radar_diffusion_ros.backends import open_network, self_check
+
+    cfg = _config(tmp_path, "range")
+    loaded = load_model(export_model(_random_network(cfg), cfg, tmp_path / "m.ts"))
+    good = self_check(loaded.module, loaded.module, cfg, "torchscript")
+    assert good.passed and good.relative_error == 0.0
+    assert not self_check(_Wrong(loaded.module), loaded.module, cfg, "wrong").passed
+    monkeypatch.setattr(backends, "make_backend", lambda *a, **k: _Wrong(loaded.module))
+    choice = open_network(loaded, "ort", threads=1)
+    assert choice.net is loaded.module and choice.name == "torchscript"
+    assert "self-check FAILED" in choice.warning and "running fp32 torchscript" in choice.warning
+    choice = open_network(loaded, "ort", threads=1, check=False)  # the benchmark's raw path
+    assert isinstance(choice.net, _Wrong)
 
 
 @pytest.mark.parametrize(

@@ -39,7 +39,7 @@ VARIANTS: dict[str, str] = {
     **{name: BACKENDS[name] for name in RUNTIME_BACKENDS},
 }
 BACKEND_VARIANTS = RUNTIME_BACKENDS
-DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino-bf16")
+DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino", "openvino-bf16")
 # Stages in ms per frame; "step" = sample / steps, "sampler_update" = step - network_forward.
 STAGES = (
     "aggregate",

@@ -16,7 +16,7 @@ VARIANT_NAMES = (
     "torchscript-bf16-cl",
     *RUNTIME_BACKENDS,  # the inference backends of radar_diffusion_ros.backends
 )
-DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino-bf16")
+DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino", "openvino-bf16")
 DEFAULT_MAX_MISMATCH = 0.02
 DEFAULT_MAX_MEAN_DIFF = 2.0
 

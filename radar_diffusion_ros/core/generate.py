@@ -17,6 +17,7 @@ from radar_diffusion_ros.core.bev import extra_channels
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError
+from radar_diffusion_ros.machine import native_bf16
 
 __all__ = [
     "average_samples",
@@ -99,7 +100,8 @@ def generate(
     ``ensemble``: samples averaged (:func:`mirrored_batch`, :func:`average_samples`; None:
     ``cfg.inference.ensemble``), drawn in one batch.
     """
-    use_bf16 = cfg.inference.bf16 if bf16 is None else bf16
+    if bf16 is None:  # the model's wish, where the device does bf16 natively
+        bf16 = bool(cfg.inference.bf16) and native_bf16(mu.device)
     n = cfg.inference.ensemble if ensemble is None else int(ensemble)
     if not 1 <= n <= MAX_ENSEMBLE:
         raise ConfigError(f"ensemble must be in 1..{MAX_ENSEMBLE}, got {n}")
@@ -107,7 +109,7 @@ def generate(
     # mirrored world exactly, whatever the symmetry of the grid.
     cond = mirrored_batch(with_extra_channels(mu, cfg, radar_height, frames), n)
     mu = cond[:, :1]
-    amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=use_bf16)
+    amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=bf16)
     occupancy: Tensor | None = None
     with torch.inference_mode(), amp:
         if cfg.model.kind == "radarhd":

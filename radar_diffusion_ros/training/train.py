@@ -25,6 +25,7 @@ from radar_diffusion_ros.core.bev import MOUNT_SCALE, history_value
 from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
+from radar_diffusion_ros.machine import cpu_capabilities
 from radar_diffusion_ros.training.checkpoint import adapted_state, added_channels
 
 __all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]
@@ -113,6 +114,21 @@ class PairBatcher:
         if soft is None:
             return mu_t, to(x0)
         return mu_t, to(x0), torch.from_numpy(soft)
+
+
+def training_precision(bf16: bool | str, device: torch.device) -> tuple[bool, str]:
+    """``(bf16 autocast?, why)`` for ``train.bf16`` (``auto``, true or false) on ``device``."""
+    if device.type == "cuda":
+        native = torch.cuda.is_bf16_supported()
+        where = torch.cuda.get_device_name(device)
+    else:
+        caps = cpu_capabilities()
+        native, where = caps.native_bf16, caps.describe()
+    if bf16 == "auto":
+        return native, f"train.bf16 auto: {'native' if native else 'no native'} bf16 on {where}"
+    if bf16 and not native:
+        return True, f"train.bf16 true, EMULATED on {where}: expect it to be far slower than fp32"
+    return bool(bf16), f"train.bf16 {str(bool(bf16)).lower()} on {where}"
 
 
 def _dist_info() -> tuple[int, int]:
@@ -331,7 +347,10 @@ def fit(
             csv.writer(f).writerow(LOG_FIELDS)
     end = tc.iterations if stop_after is None else min(tc.iterations, step + stop_after)
     bar = tqdm(total=end, initial=step, desc="train", unit="it", disable=not progress or rank != 0)
-    amp = torch.autocast(device.type, dtype=torch.bfloat16, enabled=tc.bf16)
+    use_bf16, why = training_precision(tc.bf16, device)
+    if rank == 0:
+        tqdm.write(f"training precision: {'bf16 autocast' if use_bf16 else 'fp32'} ({why})")
+    amp = torch.autocast(device.type, dtype=torch.bfloat16, enabled=use_bf16)
     acc: dict[str, float] = {}
     t_last = time.perf_counter()
     model.train()
