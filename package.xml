@@ -21,6 +21,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pytorch-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-pypatchworkpp-pip</exec_depend>
   <exec_depend>python3-lion-pytorch-pip</exec_depend>
   <exec_depend>python3-small-gicp-pip</exec_depend>

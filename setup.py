@@ -34,6 +34,7 @@ setup(
         "pyyaml>=6",
         "torch>=2.2",
         "rosbags>=0.10",
+        "mcap>=1.1",  # salvaging truncated MCAP bags (bags.salvage)
         "opencv-python-headless>=4.8",
         "pypatchworkpp>=1.0",
         "lion-pytorch>=0.2",

@@ -17,7 +17,14 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "replace_into", "save_figure"]
+__all__ = [
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "remove_stale_temporaries",
+    "replace_into",
+    "save_figure",
+]
 
 
 def _remove(path: Path) -> None:
@@ -25,6 +32,47 @@ def _remove(path: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)
     else:
         path.unlink(missing_ok=True)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | Path) -> list[Path]:
+    """Delete what a killed writer of ``path`` left beside it: the hidden temporaries of
+    :func:`atomic_path` (``.<stem>.tmp<pid><suffix>``), ``AtomicBag``
+    (``.<name>.tmp-<pid>``) and :func:`replace_into` (``.<name>.old<pid>``) whose process is
+    gone (SIGKILL, power loss). A live writer's temporaries are left alone. Returns what was
+    removed."""
+    path = Path(path)
+    parent = path.parent
+    if not parent.is_dir():
+        return []
+    patterns = (
+        (f".{path.stem}.tmp", path.suffix),
+        (f".{path.name}.tmp-", ""),
+        (f".{path.name}.old", ""),
+    )
+    removed = []
+    for entry in parent.iterdir():
+        for prefix, suffix in patterns:
+            name = entry.name
+            if not name.startswith(prefix) or not name.endswith(suffix):
+                continue
+            pid = name[len(prefix) : len(name) - len(suffix) if suffix else None]
+            if not pid.isdigit():
+                continue
+            if int(pid) != os.getpid() and not _pid_alive(int(pid)):
+                _remove(entry)
+                removed.append(entry)
+            break
+    return removed
 
 
 def replace_into(tmp: str | Path, path: str | Path) -> Path:
@@ -50,6 +98,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     folder is created."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     _remove(tmp)
     try:

@@ -101,42 +101,44 @@ def drive(tmp_path_factory) -> Record:
             executor.add_node(node)
             spinner = threading.Thread(target=executor.spin, daemon=True)
             spinner.start()
-            driver = Driver(node, stamp0=1000.0)
-            end = time.monotonic() + 20.0
-            while driver.radar_pub.get_subscription_count() == 0 and time.monotonic() < end:
-                time.sleep(0.02)
-            rec.phases["warm"] = driver.phase(1.0)
-            rec.phases["before"] = driver.phase(3.0)
-            rec.phases["outage"] = driver.phase(4.0, odom="none")
-            rec.phases["after"] = driver.phase(2.0)
-            rec.phases["slow"] = driver.phase(3.0, odom="slow")
-            driver.jump(-32.0)  # a looping bag
-            rec.phases["backwards"] = driver.phase(2.0)
-            driver.jump(+32.0)
-            rec.phases["forwards"] = driver.phase(2.0)
-            # The driver restarted as a new process, its stamps continuing from the clock.
-            start = time.monotonic()
-            proc = subprocess.run(
-                [sys.executable, str(HERE / "_fault_driver.py"), "3", str(driver.stamp(start))],
-                env={**ros_env(domain), "PYTHONPATH": os.pathsep.join(sys.path)},
-                capture_output=True,
-                text=True,
-                timeout=60,
-                check=True,
-            )
-            rec.restarted_first_radar = float(proc.stdout.split("first_radar")[1].split()[0])
-            rec.phases["restart"] = (start, time.monotonic())
-            hogs = _hog(3.0)
             try:
-                rec.phases["hog"] = driver.phase(3.0)
+                driver = Driver(node, stamp0=1000.0)
+                end = time.monotonic() + 20.0
+                while driver.radar_pub.get_subscription_count() == 0 and time.monotonic() < end:
+                    time.sleep(0.02)
+                rec.phases["warm"] = driver.phase(1.0)
+                rec.phases["before"] = driver.phase(3.0)
+                rec.phases["outage"] = driver.phase(4.0, odom="none")
+                rec.phases["after"] = driver.phase(2.0)
+                rec.phases["slow"] = driver.phase(3.0, odom="slow")
+                driver.jump(-32.0)  # a looping bag
+                rec.phases["backwards"] = driver.phase(2.0)
+                driver.jump(+32.0)
+                rec.phases["forwards"] = driver.phase(2.0)
+                # The driver restarted as a new process, its stamps continuing from the clock.
+                start = time.monotonic()
+                proc = subprocess.run(
+                    [sys.executable, str(HERE / "_fault_driver.py"), "3", str(driver.stamp(start))],
+                    env={**ros_env(domain), "PYTHONPATH": os.pathsep.join(sys.path)},
+                    capture_output=True,
+                    text=True,
+                    timeout=60,
+                    check=True,
+                )
+                rec.restarted_first_radar = float(proc.stdout.split("first_radar")[1].split()[0])
+                rec.phases["restart"] = (start, time.monotonic())
+                hogs = _hog(3.0)
+                try:
+                    rec.phases["hog"] = driver.phase(3.0)
+                finally:
+                    for h in hogs:
+                        h.wait()
+                rec.phases["drain"] = driver.phase(1.5, odom="none")  # nothing sent: outputs drain
+                rec.sent = len(driver.sent) + int(3 * 13.0)
+                time.sleep(2 * DIAG_PERIOD + 0.2)
             finally:
-                for h in hogs:
-                    h.wait()
-            rec.phases["drain"] = driver.phase(1.5, odom="none")  # nothing sent: outputs drain
-            rec.sent = len(driver.sent) + int(3 * 13.0)
-            time.sleep(2 * DIAG_PERIOD + 0.2)
-            executor.shutdown(timeout_sec=5.0)
-            node.destroy_node()
+                executor.shutdown(timeout_sec=5.0)
+                node.destroy_node()
     finally:
         rclpy.try_shutdown()
     return rec

@@ -15,7 +15,7 @@ from types import TracebackType
 from typing import Any
 
 from radar_diffusion_ros.errors import DatasetError, InputError
-from radar_diffusion_ros.io_utils import replace_into
+from radar_diffusion_ros.io_utils import remove_stale_temporaries, replace_into
 
 __all__ = ["STORAGES", "AtomicBag", "copy_connection", "storage_plugin"]
 
@@ -49,6 +49,7 @@ class AtomicBag:
     def open(self) -> Any:
         from rosbags.rosbag2 import Writer
 
+        remove_stale_temporaries(self.out)  # what a killed run into the same OUT left
         shutil.rmtree(self._tmp, ignore_errors=True)
         self._tmp.mkdir(parents=True)
         self.writer = Writer(self._tmp / self.out.name, version=9, storage_plugin=self._plugin)

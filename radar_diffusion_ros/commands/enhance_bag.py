@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
+from radar_diffusion_ros.commands._bag_args import add_strict_argument, input_bag
 from radar_diffusion_ros.commands._model_args import add_model_arguments, enhancer_from_args
 from radar_diffusion_ros.topics import ODOM_TOPIC, RADAR_TOPIC
 
@@ -43,6 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="radar height above the ground in m, as the node's radar_height (0: the model's)",
     )
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="default mcap")
+    add_strict_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -50,26 +53,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from radar_diffusion_ros.bags.enhance_bag import enhance_bag
-    from radar_diffusion_ros.ingest import NodeConfig
-
     if args.threads:
         torch.set_num_threads(args.threads)
     enh = enhancer_from_args(args)
-    s = enhance_bag(
-        enh,
-        args.bag,
-        args.out,
-        radar_topic=args.radar_topic,
-        odom_topic=args.odom_topic or None,
-        options=NodeConfig(
-            num_frames=enh.num_frames,
-            use_odometry=bool(args.odom_topic),
-            radar_height=args.radar_height,
-        ),
-        storage=args.storage,
-        progress=not args.quiet,
-    )
+    with input_bag(args) as bag:
+        s = _enhance(enh, bag, args)
     print(
         f"enhanced {s.enhanced} of {s.radar_messages} radar frames ({enh.steps} steps, seed "
         f"{args.seed}) at {s.fps:.2f} frames/s; copied {s.copied} messages -> {s.out}"
@@ -85,6 +73,26 @@ def run(args: argparse.Namespace) -> int:
         if n:
             print(f"{n} {text}", file=sys.stderr)
     return 0
+
+
+def _enhance(enh: Any, bag: Any, args: argparse.Namespace) -> Any:
+    from radar_diffusion_ros.bags.enhance_bag import enhance_bag
+    from radar_diffusion_ros.ingest import NodeConfig
+
+    return enhance_bag(
+        enh,
+        bag,
+        args.out,
+        radar_topic=args.radar_topic,
+        odom_topic=args.odom_topic or None,
+        options=NodeConfig(
+            num_frames=enh.num_frames,
+            use_odometry=bool(args.odom_topic),
+            radar_height=args.radar_height,
+        ),
+        storage=args.storage,
+        progress=not args.quiet,
+    )
 
 
 def _fmt(counts: dict[str, int]) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from radar_diffusion_ros.commands._bag_args import add_strict_argument
 from radar_diffusion_ros.topics import ENHANCED_TOPIC as DEFAULT_ENHANCED_TOPIC
 
 
@@ -115,6 +116,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "'' for none)",
     )
     bag.add_argument("--lidar-topic", default="/lidar/points")
+    add_strict_argument(bag)
     bag.add_argument("--odom-topic", default="/odom", help="'' for none (static radar)")
     bag.add_argument(
         "--lidar-tolerance", type=float, default=0.05, help="s between LiDAR and radar stamps"
@@ -188,20 +190,22 @@ def run(args: argparse.Namespace) -> int:
 
     if args.bag:
         from radar_diffusion_ros.bags.evaluation import evaluate_bag
+        from radar_diffusion_ros.commands._bag_args import input_bag
 
-        rows, notes = evaluate_bag(
-            args.bag,
-            cfg,
-            methods,
-            radar_topic=args.radar_topic,
-            lidar_topic=args.lidar_topic,
-            odom_topic=args.odom_topic or None,
-            enhanced_topic=args.enhanced_topic,
-            lidar_tolerance=args.lidar_tolerance,
-            radar_height=args.radar_height,
-            limit=args.limit,
-            every=args.every,
-        )
+        with input_bag(args) as bag:
+            rows, notes = evaluate_bag(
+                bag,
+                cfg,
+                methods,
+                radar_topic=args.radar_topic,
+                lidar_topic=args.lidar_topic,
+                odom_topic=args.odom_topic or None,
+                enhanced_topic=args.enhanced_topic,
+                lidar_tolerance=args.lidar_tolerance,
+                radar_height=args.radar_height,
+                limit=args.limit,
+                every=args.every,
+            )
         for note in notes:
             print(note, file=sys.stderr)
         source = args.bag

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from radar_diffusion_ros.commands._bag_args import add_strict_argument, input_bag
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
@@ -37,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="S",
         help="at the end, wait up to S s until reliable subscribers acknowledged everything",
     )
+    add_strict_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -50,8 +53,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.ack_timeout >= 0:  # checked before playing, not after the whole bag
         raise InputError(f"--ack-timeout must be >= 0 s, got {args.ack_timeout}")
 
-    with stop_on_signals() as stop, ros_node("radar_diffusion_player") as node:
-        player = BagPlayer(node, args.bag, topics=args.topics)
+    with (
+        input_bag(args) as bag,
+        stop_on_signals() as stop,
+        ros_node("radar_diffusion_player") as node,
+    ):
+        player = BagPlayer(node, bag, topics=args.topics)
         for topic, why in player.skipped.items():
             print(f"not playing {topic}: {why}", file=sys.stderr)
         try:

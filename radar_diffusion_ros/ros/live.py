@@ -121,8 +121,8 @@ class EnhancerProcess:
             if proc.poll() is not None:
                 break
             proc.send_signal(sig)
-            try:
-                proc.wait(timeout=timeout if sig != signal.SIGKILL else None)
+            try:  # bounded even after SIGKILL: a caller must never hang on a dead child
+                proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 continue
         self.returncode = proc.returncode
