@@ -13,8 +13,10 @@
     # less accurate); models/radar_diffusion_tiny.ts is the simulator-only model.
     model_path: ""
     device: auto            # auto | cpu | cuda
-    backend: auto           # auto: openvino-bf16 where OpenVINO is installed (2.1-2.4x faster on
-                            # AVX-512/AMX CPUs), else TorchScript; torchscript; docs/backends.md
+    backend: auto           # auto: from what the CPU does natively: bf16 only with AMX or
+                            # AVX512-BF16, OpenVINO where installed, else TorchScript; checked
+                            # against fp32 at start-up (a backend that fails is not used);
+                            # torchscript; docs/backends.md
     torch_threads: 0        # inference threads (torch and the backend); 0: torch's default
     warmup_runs: 2          # start-up inferences so the first real frame is not slow
 
@@ -30,7 +32,9 @@
     # Multi-frame input (paper III-A: 5 frames moved into the newest radar frame).
     num_frames: 5
     use_odometry: true      # false: a static radar, frames aggregated without motion
-    odom_tolerance: 0.1     # s to wait for odometry past a radar stamp (and to extrapolate)
+    odom_tolerance: 0.1     # s to wait for odometry past a radar stamp (and to extrapolate),
+                            # plus the odometry's learned latency; not at all while odometry
+                            # is silent (the newest frame then goes alone)
     max_frame_age: 1.0      # s; older frames are not aggregated
     max_points: 200000      # larger radar clouds are skipped (and counted)
 

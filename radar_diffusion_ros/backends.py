@@ -42,8 +42,11 @@ dynamic ones in its CPU plugin) and keeps the last few compiled models.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import hashlib
+import os
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -59,6 +62,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.generate import with_extra_channels
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
+from radar_diffusion_ros.io_utils import atomic_write_bytes
 from radar_diffusion_ros.machine import cpu_capabilities
 
 __all__ = [
@@ -211,7 +215,7 @@ class ModelSource:
         errors = []
         if self.scripted is not None:
             try:
-                from radar_diffusion_ros.benchmark import eager_network_from_script
+                from radar_diffusion_ros.eager import eager_network_from_script
 
                 return eager_network_from_script(self.scripted.module, self.config.model)
             except (ImportError, ModelError) as exc:
@@ -233,18 +237,51 @@ class ModelSource:
         return self.scripted.module
 
     def onnx_model(self) -> Any:
-        """The ONNX graph; exported from the eager network (in a temp folder) if needed."""
+        """The ONNX graph: the given one, else the content cache's for this TorchScript
+        file (:func:`onnx_cache_path`), exported from the eager network on a miss."""
         if self.onnx is None:
             from radar_diffusion_ros.export_onnx import export_onnx_model, load_onnx_model
 
+            cached = onnx_cache_path(self.scripted.path) if self.scripted is not None else None
+            if cached is not None and cached.is_file():
+                try:
+                    self.onnx = load_onnx_model(cached)
+                    return self.onnx
+                except Exception:  # a damaged entry (any parse error): made again below
+                    cached.unlink(missing_ok=True)
             meta = dict(self.scripted.meta) if self.scripted is not None else {}
             meta.pop("format_version", None)
             with tempfile.TemporaryDirectory(prefix="rd_onnx_") as tmp:
                 path = export_onnx_model(
                     self.eager_network(), self.config, Path(tmp) / "model.onnx", meta=meta
                 )
-                self.onnx = dataclasses.replace(load_onnx_model(path), path=Path("<memory>"))
+                if cached is not None:
+                    with contextlib.suppress(OSError):  # a read-only cache only costs time
+                        cached.parent.mkdir(parents=True, exist_ok=True)
+                        atomic_write_bytes(cached, path.read_bytes())
+                self.onnx = dataclasses.replace(
+                    load_onnx_model(path), path=cached or Path("<memory>")
+                )
         return self.onnx
+
+
+def onnx_cache_path(model_path: str | Path) -> Path | None:
+    """Where the ONNX graph of a TorchScript model file is cached: named by the file's
+    SHA-256 (and the ONNX export's format), under ``$RADAR_DIFFUSION_CACHE`` or
+    ``$XDG_CACHE_HOME/radar_diffusion_ros`` (``~/.cache``), so a node start after the first
+    loads the graph instead of rebuilding and exporting the network. None if the file
+    cannot be read."""
+    from radar_diffusion_ros.export import FORMAT_VERSION
+
+    try:
+        digest = hashlib.sha256(Path(model_path).read_bytes()).hexdigest()[:32]
+    except OSError:
+        return None
+    root = os.environ.get("RADAR_DIFFUSION_CACHE")
+    if not root:
+        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        root = str(Path(base) / "radar_diffusion_ros")
+    return Path(root) / "onnx" / f"{digest}-v{FORMAT_VERSION}.onnx"
 
 
 def calibration_inputs(

@@ -31,8 +31,12 @@ import numpy as np
 from radar_diffusion_ros.core.frame_buffer import FrameBuffer
 from radar_diffusion_ros.core.geometry import pose_from_xyzrpy
 from radar_diffusion_ros.errors import ConfigError, InputError
-from radar_diffusion_ros.ros.messages import MessageError, pose_to_matrix, stamp_to_sec
-from radar_diffusion_ros.ros.pointcloud2 import read_points
+from radar_diffusion_ros.message_fields import (
+    MessageError,
+    pose_to_matrix,
+    read_points,
+    stamp_to_sec,
+)
 
 __all__ = ["Ingest", "IngestResult", "NodeConfig"]
 

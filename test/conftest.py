@@ -19,6 +19,13 @@ try:
 except ImportError:  # pragma: no cover
     pass
 
+
+@pytest.fixture(autouse=True, scope="session")
+def _onnx_cache(tmp_path_factory):
+    """The backends' ONNX content cache in a folder of this run (not the user's ~/.cache)."""
+    os.environ["RADAR_DIFFUSION_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+
+
 SHARED_VOD = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "vod_example_set"
 
 

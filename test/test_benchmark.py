@@ -122,11 +122,15 @@ def test_tiny_run_writes_json_with_every_stage_and_a_png(tmp_path, capsys):
 
     want = preferred_backend(load_model(default_model_path()).config)
     assert result["model"]["enhancer_default_variant"] == want  # what from_file runs
+    assert m["cpu_model"] in result["model"]["enhancer_default_why"]  # and why, naming the CPU
+    assert m["cpu_isa"] and isinstance(m["native_bf16"], bool)
+    assert 1.0 < result["model"]["network_gflop"] < 100.0  # the shipped default: ~10 GFLOP
     assert [r["backend"] for r in result["results"] if r["enhancer_default"]] == [want]
     (fast,) = result["fastest"]
     assert fast["fastest_correct"] not in fast["incorrect"]
     printed = capsys.readouterr().out
     assert "| threads | steps | backend |" in printed and "fastest correct" in printed
+    assert "GFLOP per forward" in printed and m["cpu_isa"] in printed
 
 
 def test_node_benchmark_times_the_node_process_and_its_stages(tmp_path, capsys):

@@ -34,6 +34,7 @@ from radar_diffusion_ros.ros.live import EnhancerProcess, ros_env
 pytestmark = pytest.mark.ros
 HERE = Path(__file__).resolve().parent
 DIAG_PERIOD = 0.25
+OUTAGE_S = 10.0  # the outage of the field report: 130 radar frames at 13 Hz
 
 
 @dataclass
@@ -108,7 +109,7 @@ def drive(tmp_path_factory) -> Record:
                     time.sleep(0.02)
                 rec.phases["warm"] = driver.phase(1.0)
                 rec.phases["before"] = driver.phase(3.0)
-                rec.phases["outage"] = driver.phase(4.0, odom="none")
+                rec.phases["outage"] = driver.phase(OUTAGE_S, odom="none")
                 rec.phases["after"] = driver.phase(2.0)
                 rec.phases["slow"] = driver.phase(3.0, odom="slow")
                 driver.jump(-32.0)  # a looping bag
@@ -133,7 +134,7 @@ def drive(tmp_path_factory) -> Record:
                 finally:
                     for h in hogs:
                         h.wait()
-                rec.phases["drain"] = driver.phase(1.5, odom="none")  # nothing sent: outputs drain
+                rec.phases["tail"] = driver.phase(1.5, odom="none")  # ends in an outage
                 rec.sent = len(driver.sent) + int(3 * 13.0)
                 time.sleep(2 * DIAG_PERIOD + 0.2)
             finally:

@@ -174,3 +174,11 @@ def test_stale_temporaries_of_live_writers_are_kept(tmp_path):
     removed = remove_stale_temporaries(target) + remove_stale_temporaries(tmp_path / "bag")
     assert sorted(removed) == sorted([*dead, bag_tmp])
     assert mine.exists() and not any(p.exists() for p in dead) and not bag_tmp.exists()
+
+
+def test_play_salvages(bags, capsys):
+    pytest.importorskip("rclpy")
+    argv = ["play", str(bags["cut_mcap"]), "--rate", "50", "--quiet", "--ack-timeout", "0"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "salvaged:" in captured.err and "done after" in captured.out

@@ -29,18 +29,10 @@ import numpy as np
 
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.core.geometry import invert
-from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.errors import DatasetError
+from radar_diffusion_ros.ingest import Ingest, NodeConfig
+from radar_diffusion_ros.message_fields import pose_to_matrix, read_points
 from radar_diffusion_ros.topics import CLOUD_TYPE, DIAGNOSTICS_TOPIC, ODOM_TYPE, TF_TYPE, XYZ
-
-try:
-    from radar_diffusion_ros.ingest import Ingest, NodeConfig
-    from radar_diffusion_ros.ros.messages import pose_to_matrix
-    from radar_diffusion_ros.ros.pointcloud2 import read_points
-except ImportError as exc:  # pragma: no cover - depends on the installation
-    raise InputError(
-        f"the bag tools need the ROS 2 Jazzy Python messages (pip install '.[ros]' or source "
-        f"/opt/ros/jazzy/setup.bash): {exc}"
-    ) from exc
 
 __all__ = [
     "CLOUD_TYPE",

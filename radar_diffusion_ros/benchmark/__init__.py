@@ -28,7 +28,6 @@ them from there), ``eager`` (the eager network of a frozen TorchScript file), ``
 
 from __future__ import annotations
 
-from radar_diffusion_ros.benchmark.eager import eager_network_from_script
 from radar_diffusion_ros.benchmark.plot import write_plot
 from radar_diffusion_ros.benchmark.report import format_table, write_json
 from radar_diffusion_ros.benchmark.run import (
@@ -36,6 +35,7 @@ from radar_diffusion_ros.benchmark.run import (
     run_benchmark,
     synthetic_windows,
 )
+from radar_diffusion_ros.eager import eager_network_from_script
 from radar_diffusion_ros.machine import machine_info
 
 __all__ = [

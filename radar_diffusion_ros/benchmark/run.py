@@ -15,7 +15,6 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from radar_diffusion_ros.benchmark.eager import load_with_eager
 from radar_diffusion_ros.benchmark.memory import measure_memory
 from radar_diffusion_ros.benchmark.stats import (
     AGREE_KEYS,
@@ -31,13 +30,14 @@ from radar_diffusion_ros.benchmark.stats import (
     worst,
 )
 from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.eager import load_with_eager
 from radar_diffusion_ros.enhancer import Enhancer, default_model_path, resolve_device
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel
 from radar_diffusion_ros.machine import machine_info
 from radar_diffusion_ros.pipeline import radar_bev
 
-__all__ = ["enhancer_default_variant", "run_benchmark", "synthetic_windows"]
+__all__ = ["enhancer_default_variant", "network_gflop", "run_benchmark", "synthetic_windows"]
 
 
 class _Timed(nn.Module):
@@ -84,12 +84,32 @@ def _variant_module(
     raise InputError(f"unknown variant {name!r}; valid: {', '.join(VARIANTS)}")
 
 
+def network_gflop(net: nn.Module, config: Config) -> float:
+    """GFLOP of one network forward on the model's whole BEV (torch's FlopCounterMode:
+    convolutions and matrix products, 2 FLOP per multiply-add)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from radar_diffusion_ros.backends import self_check_inputs
+
+    device = next(net.parameters()).device
+    counter = FlopCounterMode(display=False)
+    with torch.inference_mode(), counter:
+        net(*(a.to(device) for a in self_check_inputs(config)))
+    return round(counter.get_total_flops() / 1e9, 3)
+
+
 def enhancer_default_variant(config: Config) -> str:
     """The backend ``Enhancer.from_file`` runs (``backend="auto"``): the preferred one
     installed here, else the loaded TorchScript file (bf16 as ``inference.bf16`` says)."""
     from radar_diffusion_ros.backends import preferred_backend
 
     return preferred_backend(config)
+
+
+def choose_backend(config: Config) -> tuple[str, str]:
+    from radar_diffusion_ros.backends import choose_backend as choose
+
+    return choose(config)
 
 
 def _backend_variant(name: str, source: Any, threads: int) -> tuple[nn.Module, bool, bool]:
@@ -238,6 +258,7 @@ def run_benchmark(
     loaded, eager = load_with_eager(path, dev)
     cfg = loaded.config
     default_variant = enhancer_default_variant(cfg)
+    default_why = choose_backend(cfg)[1]
     windows = synthetic_windows(frames, cfg.bev.num_frames, seed=sim_seed)
     bev = cfg.bev.in_radar_frame()  # the model's own mount (ground-referenced models)
     mus = [radar_bev(clouds, poses, bev) for clouds, poses in windows]
@@ -324,9 +345,11 @@ def run_benchmark(
             "model": dataclasses.asdict(cfg.model),
             "inference": dataclasses.asdict(cfg.inference),
             "enhancer_default_variant": default_variant,
-            "enhancer_default_note": "Enhancer.from_file (backend auto) runs the preferred "
-            "backend installed (backends.preferred_backend: openvino-bf16 where OpenVINO is), "
-            "else the loaded TorchScript with bf16 autocast iff the model's inference.bf16",
+            "enhancer_default_why": default_why,
+            "enhancer_default_note": "Enhancer.from_file (backend auto) runs "
+            "backends.choose_backend: bf16 only where the CPU has it natively, OpenVINO where "
+            "installed, else the loaded TorchScript",
+            "network_gflop": network_gflop(eager, cfg),
         },
         "settings": {
             "steps": [int(s) for s in steps],

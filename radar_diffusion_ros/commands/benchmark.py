@@ -119,6 +119,9 @@ def run_node(args: argparse.Namespace) -> int:
         progress=print if args.progress else None,
     )
     out = write_node_report(results, Path(args.out) / "node.json")
+    from radar_diffusion_ros.machine import cpu_capabilities
+
+    print(f"CPU: {cpu_capabilities().describe()}")
     print(format_node_table(results))
     print(f"wrote {out}")
     return 0
@@ -152,8 +155,14 @@ def run(args: argparse.Namespace) -> int:
     write_plot(result, out / "benchmark.png")
     m = result["machine"]
     print(
-        f"{m['cpu_model']}, {m['logical_cores']} logical cores (affinity {m['cpu_affinity']}), "
+        f"{m['cpu_model']} ({m['cpu_isa']}, flags {' '.join(m['cpu_flags'])}), "
+        f"{m['logical_cores']} logical cores (affinity {m['cpu_affinity']}), "
         f"torch {m['torch']}, device {m['device']}"
+    )
+    mod = result["model"]
+    print(
+        f"model {mod['path']}: {mod['network_gflop']} GFLOP per forward; Enhancer default "
+        f"backend {mod['enhancer_default_variant']} ({mod['enhancer_default_why']})"
     )
     print(format_table(result))
     print(f"wrote {out / 'benchmark.json'} and {out / 'benchmark.png'}")

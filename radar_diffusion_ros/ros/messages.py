@@ -1,49 +1,15 @@
-"""Small ROS message conversions: stamps, poses, mono8 images, and a reasoned InputError."""
+"""mono8 images as sensor_msgs/Image; stamps, poses and MessageError (ROS-free, in
+``message_fields``) re-exported for the node."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose
-from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Image
 
-from radar_diffusion_ros.core.geometry import make_pose
 from radar_diffusion_ros.errors import InputError
+from radar_diffusion_ros.message_fields import MessageError, pose_to_matrix, stamp_to_sec
 
 __all__ = ["MessageError", "make_mono8", "pose_to_matrix", "stamp_to_sec"]
-
-
-class MessageError(InputError):
-    """A message that cannot be used; ``reason`` is a short key counted in diagnostics."""
-
-    def __init__(self, reason: str, message: str) -> None:
-        super().__init__(message)
-        self.reason = reason
-
-
-def stamp_to_sec(stamp: Time) -> float:
-    """builtin_interfaces/Time -> float seconds (float64 keeps ~100 ns over decades)."""
-    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
-
-
-def pose_to_matrix(pose: Pose) -> np.ndarray:
-    """geometry_msgs/Pose -> 4x4 float64; the quaternion is normalised.
-
-    Raises MessageError for non-finite values or a (near) zero quaternion, which has no
-    rotation: such odometry must be skipped, not turned into an arbitrary pose.
-    """
-    p, q = pose.position, pose.orientation
-    t = np.array([p.x, p.y, p.z], dtype=np.float64)
-    quat = np.array([q.x, q.y, q.z, q.w], dtype=np.float64)
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(quat))):
-        raise MessageError("non_finite_pose", "odometry pose has NaN or Inf values")
-    norm = math.sqrt(float(quat @ quat))
-    if norm < 1e-6:
-        raise MessageError("zero_quaternion", "odometry orientation is a zero quaternion")
-    return make_pose(Rotation.from_quat(quat / norm), t)
 
 
 def make_mono8(image: np.ndarray, header: object | None = None) -> Image:

@@ -56,8 +56,9 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     "device": ("auto", "auto, cpu or cuda", True, {}),
     "backend": (
         "auto",
-        "network runtime: auto (the fastest correct one installed: openvino-bf16 where "
-        "OpenVINO is, else the TorchScript module), torchscript, or a name of docs/backends.md",
+        "network runtime: auto (from the CPU: bf16 only where native, OpenVINO where installed, "
+        "else the TorchScript module; self-checked against fp32 at start-up), torchscript, or "
+        "a name of docs/backends.md",
         True,
         {},
     ),
@@ -108,7 +109,10 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     "use_odometry": _input(
         "use_odometry", "align frames with odometry; false: assume a static radar"
     ),
-    "odom_tolerance": _input("odom_tolerance", "seconds to wait for / extrapolate odometry"),
+    "odom_tolerance": _input(
+        "odom_tolerance",
+        "seconds to wait for / extrapolate odometry, beyond its learned latency",
+    ),
     "max_frame_age": _input(
         "max_frame_age", "frames older than this (s) before the newest are not used"
     ),
