@@ -43,7 +43,6 @@ dynamic ones in its CPU plugin) and keeps the last few compiled models.
 from __future__ import annotations
 
 import contextlib
-import copy
 import dataclasses
 import hashlib
 import os
@@ -53,11 +52,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from torch import Tensor, nn
 
+from radar_diffusion_ros.backend_base import (
+    Backend,
+    CompiledBackend,
+    TorchBackend,
+    check_threads,
+    time_vector,
+)
 from radar_diffusion_ros.backend_names import BACKENDS
+from radar_diffusion_ros.backends_onnx import (
+    OnnxRuntimeBackend,
+    OpenVINOBackend,
+    calibration_inputs,
+)
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.generate import with_extra_channels
 from radar_diffusion_ros.errors import InputError, ModelError
@@ -78,6 +88,7 @@ __all__ = [
     "check_threads",
     "choose_backend",
     "make_backend",
+    "onnx_cache_path",
     "open_backend",
     "open_network",
     "preferred_backend",
@@ -88,91 +99,7 @@ __all__ = [
 ]
 
 
-def check_threads(threads: int) -> int:
-    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
-        raise InputError(f"backend threads must be a positive integer, got {threads!r}")
-    return int(threads)
-
-
-def _set_torch_threads(threads: int) -> None:
-    if torch.get_num_threads() != threads:
-        torch.set_num_threads(threads)
-
-
-def time_vector(t: Tensor | float | int, batch: int) -> Tensor:
-    """``t`` as the float32 (B,) vector the ONNX graph takes (the network uses t.float())."""
-    t = torch.as_tensor(t).detach().cpu().float().reshape(-1)
-    if t.numel() == 1:
-        return t.expand(batch).contiguous()
-    if t.numel() != batch:
-        raise InputError(f"t has {t.numel()} elements for a batch of {batch}")
-    return t
-
-
-class Backend(nn.Module):
-    """A network callable with the TorchScript module's signature and float32 output."""
-
-    name: str = "backend"
-
-    def __init__(self, kind: str, threads: int, config: Config | None = None) -> None:
-        super().__init__()
-        if kind not in ("diffusion", "radarhd"):
-            raise InputError(f"unknown model kind {kind!r}")
-        self.kind = kind
-        self.threads = check_threads(threads)
-        self.config = config
-
-    def _check_args(self, args: Sequence[Any]) -> None:
-        want = 1 if self.kind == "radarhd" else 3
-        if len(args) != want:
-            sig = "(mu)" if self.kind == "radarhd" else "(x_t, mu, t)"
-            raise InputError(f"a {self.kind} backend is called as net{sig}, got {len(args)} args")
-
-    def extra_repr(self) -> str:
-        return f"name={self.name!r}, kind={self.kind!r}, threads={self.threads}"
-
-
-class TorchBackend(Backend):
-    """A torch module (TorchScript or eager) at a thread count, in fp32 or bf16 autocast."""
-
-    def __init__(
-        self,
-        module: nn.Module,
-        kind: str,
-        threads: int = 1,
-        bf16: bool = False,
-        name: str | None = None,
-        config: Config | None = None,
-    ) -> None:
-        super().__init__(kind, threads, config)
-        self.module = module.eval()
-        self.bf16 = bool(bf16)
-        self.name = name or ("torch-bf16" if bf16 else "torch")
-
-    def forward(self, *args: Tensor) -> Tensor:
-        self._check_args(args)
-        _set_torch_threads(self.threads)
-        device = args[0].device.type
-        with torch.inference_mode(), torch.autocast(device, torch.bfloat16, enabled=self.bf16):
-            return self.module(*args).float()
-
-
-class CompiledBackend(TorchBackend):
-    """``torch.compile`` of an eager network (inductor, ``freezing``: weights folded as
-    constants and prepacked for oneDNN). Compiles on the first call per input shape (tens
-    of seconds on 2 cores); ``dynamic=False`` so each shape gets a specialised kernel.
-    The other arguments are :class:`TorchBackend`'s."""
-
-    def __init__(self, net: nn.Module, *args: Any, **kwargs: Any) -> None:
-        net = copy.deepcopy(net).float().eval()
-        for p in net.parameters():
-            p.requires_grad_(False)
-        super().__init__(
-            torch.compile(net, dynamic=False, options={"freezing": True}), *args, **kwargs
-        )
-
-
-# --- ONNX-based backends --------------------------------------------------------------------
+# --- ONNX-based backends: radar_diffusion_ros.backends_onnx; what they are built from ------
 
 
 @dataclass
@@ -282,45 +209,6 @@ def onnx_cache_path(model_path: str | Path) -> Path | None:
         base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
         root = str(Path(base) / "radar_diffusion_ros")
     return Path(root) / "onnx" / f"{digest}-v{FORMAT_VERSION}.onnx"
-
-
-def calibration_inputs(
-    config: Config, frames: int = 8, seed: int = 11, sim_seed: int = 5
-) -> list[tuple[Tensor, ...]]:
-    """Network inputs for int8 calibration from a simulated drive in the model's BEV
-    geometry: radar BEVs ``mu`` and, for diffusion models, ``x_t`` from the forward SDE of
-    the simulated LiDAR BEV (``q_sample``) at steps spread over ``[1, T]``, half of them
-    the prior at ``t = T`` (the sampler's first evaluation; with 1 step the only one)."""
-    from radar_diffusion_ros.core.sde import MeanRevertingSDE
-    from radar_diffusion_ros.datasets.simulator import iter_frames
-    from radar_diffusion_ros.pipeline import lidar_bev, radar_bev
-
-    def image(a: np.ndarray) -> Tensor:
-        return torch.from_numpy(a).float().div(255.0)[None, None]
-
-    n = config.bev.num_frames
-    sim = list(iter_frames(frames + n - 1, seed=sim_seed))
-    clouds, poses = [f.radar for f in sim], [f.T_odom_radar for f in sim]
-    bev = config.bev.in_radar_frame()
-    mus = [image(radar_bev(clouds[i : i + n], poses[i : i + n], bev)) for i in range(frames)]
-    if config.model.kind == "radarhd":
-        return [(mu,) for mu in mus]
-    sde = MeanRevertingSDE(config.sde)
-    gen = torch.Generator().manual_seed(seed)
-    T = config.sde.T
-    out = []
-    for i, mu in enumerate(mus):
-        if i % 2 == 0:
-            t = torch.tensor([T])
-            x_t = sde.prior_sample(mu, gen)
-        else:
-            f = sim[i + n - 1]
-            x0 = image(lidar_bev(f.lidar, f.T_radar_lidar, bev, config.ground))
-            t = torch.tensor([max(1, round(T * i / frames))])
-            noise = torch.randn(mu.shape, generator=gen)
-            x_t = sde.q_sample(x0, mu, t, noise)
-        out.append((x_t, mu, t))
-    return out
 
 
 def available_backends() -> list[str]:
@@ -510,8 +398,6 @@ def make_backend(
     calibration: Sequence[Sequence[Tensor]] | None = None,
 ) -> Backend:
     """The backend ``name`` (see :data:`BACKENDS`) of a model at ``threads`` threads."""
-    from radar_diffusion_ros.backends_onnx import OnnxRuntimeBackend, OpenVINOBackend
-
     if name not in BACKENDS:
         raise InputError(f"unknown backend {name!r}; valid: {', '.join(BACKENDS)}")
     kind, cfg = source.kind, source.config

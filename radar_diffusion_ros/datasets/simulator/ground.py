@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from radar_diffusion_ros.datasets.simulator.scene import SceneConfig
+    from radar_diffusion_ros.datasets.simulator.scene_config import SceneConfig
 
 __all__ = ["Ground", "make_ground"]
 

@@ -15,7 +15,6 @@ This module is the facade: :class:`SceneConfig`, :class:`Scene` and
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
@@ -35,21 +34,10 @@ from radar_diffusion_ros.datasets.simulator.primitives import (
     Spheroids,
 )
 from radar_diffusion_ros.datasets.simulator.road import LANE_OFFSET, Road, make_road
+from radar_diffusion_ros.datasets.simulator.scene_config import SceneConfig
 from radar_diffusion_ros.datasets.simulator.static_objects import static_objects
 
 __all__ = ["EgoTrajectory", "Ground", "Road", "Scene", "SceneConfig", "generate_scene"]
-
-
-@dataclass(frozen=True)
-class SceneConfig:
-    """Knobs of the procedural scene. ``terrain='random'`` draws flat or hilly per clip."""
-
-    terrain: Literal["random", "flat", "hilly"] = "random"
-    hill_grade: float = 0.06  # largest gradient of hilly terrain
-    speed_range: tuple[float, float] = (5.0, 12.0)  # ego speed, m/s
-    density: float = 1.0  # multiplies the number of objects
-    margin: float = 130.0  # road built beyond the ego path at both ends, m
-    frame_period: float = 0.1  # LiDAR is the lead sensor at 10 Hz
 
 
 @dataclass

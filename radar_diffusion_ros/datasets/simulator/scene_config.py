@@ -1,0 +1,20 @@
+"""The procedural scene's settings (apart from the scene, so its parts can read them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+__all__ = ["SceneConfig"]
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Knobs of the procedural scene. ``terrain='random'`` draws flat or hilly per clip."""
+
+    terrain: Literal["random", "flat", "hilly"] = "random"
+    hill_grade: float = 0.06  # largest gradient of hilly terrain
+    speed_range: tuple[float, float] = (5.0, 12.0)  # ego speed, m/s
+    density: float = 1.0  # multiplies the number of objects
+    margin: float = 130.0  # road built beyond the ego path at both ends, m
+    frame_period: float = 0.1  # LiDAR is the lead sensor at 10 Hz
