@@ -7,10 +7,8 @@
     # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_sharp.ts
     # (trained on real Astyx HiRes2019 radar and simulated clips, with the radar's mount and
     # the number of aggregated frames as inputs: CC BY-NC-SA 4.0, see models/README.md);
-    # models/radar_diffusion_astyx_history.ts is the previous default (3 x 3 occupancy targets
-    # everywhere), models/radar_diffusion_astyx_mount.ts the one before (no history input);
-    # models/radar_diffusion_astyx_mount_fast.ts is the real-time option (no attention, forward 2.5x faster than TorchScript, a little
-    # less accurate); models/radar_diffusion_tiny.ts is the simulator-only model.
+    # models/radar_diffusion_tiny.ts is the simulator-only model (no licence restriction),
+    # models/radarhd_tiny.ts the RadarHD-style baseline (models/README.md).
     model_path: ""
     device: auto            # auto | cpu | cuda
     backend: auto           # auto: from what the CPU does natively: bf16 only with AMX or
@@ -20,14 +18,12 @@
     torch_threads: 0        # inference threads (torch and the backend); 0: torch's default
     warmup_runs: 2          # start-up inferences so the first real frame is not slow
 
-    # Sampling; these five can be changed at runtime with `ros2 param set`.
+    # Sampling; these four can be changed at runtime with `ros2 param set`.
     sampling_steps: 0       # 1..T of the model; 0: the model's default
     seed: 0
     threshold: 0.0          # output grey level (1..255) that becomes a point; 0: the model's
     occupancy_threshold: 0.0  # occupancy probability (0..1) that becomes a point; 0: the model's
                               # own, per radar mount and number of frames in the buffer
-    ensemble: 0             # samples averaged per frame, every second on the mirrored BEV
-                            # (each one more network pass); 0: the model's own
 
     # Multi-frame input (paper III-A: 5 frames moved into the newest radar frame).
     num_frames: 5

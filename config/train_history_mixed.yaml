@@ -1,7 +1,7 @@
-# Candidate (session 8): config/train_history_exact.yaml with the occupancy target's
-# tolerance per rig: the LiDAR pixels themselves for the low-mount pairs (64-beam LiDAR,
-# simulated), their 3 x 3 dilation for the high-mount Astyx pairs (16-beam VLP-16). Why: the
-# exact target won on every simulated set and lost badly on Astyx (CD 1.005-1.059 vs 0.978).
+# The default model, models/radar_diffusion_astyx_sharp.ts (models/README.md): the previous
+# default fine-tuned with the occupancy target's tolerance per rig: the LiDAR pixels
+# themselves for the low-mount pairs (64-beam LiDAR, simulated), their 3 x 3 dilation for the
+# high-mount Astyx pairs (16-beam VLP-16).
 #   radar-diffusion train --config config/train_history_mixed.yaml [--resume]
 bev:
   num_frames: 5

@@ -16,8 +16,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from radar_diffusion_ros.config_train import LossConfig, TrainConfig
 from radar_diffusion_ros.errors import ConfigError
 from radar_diffusion_ros.strict import build_dataclass, to_plain
+from radar_diffusion_ros.strict import check as _check
 
 __all__ = [
     "BEVConfig",
@@ -29,13 +31,6 @@ __all__ = [
     "SDEConfig",
     "TrainConfig",
 ]
-
-MAX_ENSEMBLE = 8  # inference.ensemble: beyond this the network time grows for nothing
-
-
-def _check(cond: bool, msg: str) -> None:
-    if not cond:
-        raise ConfigError(msg)
 
 
 @dataclass(frozen=True)
@@ -271,105 +266,6 @@ class ModelConfig:
 
 
 @dataclass(frozen=True)
-class LossConfig:
-    """The paper's masked objective J = J_target + w * J_blank (or the unmasked original).
-
-    ``normalize``: ``pixels`` averages each masked part over all pixels (the plain reading of
-    the paper); ``mask`` averages each part over its own mask's pixel count.
-    ``space``: ``reverse_state`` is the paper's matching loss (L1 between the network's
-    one-step reversed state and the optimal x*_{t-1}); ``x0`` puts the same masked L1 on the
-    network's estimate of x0 directly (better conditioned for few-step sampling).
-    """
-
-    objective: Literal["masked", "original"] = "masked"
-    w: float = 2.0
-    normalize: Literal["pixels", "mask"] = "mask"
-    space: Literal["reverse_state", "x0"] = "reverse_state"
-    # Occupancy head (model.occupancy_head): BCE weight, and the target's tolerance: a pixel
-    # counts as occupied when LiDAR occupies a pixel within occupancy_dilation pixels of it
-    # (a metric-aligned target: the distances CD/UCD forgive a near miss, exact pixels do not).
-    occupancy_weight: float = 1.0
-    occupancy_dilation: int = 1
-    occupancy_pos_weight: float = 1.0
-    # > 0: a distance-aware soft target instead, exp(-d / occupancy_softness) with d (m) the
-    # distance to the nearest LiDAR pixel (occupancy_dilation is then unused).
-    occupancy_softness: float = 0.0
-    # [[mount height m, dilation], ...]: each training pair takes the dilation of the row
-    # nearest its radar mount instead of occupancy_dilation. The tolerance belongs to the
-    # reference LiDAR: a 16-beam scan (the high Astyx rig) hits a wall in rings with gaps
-    # between them, so "near a LiDAR pixel" is the fair target there, while a 64-beam scan
-    # (the low rigs) draws the wall itself, and a target three pixels wide teaches the head
-    # to paint every thin structure thick. Empty: occupancy_dilation for every pair.
-    occupancy_dilation_by_mount: tuple[tuple[float, ...], ...] = ()
-
-    def dilation_at(self, radar_height: np.ndarray) -> np.ndarray:
-        """The occupancy-target dilation of pairs from radars ``radar_height`` m high (N,)."""
-        heights = np.asarray(radar_height, dtype=float)
-        rows = self.occupancy_dilation_by_mount
-        if not rows:
-            return np.full(heights.shape, self.occupancy_dilation, dtype=int)
-        mounts = np.array([r[0] for r in rows])
-        nearest = np.abs(heights[:, None] - mounts[None, :]).argmin(axis=1)
-        return np.array([int(rows[j][1]) for j in nearest], dtype=int)
-
-    def validate(self, path: str = "loss") -> None:
-        rows = self.occupancy_dilation_by_mount
-        _check(
-            all(len(r) == 2 and r[0] >= 0 and r[1] >= 0 and float(r[1]).is_integer() for r in rows),
-            f"{path}.occupancy_dilation_by_mount entries are [mount height >= 0 m, dilation "
-            "(a whole number of pixels >= 0)]",
-        )
-        _check(self.w >= 0, f"{path}.w must be >= 0, got {self.w}")
-        _check(self.occupancy_weight >= 0, f"{path}.occupancy_weight must be >= 0")
-        _check(self.occupancy_dilation >= 0, f"{path}.occupancy_dilation must be >= 0")
-        _check(self.occupancy_pos_weight > 0, f"{path}.occupancy_pos_weight must be positive")
-        _check(self.occupancy_softness >= 0, f"{path}.occupancy_softness must be >= 0 (m)")
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Training run settings (data, optimiser, schedule, logging)."""
-
-    data: tuple[str, ...] = ()
-    val_data: tuple[str, ...] = ()
-    out_dir: str = "runs/default"
-    cache_dir: str = "cache"
-    flip: bool = True
-    val_frames: int = 16
-    val_steps: int = 5
-    crop: int | None = 128
-    batch_size: int = 8
-    lr: float = 4e-5
-    weight_decay: float = 0.0
-    iterations: int = 20000
-    ema_decay: float = 0.999
-    # bf16 autocast: ``auto`` where the device has it natively (a CPU with AMX or
-    # AVX512-BF16, a CUDA GPU with bf16), else fp32; emulated bf16 on an AVX2 CPU is ~20x
-    # slower than fp32. ``true`` forces it (with a warning where emulated).
-    bf16: bool | Literal["auto"] = "auto"
-    seed: int = 0
-    num_workers: int = 0
-    log_every: int = 50
-    ckpt_every: int = 500
-    val_every: int = 2000
-    grad_clip: float = 1.0
-    threads: int | None = None
-    # A checkpoint whose EMA weights start this run (fine-tuning with another loss weight or
-    # number of input frames); its model section must equal this config's. Optimiser and step
-    # start fresh.
-    init_from: str | None = None
-
-    def validate(self, path: str = "train") -> None:
-        _check(self.batch_size >= 1, f"{path}.batch_size must be >= 1")
-        _check(self.lr > 0, f"{path}.lr must be positive")
-        _check(self.iterations >= 1, f"{path}.iterations must be >= 1")
-        _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
-        _check(self.crop is None or self.crop >= 16, f"{path}.crop must be >= 16 or null")
-        for name in ("log_every", "ckpt_every", "val_every"):
-            _check(getattr(self, name) >= 1, f"{path}.{name} must be >= 1")
-
-
-@dataclass(frozen=True)
 class InferenceConfig:
     """How a model is sampled at run time (the Enhancer's, the node's and the CLI's defaults).
 
@@ -399,19 +295,9 @@ class InferenceConfig:
     # is surer of itself, and the single snapshot of a node at start-up (or of a snapshot
     # dataset) needs another threshold than a full buffer.
     occupancy_threshold_by_mount: tuple[tuple[float, ...], ...] = ()
-    # Test-time ensemble: the network samples this many times in one batch, every second
-    # sample on the left-right mirror of the BEV (a road scene mirrored is still a road
-    # scene), each with its own noise; the occupancy probabilities are averaged and the
-    # heights averaged weighted by them. Averaging cancels part of the per-sample error where
-    # the model is unsure, at ensemble x the network time. 1: one sample.
-    ensemble: int = 1
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
-        _check(
-            1 <= self.ensemble <= MAX_ENSEMBLE,
-            f"{path}.ensemble must be in 1..{MAX_ENSEMBLE}, got {self.ensemble}",
-        )
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
         _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
         key = f"{path}.occupancy_threshold_by_mount"
@@ -446,6 +332,27 @@ class InferenceConfig:
             return at_mount[-1]
         share = (min(max(frames, 1), num_frames) - 1) / (num_frames - 1)
         return float(np.interp(share * (len(at_mount) - 1), range(len(at_mount)), at_mount))
+
+
+# Keys older model files carry that no longer exist, with the one value that still means
+# what the code does (e.g. a test-time ensemble of one sample: none).
+RETIRED_KEYS: dict[tuple[str, str], Any] = {("inference", "ensemble"): 1}
+
+
+def _without_retired(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` without the retired keys; ConfigError if one has another value."""
+    if not isinstance(data, dict):
+        return data
+    out = dict(data)
+    for (section, key), value in RETIRED_KEYS.items():
+        part = out.get(section)
+        if isinstance(part, dict) and key in part:
+            if part[key] != value:
+                raise ConfigError(
+                    f"{section}.{key}: {part[key]!r} is no longer supported (only {value!r})"
+                )
+            out[section] = {k: v for k, v in part.items() if k != key}
+    return out
 
 
 @dataclass(frozen=True)
@@ -486,7 +393,7 @@ class Config:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> Config:
-        cfg = build_dataclass(cls, data or {})
+        cfg = build_dataclass(cls, _without_retired(data or {}))
         cfg.validate()
         return cfg
 

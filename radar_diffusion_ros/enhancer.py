@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from radar_diffusion_ros.config import MAX_ENSEMBLE, BEVConfig, Config
+from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
 from radar_diffusion_ros.core.generate import generate
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
@@ -27,11 +27,8 @@ from radar_diffusion_ros.export import LoadedModel, load_model
 from radar_diffusion_ros.pipeline import radar_input_points
 
 __all__ = [
-    "ASTYX_MODEL_NAME",
     "BASELINE_MODEL_NAME",
     "DEFAULT_MODEL_NAME",
-    "HISTORY_MODEL_NAME",
-    "MOUNT_MODEL_NAME",
     "SIM_MODEL_NAME",
     "EnhancedFrame",
     "Enhancer",
@@ -43,9 +40,6 @@ __all__ = [
 # beside low-mount simulated clips, with the radar's mount and the number of aggregated
 # frames as inputs (models/README.md).
 DEFAULT_MODEL_NAME = "radar_diffusion_astyx_sharp.ts"
-HISTORY_MODEL_NAME = "radar_diffusion_astyx_history.ts"  # the previous default: 3 x 3 targets
-MOUNT_MODEL_NAME = "radar_diffusion_astyx_mount.ts"  # the one before: no history input
-ASTYX_MODEL_NAME = "radar_diffusion_astyx.ts"  # an earlier one: Astyx frames only
 SIM_MODEL_NAME = "radar_diffusion_tiny.ts"  # the simulator-only model
 BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
 
@@ -79,15 +73,13 @@ def resolve_device(device: str) -> torch.device:
 class SamplingSettings:
     """How one call samples: reverse-SDE steps, noise seed, output grey threshold,
     occupancy probability threshold (None: the model's for the frame's radar mount and
-    history, ``inference.occupancy_threshold_by_mount``) and test-time ensemble size
-    (``inference.ensemble``). Passed per call (``Enhancer.enhance(..., settings=...)``) or
-    swapped whole, never edited in place."""
+    history, ``inference.occupancy_threshold_by_mount``). Passed per call
+    (``Enhancer.enhance(..., settings=...)``) or swapped whole, never edited in place."""
 
     steps: int
     seed: int = 0
     threshold: float = 20.0
     occupancy_threshold: float | None = 0.5
-    ensemble: int = 1
 
 
 @dataclass
@@ -140,7 +132,6 @@ class Enhancer:
         occupancy_threshold: float | None = None,
         backend: str = "torchscript",
         threads: int | None = None,
-        ensemble: int | None = None,
     ) -> None:
         from radar_diffusion_ros.backends import open_network
 
@@ -173,7 +164,6 @@ class Enhancer:
                     if occupancy_threshold is None
                     else occupancy_threshold
                 ),
-                ensemble=inf.ensemble if ensemble is None else ensemble,
             )
         )
 
@@ -214,13 +204,9 @@ class Enhancer:
         occ = settings.occupancy_threshold
         if occ is not None and not 0 < float(occ) < 1:
             raise InputError(f"occupancy threshold is a probability in (0, 1), got {occ}")
-        n = settings.ensemble
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 1 <= n <= MAX_ENSEMBLE:
-            raise InputError(f"ensemble must be an integer in 1..{MAX_ENSEMBLE}, got {n!r}")
         return dataclasses.replace(
             settings,
             steps=int(steps),
-            ensemble=int(n),
             seed=int(settings.seed),
             threshold=float(settings.threshold),
             occupancy_threshold=None if occ is None else float(occ),
@@ -266,7 +252,6 @@ class Enhancer:
     seed = _Setting()
     threshold = _Setting()
     occupancy_threshold = _Setting()  # probability a pixel needs (models with occupancy)
-    ensemble = _Setting()  # samples averaged per frame (inference.ensemble)
 
     @property
     def num_frames(self) -> int:
@@ -303,7 +288,6 @@ class Enhancer:
             self._fov,
             radar_height=radar_height,
             frames=frames,
-            ensemble=s.ensemble,
             # The outer autocast only matters for the TorchScript module; other backends set
             # their own precision (chosen from the CPU, backends.choose_backend).
             bf16=self.backend_name == "torchscript-bf16",

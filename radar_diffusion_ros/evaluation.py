@@ -8,7 +8,6 @@ judged on the region a BEV can represent.
 from __future__ import annotations
 
 import csv
-import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -108,33 +107,29 @@ def model_methods(
     steps: Sequence[int] | None = None,
     thresholds: Sequence[float] | None = None,
     occupancy_thresholds: Sequence[float] | None = None,
-    ensembles: Sequence[int] | None = None,
 ) -> dict[str, Method]:
-    """One method per (steps, ensemble size, grey threshold, occupancy threshold) of one
-    Enhancer (defaults: its own). Sampling depends on neither threshold: each frame is
-    sampled once per (steps, ensemble) and decoded at every threshold (evaluate_dataset calls
+    """One method per (steps, grey threshold, occupancy threshold) of one Enhancer
+    (defaults: its own). Sampling depends on neither threshold: each frame is sampled once
+    per step count and decoded at every threshold (evaluate_dataset calls
     the methods in order); the settings go per call, the Enhancer is not changed."""
     from radar_diffusion_ros.core.bev import decode
 
     thresholds = list(thresholds or [enh.threshold])
     has_occ = enh.config.model.has_occupancy
     occ_thresholds = list(occupancy_thresholds or [enh.occupancy_threshold]) if has_occ else [0]
-    last: dict[tuple[int, int], tuple[str, Any, float]] = {}
+    last: dict[int, tuple[str, Any, float]] = {}
     methods: dict[str, Method] = {}
-    ensembles = list(ensembles or [enh.ensemble])
-    for n, k in itertools.product(steps or [enh.steps], ensembles):
+    for n in steps or [enh.steps]:
         for thr in thresholds:
             for othr in occ_thresholds:
 
-                def model(
-                    s: Sample, n: int = n, k: int = k, thr: float = thr, othr: float = othr
-                ) -> Any:
-                    if last.get((n, k), ("",))[0] != s.frame_id:
-                        settings = enh.with_settings(steps=n, ensemble=k)
+                def model(s: Sample, n: int = n, thr: float = thr, othr: float = othr) -> Any:
+                    if last.get(n, ("",))[0] != s.frame_id:
+                        settings = enh.with_settings(steps=n)
                         t0 = time.perf_counter()
                         res = enh.enhance(s.clouds, s.poses, s.radar_height, settings)
-                        last[(n, k)] = (s.frame_id, res, time.perf_counter() - t0)
-                    _, res, seconds = last[(n, k)]
+                        last[n] = (s.frame_id, res, time.perf_counter() - t0)
+                    _, res, seconds = last[n]
                     t0 = time.perf_counter()
                     if has_occ and othr is not None:
                         out = enh.compose(res.height, res.occupancy, othr)
@@ -144,8 +139,6 @@ def model_methods(
                     return pts, seconds + time.perf_counter() - t0
 
                 label = name if enh.max_steps == 1 else f"{name} {n} steps"
-                if len(ensembles) > 1:
-                    label += f" ens {k}"
                 if len(thresholds) > 1:
                     label += f" thr {thr:g}"
                 if len(occ_thresholds) > 1:

@@ -14,7 +14,13 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from radar_diffusion_ros.errors import ConfigError
 
-__all__ = ["build_dataclass", "to_plain"]
+__all__ = ["build_dataclass", "check", "to_plain"]
+
+
+def check(cond: bool, msg: str) -> None:
+    """ConfigError(``msg``) unless ``cond``: the validators' one-line rule."""
+    if not cond:
+        raise ConfigError(msg)
 
 
 def build_dataclass(cls: type, data: Any, path: str = "") -> Any:

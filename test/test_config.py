@@ -55,3 +55,14 @@ def test_yaml_file_and_overrides(tmp_path):
         load_config(p)
     with pytest.raises(ConfigError, match="config file not found"):
         load_config(tmp_path / "missing.yaml")
+
+
+def test_retired_keys_of_older_model_files():
+    """A model file made when inference.ensemble existed still loads (its value 1 is what the
+    code does); any other value is refused with a clear message, not silently dropped."""
+    d = Config().to_dict()
+    d["inference"]["ensemble"] = 1
+    assert Config.from_dict(d) == Config()
+    d["inference"]["ensemble"] = 2
+    with pytest.raises(ConfigError, match=r"inference\.ensemble: 2 is no longer supported"):
+        Config.from_dict(d)

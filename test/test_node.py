@@ -534,12 +534,6 @@ def test_seed_threshold_and_diagnostics_at_runtime(ros, tmp_path):
         assert h.set_params(occupancy_threshold=0.5)[0].successful
         assert h.node._enh.occupancy_threshold == 0.5 and np.array_equal(enhance(), a)
         assert h.set_params(occupancy_threshold=0.0)[0].successful  # back to the model's
-        # ensemble: more samples averaged change the cloud; 0 is the model's own (1) again
-        assert not h.set_params(ensemble=9)[0].successful
-        assert h.set_params(ensemble=2)[0].successful and h.node._enh.ensemble == 2
-        assert not np.array_equal(enhance(), a)
-        assert h.set_params(ensemble=0)[0].successful and h.node._enh.ensemble == 1
-        assert np.array_equal(enhance(), a)
         since = len(reports)
         h.radar(np.zeros((0, 3), np.float32), h.t + 0.05)  # empty: skipped
         status(DiagnosticStatus.WARN, "bad input skipped", since)

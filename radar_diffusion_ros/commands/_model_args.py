@@ -9,24 +9,18 @@ from typing import Any
 
 
 def add_model_arguments(p: argparse.ArgumentParser, seed_help: str) -> None:
-    """--model, --steps, --seed, --threshold, --ensemble, --device and --backend."""
+    """--model, --steps, --seed, --threshold, --device and --backend."""
     p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
     p.add_argument("--seed", type=int, default=0, help=seed_help)
     p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
-    p.add_argument(
-        "--ensemble",
-        type=int,
-        default=None,
-        help="samples averaged per frame, every second one on the mirrored BEV (default: "
-        "the model's inference.ensemble)",
-    )
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
     p.add_argument(
         "--backend",
         default="auto",
-        help="network runtime, as the node's backend parameter: auto (the fastest correct "
-        "one installed), torchscript, or a name of docs/backends.md",
+        help="network runtime, as the node's backend parameter: auto (chosen from what the "
+        "CPU does natively, self-checked against fp32), torchscript, or a name of "
+        "docs/backends.md",
     )
 
 
@@ -41,5 +35,4 @@ def enhancer_from_args(args: argparse.Namespace) -> Any:
         steps=args.steps,
         seed=args.seed,
         threshold=args.threshold,
-        ensemble=args.ensemble,
     )

@@ -37,14 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--steps", type=int, nargs="*", default=None, help="step counts to evaluate")
     p.add_argument(
-        "--ensemble",
-        type=int,
-        nargs="+",
-        default=None,
-        help="test-time ensemble sizes to evaluate (samples averaged per frame, every second "
-        "on the mirrored BEV; default: the model's)",
-    )
-    p.add_argument(
         "--thresholds",
         type=float,
         nargs="*",
@@ -175,7 +167,6 @@ def run(args: argparse.Namespace) -> int:
                     args.steps,
                     args.thresholds,
                     args.occupancy_thresholds,
-                    args.ensemble,
                 )
             )
     empty = np.zeros((0, 4), np.float32)

@@ -43,22 +43,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "0.47:0.1:0.2 1.55:0.03:0.03, or one per frame count 0.47:0.1:0.3:0.35:0.3:0.3",
     )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
-    p.add_argument(
-        "--ensemble",
-        type=int,
-        default=None,
-        help="default test-time ensemble size to embed (samples averaged per frame, every "
-        "second on the mirrored BEV; choose on validation)",
-    )
-    p.add_argument(
-        "--blend",
-        nargs=2,
-        default=None,
-        metavar=("BASE", "W"),
-        help="export W * checkpoint + (1 - W) * BASE's weights, BASE the checkpoint this one "
-        "was fine-tuned from (a weight-space ensemble: keeps part of what fine-tuning "
-        "traded away; choose W on validation)",
-    )
     p.set_defaults(func=run)
 
 
@@ -80,7 +64,6 @@ def _mount_rows(values: list[str]) -> list[list[float]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.training.checkpoint import export_checkpoint
 
     inference = {
@@ -90,29 +73,19 @@ def run(args: argparse.Namespace) -> int:
             ("threshold", args.threshold),
             ("occupancy_threshold", args.occupancy_threshold),
             ("sampler", args.sampler),
-            ("ensemble", args.ensemble),
         )
         if v is not None
     }
     if args.occupancy_threshold_by_mount:
         by_mount = _mount_rows(args.occupancy_threshold_by_mount)
         inference["occupancy_threshold_by_mount"] = by_mount
-    blend = None
-    if args.blend:
-        try:
-            blend = (args.blend[0], float(args.blend[1]))
-        except ValueError:
-            raise InputError(f"--blend: weight {args.blend[1]!r} is not a number") from None
     path, meta = export_checkpoint(
         args.checkpoint,
         args.output,
         ema=not args.raw,
         inference=inference,
         format=args.format,
-        blend=blend,
     )
     made = f"{meta['kind']}, step {meta['step']}, {meta['parameters']:,} parameters"
-    if blend:
-        made += f", blended {blend[1]:g} : {1 - blend[1]:g} with {meta['blend']['base']}"
     print(f"wrote {path} ({made})")
     return 0

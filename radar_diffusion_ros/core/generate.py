@@ -12,20 +12,17 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from radar_diffusion_ros.config import MAX_ENSEMBLE, Config
+from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.bev import extra_channels
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
-from radar_diffusion_ros.errors import ConfigError
 from radar_diffusion_ros.machine import native_bf16
 
 __all__ = [
-    "average_samples",
     "compose_bev",
     "expected_bev",
     "generate",
     "generate_bev",
-    "mirrored_batch",
     "with_extra_channels",
 ]
 
@@ -42,33 +39,6 @@ def with_extra_channels(
     extra = extra_channels(names, cfg.bev, radar_height, frames)
     extra = torch.from_numpy(extra).to(mu.device, mu.dtype)
     return torch.cat([mu, extra[None].expand(mu.shape[0], -1, -1, -1)], dim=1)
-
-
-def mirrored_batch(x: Tensor, n: int) -> Tensor:
-    """``n`` copies of the batch ``x`` (B, C, H, W) stacked along the batch, every second one
-    mirrored left-right (the BEV's columns are y): the inputs of an ``n``-sample ensemble
-    (``x`` itself for one sample)."""
-    if n == 1:
-        return x
-    return torch.cat([x.flip(-1) if i % 2 else x for i in range(n)], dim=0)
-
-
-def average_samples(x0: Tensor, occupancy: Tensor | None, n: int) -> tuple[Tensor, Tensor | None]:
-    """Undo :func:`mirrored_batch` on ``n`` samples and average them: the mean occupancy
-    probability, and heights weighted by each sample's probability (a sample that sees
-    nothing at a pixel should not pull the height of one that does towards 0); plain mean
-    heights for models without occupancy."""
-
-    def unmirror(t: Tensor) -> Tensor:
-        return torch.stack([c.flip(-1) if i % 2 else c for i, c in enumerate(t.chunk(n))])
-
-    heights = unmirror(x0)
-    if occupancy is None:
-        return heights.mean(0), None
-    probs = unmirror(occupancy)
-    weight = probs.sum(0)
-    weighted = (probs * heights).sum(0) / weight.clamp_min(1e-6)
-    return torch.where(weight > 1e-6, weighted, heights.mean(0)), probs.mean(0)
 
 
 def expected_bev(height: Tensor, occupancy: Tensor) -> Tensor:
@@ -88,7 +58,6 @@ def generate(
     bf16: bool | None = None,
     radar_height: float | None = None,
     frames: int | None = None,
-    ensemble: int | None = None,
 ) -> tuple[Tensor, Tensor | None]:
     """``(height, occupancy)``: the generated BEV in [0, 1] (B, 1, H, W), and for models with
     an occupancy output its probability (same shape), else None; both blank outside ``fov``.
@@ -96,19 +65,11 @@ def generate(
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
     evaluations (the occupancy is the last evaluation's); the RadarHD baseline is one pass.
     ``radar_height``: the radar's mount, for models with a ``mount`` input channel;
-    ``frames``: the radar frames in ``mu``, for models with a ``history`` channel;
-    ``ensemble``: samples averaged (:func:`mirrored_batch`, :func:`average_samples`; None:
-    ``cfg.inference.ensemble``), drawn in one batch.
+    ``frames``: the radar frames in ``mu``, for models with a ``history`` channel.
     """
     if bf16 is None:  # the model's wish, where the device does bf16 natively
         bf16 = bool(cfg.inference.bf16) and native_bf16(mu.device)
-    n = cfg.inference.ensemble if ensemble is None else int(ensemble)
-    if not 1 <= n <= MAX_ENSEMBLE:
-        raise ConfigError(f"ensemble must be in 1..{MAX_ENSEMBLE}, got {n}")
-    # Mirroring the whole condition (radar and constant channels) shows the network the
-    # mirrored world exactly, whatever the symmetry of the grid.
-    cond = mirrored_batch(with_extra_channels(mu, cfg, radar_height, frames), n)
-    mu = cond[:, :1]
+    cond = with_extra_channels(mu, cfg, radar_height, frames)
     amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=bf16)
     occupancy: Tensor | None = None
     with torch.inference_mode(), amp:
@@ -147,8 +108,6 @@ def generate(
             if last:  # the newest evaluation's height and occupancy, to compose at any p
                 x0, occupancy = heights[0], torch.sigmoid(last[0])
         x0 = x0.float().clamp(0.0, 1.0)
-        if n > 1:
-            x0, occupancy = average_samples(x0, occupancy, n)
         if fov is not None:
             x0 = x0 * fov
             occupancy = None if occupancy is None else occupancy * fov

@@ -87,7 +87,6 @@ class EnhancerNode(Node):
         self._default_steps = int(self._enh.steps)
         self._default_threshold = self._enh.threshold
         self._default_occupancy = self._enh.occupancy_threshold
-        self._default_ensemble = self._enh.ensemble
         self._apply_initial(p)
         self._enh.warm_up(int(p["warmup_runs"]))
         model_frames = int(self._enh.config.bev.num_frames)
@@ -172,8 +171,6 @@ class EnhancerNode(Node):
                 elif name == "occupancy_threshold":
                     occ = self._default_occupancy if value == 0 else float(value)
                     self._enh.occupancy_threshold = occ
-                elif name == "ensemble":
-                    self._enh.ensemble = self._default_ensemble if value == 0 else int(value)
         except (InputError, ConfigError, ValueError, TypeError) as exc:
             return str(exc)
         return None

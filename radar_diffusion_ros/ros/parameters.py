@@ -12,7 +12,6 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from radar_diffusion_ros.config import MAX_ENSEMBLE
 from radar_diffusion_ros.errors import ConfigError
 from radar_diffusion_ros.ingest import NodeConfig
 
@@ -20,7 +19,7 @@ __all__ = ["PARAMETERS", "QOS_CHOICES", "RUNTIME_PARAMETERS", "describe", "make_
 
 QOS_CHOICES = ("sensor_data", "best_effort", "reliable")
 # Parameters applied while running; every other parameter is read-only after start-up.
-RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold", "occupancy_threshold", "ensemble")
+RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold", "occupancy_threshold")
 
 
 def make_qos(name: str, depth: int) -> QoSProfile:
@@ -82,13 +81,6 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
         "in the buffer)",
         False,
         {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=1.0)]},
-    ),
-    "ensemble": (
-        0,
-        f"samples averaged per frame, every second one on the mirrored BEV (1..{MAX_ENSEMBLE}; "
-        "each costs one more network pass); 0: the model's own",
-        False,
-        {"integer_range": [IntegerRange(from_value=0, to_value=MAX_ENSEMBLE, step=1)]},
     ),
     "num_frames": _input("num_frames", "radar frames aggregated into one BEV (pose-aligned)"),
     "radar_frame": _input(
