@@ -117,6 +117,8 @@ class Enhancer:
     ``backend``: the runtime of the network (:func:`backends.open_network`): ``torchscript``
     (the loaded module, the default here), ``auto`` (the fastest correct one installed,
     what :meth:`from_file` uses) or a backend name; ``threads`` its thread count.
+    ``self_check``: compare the backend with fp32 at load (:func:`backends.self_check`; off
+    only where a variant is measured as it is, as in ``benchmark``).
     ``backend_name`` says what runs, ``backend_why`` why (the CPU's native precisions, the
     load-time self-check), ``backend_warning`` why the wanted backend did not run, if so.
     """
@@ -132,6 +134,7 @@ class Enhancer:
         occupancy_threshold: float | None = None,
         backend: str = "torchscript",
         threads: int | None = None,
+        self_check: bool = True,
     ) -> None:
         from radar_diffusion_ros.backends import open_network
 
@@ -139,7 +142,7 @@ class Enhancer:
         self.config: Config = model.config
         self.device = resolve_device(device)
         model = dataclasses.replace(model, module=model.module.to(self.device))
-        choice = open_network(model, backend, threads, self.device.type)
+        choice = open_network(model, backend, threads, self.device.type, check=self_check)
         self.net, self.backend_name = choice.net, choice.name
         self.backend_why, self.backend_warning = choice.why, choice.warning
         self.sde = (

@@ -193,7 +193,11 @@ def _enhancers(
         timed = _Timed(net, channels_last)
         variant_cfg = cfg.replace(inference=dataclasses.replace(cfg.inference, bf16=bf16))
         lm = dataclasses.replace(loaded, module=timed, config=variant_cfg)
-        out[name] = (Enhancer(lm, device=str(device), steps=steps, seed=seed), timed)
+        # Each variant runs as named (bf16 autocast even where emulated), unchecked: the
+        # benchmark measures it against fp32 itself.
+        backend = "torchscript-bf16" if bf16 else "torchscript"
+        enh = Enhancer(lm, str(device), steps=steps, seed=seed, backend=backend, self_check=False)
+        out[name] = (enh, timed)
     return out
 
 
