@@ -157,7 +157,10 @@ def forward_agreement(
     out_x0, out_occ = _bev_of_output(out.float(), args, config)
     agree = _compare(ref_x0.numpy(), out_x0.numpy(), config.inference.threshold)
     if ref_occ is not None and out_occ is not None:
-        thr = config.inference.occupancy_threshold
+        # the shipped operating point: the model's mount, a full buffer (as generate_bev)
+        thr = config.inference.occupancy_threshold_at(
+            config.bev.radar_height, None, config.bev.num_frames
+        )
         agree["occupancy_prob_mismatch"] = float(
             ((ref_occ >= thr) ^ (out_occ >= thr)).float().mean()
         )

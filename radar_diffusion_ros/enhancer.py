@@ -20,7 +20,7 @@ import torch
 
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
-from radar_diffusion_ros.core.generate import generate
+from radar_diffusion_ros.core.generate import compose_bev, generate
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
 from radar_diffusion_ros.export import LoadedModel, load_model
@@ -302,10 +302,8 @@ class Enhancer:
     ) -> np.ndarray:
         """Output BEV in [0, 1]: ``height`` where the occupancy reaches ``threshold`` (default
         ``occupancy_threshold``); ``height`` itself for models without occupancy."""
-        if occupancy is None:
-            return height
         thr = self.occupancy_threshold_for() if threshold is None else threshold
-        return np.where(occupancy >= thr, np.clip(height, 1 / 255, 1.0), 0.0).astype(np.float32)
+        return compose_bev(height, occupancy, thr)
 
     def enhance_bev(
         self,

@@ -201,3 +201,38 @@ def test_multi_step_sampling_renoises_the_expected_bev_not_the_bare_heights(sde)
     )
     assert len(seen) == 2 and torch.allclose(seen[1], states[1], atol=1e-6)
     assert torch.equal(height, torch.ones_like(mu)) and occ is not None and occ.max() < 1e-6
+
+
+def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
+    """generate_bev (training validation, backend_bench) and the Enhancer decode with one
+    rule: the model's threshold for the mount and the number of frames, not a scalar that
+    the shipped model never uses; numpy and torch inputs give the same BEV."""
+    from radar_diffusion_ros.core.generate import generate_bev
+    from radar_diffusion_ros.core.sde import MeanRevertingSDE
+    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.export import export_model, load_model
+
+    base = occupancy_config(str(tmp_path))
+    rows = ((0.47, 0.2, 0.3, 0.35, 0.4, 0.45), (1.55, 0.05, 0.05, 0.05, 0.05, 0.05))
+    d = base.to_dict()
+    d["inference"] = {**d["inference"], "occupancy_threshold": 0.9, "fov_mask": False,
+                      "occupancy_threshold_by_mount": [list(r) for r in rows]}  # fmt: skip
+    d["bev"] = {**d["bev"], "num_frames": 5}
+    cfg = Config.from_dict(d)
+    torch.manual_seed(0)
+    net = build_network(cfg.model)
+    torch.nn.init.normal_(net.backbone.head.weight, std=0.3)
+    enh = Enhancer(load_model(export_model(net, cfg, tmp_path / "m.ts")), steps=1)
+    mu = synthetic_pairs(1, seed=3).mu[0]
+    x = torch.from_numpy(mu).float().div(255.0)[None, None]
+    sde = MeanRevertingSDE(cfg.sde)
+    for frames in (1, 3, 5):
+        gen = torch.Generator().manual_seed(0)
+        got = generate_bev(enh.net, sde, cfg, x, 1, gen, frames=frames)[0, 0].numpy()
+        p = enh.occupancy_threshold_for(None, None, frames)
+        assert p == pytest.approx(cfg.inference.occupancy_threshold_at(0.47, frames, 5))
+        want = enh.enhance_bev(mu, frames=frames)
+        np.testing.assert_allclose(got, want, atol=1e-6)
+        height, occ = enh._generate(mu, frames=frames)
+        np.testing.assert_allclose(compose_bev(height, occ, p), want, atol=1e-6)
+    assert (want > 0).sum() != (enh.compose(height, occ, 0.9) > 0).sum()  # not the scalar

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -114,12 +115,17 @@ def generate(
     return x0, occupancy
 
 
-def compose_bev(height: Tensor, occupancy: Tensor | None, threshold: float) -> Tensor:
-    """The output BEV: ``height`` where the occupancy reaches ``threshold`` (at least one grey
-    level, so the pixel decodes), blank elsewhere; ``height`` as it is without occupancy."""
+def compose_bev(height: Any, occupancy: Any | None, threshold: float) -> Any:
+    """The output BEV, the one decode of every caller (torch tensors or numpy arrays):
+    ``height`` where the occupancy reaches ``threshold`` (at least one grey level, so the
+    pixel decodes), blank elsewhere; ``height`` as it is without occupancy."""
     if occupancy is None:
         return height
-    return torch.where(occupancy >= threshold, height.clamp(1 / 255, 1.0), torch.zeros_like(height))
+    if isinstance(height, Tensor):
+        kept = height.clamp(1 / 255, 1.0)
+        return torch.where(occupancy >= threshold, kept, torch.zeros_like(height))
+    kept = np.clip(height, 1 / 255, 1.0)
+    return np.where(occupancy >= threshold, kept, 0.0).astype(np.float32)
 
 
 def generate_bev(
@@ -132,6 +138,11 @@ def generate_bev(
     **kwargs: Any,
 ) -> Tensor:
     """Enhanced BEV in [0, 1], shape of ``mu`` (B, 1, H, W), blank (0) outside ``fov``: the
-    :func:`generate` output (same arguments) composed at ``cfg.inference.occupancy_threshold``."""
+    :func:`generate` output (same arguments) composed at the model's own occupancy threshold
+    for the mount and history given (``inference.occupancy_threshold_at``, as the Enhancer
+    decodes), so validation scores the operating point that ships."""
     height, occupancy = generate(net, sde, cfg, mu, steps, *args, **kwargs)
-    return compose_bev(height, occupancy, cfg.inference.occupancy_threshold)
+    mount = kwargs.get("radar_height")
+    mount = cfg.bev.radar_height if mount is None else float(mount)
+    p = cfg.inference.occupancy_threshold_at(mount, kwargs.get("frames"), cfg.bev.num_frames)
+    return compose_bev(height, occupancy, p)
