@@ -485,6 +485,18 @@ def test_health_levels():
     for delta, level, text in cases:
         got_level, message = health(collections.Counter({**zero, **delta}))
         assert got_level == level and text in message, delta
+    # radar in and nothing out for 3 s is an error (an outage must not go unnoticed); a
+    # second of it, or radar with output, is not
+    stalled = collections.Counter({**zero, "frames_in": 13})
+    assert health(stalled, since_output=3.5) == (
+        DiagnosticStatus.ERROR,
+        "radar in, no output for 3.5 s",
+    )
+    assert health(stalled, since_output=1.0)[0] == DiagnosticStatus.OK
+    assert health(stalled + collections.Counter(frames_out=1), since_output=3.5)[0] != (
+        DiagnosticStatus.ERROR
+    )
+    assert health(collections.Counter({**zero}), since_output=9.0)[1] == "no radar input"
 
 
 def test_seed_threshold_and_diagnostics_at_runtime(ros, tmp_path):

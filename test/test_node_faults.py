@@ -148,6 +148,7 @@ def drive(tmp_path_factory) -> Record:
 def test_odometry_outage_degrades_to_single_frames(drive):
     """The old wait answered none of the 13 Hz frames during an outage."""
     before, during = drive.rate("before"), drive.rate("outage", skip=0.3)
+    print(f"answers: {before:.2f} Hz before the {OUTAGE_S:g} s outage, {during:.2f} Hz during it")
     assert before > 0.8 * 13.0
     assert during >= 0.7 * before, (before, during)
     warn = [d for d in drive.diags_in("outage") if d[1] == DiagnosticStatus.WARN]
