@@ -238,15 +238,22 @@ class FrameBuffer:
         """How far past the newest odometry the newest frame's pose may be extrapolated."""
         return self.odom_tolerance + self.odom_latency
 
-    def odometry_silent(self, now: float) -> bool:
-        """True when odometry is missing: none for two odometry periods plus the tolerance
-        (none at all: once a frame has waited for it in vain)."""
+    def _silent_from(self) -> float | None:
+        """When odometry counts as silent: two odometry periods plus the tolerance after the
+        last sample (-inf: none ever came and a frame already waited in vain; None: no
+        odometry is expected, or none with arrival times has been seen)."""
         if not self.use_odometry:
-            return False
+            return None
         if self._last_odom_arrival is None:
-            return len(self.odometry) == 0 and self._waited_without_odometry
+            waited = len(self.odometry) == 0 and self._waited_without_odometry
+            return -math.inf if waited else None
         gap = self._odom_gap.value or 0.0
-        return now - self._last_odom_arrival > 2 * gap + self.odom_tolerance
+        return self._last_odom_arrival + 2 * gap + self.odom_tolerance
+
+    def odometry_silent(self, now: float) -> bool:
+        """True when odometry is missing (:meth:`_silent_from`)."""
+        silent_from = self._silent_from()
+        return silent_from is not None and now > silent_from
 
     def reset(self) -> None:
         """Forget all frames and odometry."""
@@ -370,12 +377,9 @@ class FrameBuffer:
         # Odometry silent: wait only a quarter radar period (odometry that resumes together
         # with the radar, or is sent just after it), never a full tolerance per frame.
         grace = min(self.odom_tolerance, 0.25 * period) if period else self.odom_tolerance
-        if self._last_odom_arrival is not None:  # odometry due by then, or it is silent
-            gap = self._odom_gap.value or 0.0
-            silent_at = self._last_odom_arrival + 2 * gap + self.odom_tolerance
-            wait = min(wait, max(grace, silent_at - anchor.arrival))
-        elif self._waited_without_odometry and len(self.odometry) == 0:
-            wait = min(wait, grace)
+        silent_from = self._silent_from()
+        if silent_from is not None:  # odometry due by then, or it is silent
+            wait = min(wait, max(grace, silent_from - anchor.arrival))
         return anchor, wait
 
     def wait_time(self, now: float) -> float | None:
