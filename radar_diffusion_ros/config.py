@@ -12,7 +12,7 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -30,6 +30,7 @@ __all__ = [
     "ModelConfig",
     "SDEConfig",
     "TrainConfig",
+    "check_steps",
 ]
 
 
@@ -265,6 +266,24 @@ class ModelConfig:
         return len(self.resolved()["ch_mult"]) - 1
 
 
+Sampler = Literal["fewstep_posterior", "fewstep_deterministic", "posterior", "sde", "ode"]
+SAMPLER_NAMES: tuple[str, ...] = get_args(Sampler)
+
+
+def check_steps(sampler: str, steps: Any, T: int) -> None:
+    """ConfigError unless ``sampler`` can run ``steps`` reverse steps of a T-step SDE: the one
+    statement of the step rules (1..T; ``posterior`` exactly T; ``sde`` / ``ode`` a divisor
+    of T, evenly strided), asked by the config on load, the Enhancer and the node."""
+    _check(sampler in SAMPLER_NAMES, f"unknown sampler {sampler!r}; valid: {SAMPLER_NAMES}")
+    ok = not isinstance(steps, bool) and isinstance(steps, int) and 1 <= steps <= T
+    _check(ok, f"sampling steps must be an integer in 1..{T}, got {steps!r}")
+    _check(sampler != "posterior" or steps == T, f"sampler 'posterior' needs steps = {T}")
+    _check(
+        sampler not in ("sde", "ode") or T % steps == 0,
+        f"sampler {sampler!r} needs steps dividing {T}, got {steps}",
+    )
+
+
 @dataclass(frozen=True)
 class InferenceConfig:
     """How a model is sampled at run time (the Enhancer's, the node's and the CLI's defaults).
@@ -273,9 +292,7 @@ class InferenceConfig:
     model carries the defaults chosen by measurement (``radar-diffusion export --steps``).
     """
 
-    sampler: Literal["fewstep_posterior", "fewstep_deterministic", "posterior", "sde", "ode"] = (
-        "fewstep_posterior"
-    )
+    sampler: Sampler = "fewstep_posterior"
     steps: int = 5
     threshold: float = 20.0
     bf16: bool = True
@@ -370,10 +387,11 @@ class Config:
     def validate(self) -> None:
         for f in dataclasses.fields(self):
             getattr(self, f.name).validate(f.name)
-        _check(
-            self.inference.steps <= self.sde.T,
-            f"inference.steps {self.inference.steps} exceeds sde.T = {self.sde.T}",
-        )
+        if self.model.kind == "diffusion":  # the operating point the model file carries
+            try:
+                check_steps(self.inference.sampler, self.inference.steps, self.sde.T)
+            except ConfigError as exc:
+                raise ConfigError(f"inference: {exc}") from None
         _check(
             "mount" not in self.model.input_channels or self.bev.z_reference == "ground",
             "model.input_channels 'mount' needs bev.z_reference 'ground' (a known mount)",

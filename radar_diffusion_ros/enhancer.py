@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.config import BEVConfig, Config, check_steps
 from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
 from radar_diffusion_ros.core.generate import compose_bev, generate
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
@@ -71,15 +71,17 @@ def resolve_device(device: str) -> torch.device:
 
 @dataclass(frozen=True)
 class SamplingSettings:
-    """How one call samples: reverse-SDE steps, noise seed, output grey threshold,
-    occupancy probability threshold (None: the model's for the frame's radar mount and
-    history, ``inference.occupancy_threshold_by_mount``). Passed per call
+    """How one call samples: overrides of the model's operating point (its embedded
+    ``inference``): reverse-SDE steps, noise seed, output grey threshold, occupancy
+    probability threshold. ``None`` is the one spelling of "the model's own" (for the
+    occupancy threshold: the model's for the frame's mount and history,
+    ``inference.occupancy_threshold_at``); ``Enhancer.checked`` resolves it. Passed per call
     (``Enhancer.enhance(..., settings=...)``) or swapped whole, never edited in place."""
 
-    steps: int
+    steps: int | None = None
     seed: int = 0
-    threshold: float = 20.0
-    occupancy_threshold: float | None = 0.5
+    threshold: float | None = None
+    occupancy_threshold: float | None = None
 
 
 @dataclass
@@ -157,18 +159,7 @@ class Enhancer:
             if inf.fov_mask
             else None
         )
-        self._settings = self.checked(
-            SamplingSettings(
-                steps=inf.steps if steps is None else steps,
-                seed=seed,
-                threshold=inf.threshold if threshold is None else threshold,
-                occupancy_threshold=(
-                    self._model_occupancy_threshold()
-                    if occupancy_threshold is None
-                    else occupancy_threshold
-                ),
-            )
-        )
+        self._settings = self.checked(SamplingSettings(steps, seed, threshold, occupancy_threshold))
 
     @classmethod
     def from_file(
@@ -190,35 +181,36 @@ class Enhancer:
         return self.config.sde.T if self.sde is not None else 1
 
     def checked(self, settings: SamplingSettings) -> SamplingSettings:
-        """``settings`` if this model can sample with them, else InputError saying why."""
-        steps = settings.steps
-        if isinstance(steps, bool) or not isinstance(steps, int | np.integer):
-            raise InputError(f"sampling steps must be an integer, got {steps!r}")
-        if not 1 <= steps <= self.max_steps:
-            raise InputError(f"sampling steps must be in 1..{self.max_steps}, got {steps}")
-        if self.sampler == "posterior" and steps != self.max_steps:
-            raise InputError(f"sampler 'posterior' needs steps = {self.max_steps}, got {steps}")
-        if self.sampler in ("sde", "ode") and self.max_steps % steps:
-            raise InputError(f"sampler {self.sampler!r} needs steps dividing {self.max_steps}")
-        if not 0 < float(settings.threshold) <= 255:
+        """``settings`` resolved and checked: ``None`` for steps or threshold is the model's
+        own (``inference`` of the model file, its operating point); InputError if this model
+        cannot sample with them."""
+        inf = self.config.inference
+        steps = inf.steps if settings.steps is None else settings.steps
+        if isinstance(steps, np.integer):
+            steps = int(steps)
+        try:
+            if self.sde is None:  # the one-pass baseline
+                if steps != 1:
+                    raise ConfigError(f"sampling steps must be 1 for a one-pass model, got {steps}")
+            else:
+                check_steps(self.sampler, steps, self.max_steps)
+        except ConfigError as exc:
+            raise InputError(str(exc)) from None
+        threshold = inf.threshold if settings.threshold is None else settings.threshold
+        if not 0 < float(threshold) <= 255:
             raise InputError(
-                f"threshold is in grey levels and must be in (0, 255], got {settings.threshold}"
+                f"threshold is in grey levels and must be in (0, 255], got {threshold}"
             )
         occ = settings.occupancy_threshold
         if occ is not None and not 0 < float(occ) < 1:
             raise InputError(f"occupancy threshold is a probability in (0, 1), got {occ}")
         return dataclasses.replace(
             settings,
-            steps=int(steps),
+            steps=steps,
             seed=int(settings.seed),
-            threshold=float(settings.threshold),
+            threshold=float(threshold),
             occupancy_threshold=None if occ is None else float(occ),
         )
-
-    def _model_occupancy_threshold(self) -> float | None:
-        """The model's default: its one threshold, or None when it has one per mount."""
-        inf = self.config.inference
-        return None if inf.occupancy_threshold_by_mount else inf.occupancy_threshold
 
     def occupancy_threshold_for(
         self,

@@ -190,10 +190,15 @@ class Harness:
         self.odom_pub.publish(odom_msg(t, np.eye(4) if T is None else T))
 
     def frame(self, dt: float = 0.077, seed: int = 0) -> float:
-        """Odometry around the next stamp, then a radar cloud at it; returns the stamp."""
+        """Odometry around the next stamp, received by the node, then a radar cloud at it;
+        returns the stamp. (Waiting for the odometry keeps the order fixed: two topics have
+        no delivery order, and a loaded machine would otherwise decide which comes first.)"""
         self.t += dt
+        before = self.snap()["odom_in"]
         self.odom(self.t - 0.01)
         self.odom(self.t + 0.01)
+        if self.odom_pub.get_subscription_count() > 0:
+            wait_for(lambda: self.snap()["odom_in"] >= before + 2, what="the odometry")
         self.radar(random_radar(seed=seed), self.t)
         return self.t
 
@@ -333,7 +338,7 @@ def test_sampling_steps_change_at_runtime_and_invalid_is_rejected(harness):
 
     (bad,) = harness.set_params(sampling_steps=11)
     assert not bad.successful
-    assert "between 1 and the model's T = 10" in bad.reason and "11" in bad.reason
+    assert "in 1..10" in bad.reason and "11" in bad.reason and "0: the model's own" in bad.reason
     assert harness.node.get_parameter("sampling_steps").value == 3
     (wrong_type,) = harness.set_params(sampling_steps="many")
     assert not wrong_type.successful

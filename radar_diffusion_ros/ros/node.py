@@ -84,9 +84,6 @@ class EnhancerNode(Node):
 
         self._enh = enhancer if enhancer is not None else self._load(p)
         self._enh_lock = threading.Lock()
-        self._default_steps = int(self._enh.steps)
-        self._default_threshold = self._enh.threshold
-        self._default_occupancy = self._enh.occupancy_threshold
         self._apply_initial(p)
         self._enh.warm_up(int(p["warmup_runs"]))
         model_frames = int(self._enh.config.bev.num_frames)
@@ -159,36 +156,26 @@ class EnhancerNode(Node):
                 raise ConfigError(f"parameter {name}: {reason}")
 
     def _apply(self, name: str, value: Any) -> str | None:
-        """Apply one runtime parameter to the Enhancer; the rejection reason, or None."""
+        """Apply one runtime parameter to the Enhancer; the rejection reason, or None. ROS
+        parameters cannot be None, so 0 is their spelling of the Enhancer's None: the
+        model's own operating point."""
         try:
             with self._enh_lock:
-                if name == "sampling_steps":
-                    self._enh.steps = self._default_steps if value == 0 else int(value)
-                elif name == "seed":
+                if name == "seed":
                     self._enh.seed = int(value)
-                elif name == "threshold":
-                    self._enh.threshold = self._default_threshold if value == 0 else float(value)
-                elif name == "occupancy_threshold":
-                    occ = self._default_occupancy if value == 0 else float(value)
-                    self._enh.occupancy_threshold = occ
+                else:
+                    attr = {"sampling_steps": "steps"}.get(name, name)
+                    kind = int if name == "sampling_steps" else float
+                    setattr(self._enh, attr, None if value == 0 else kind(value))
         except (InputError, ConfigError, ValueError, TypeError) as exc:
-            return str(exc)
+            return f"{exc} (0: the model's own)"
         return None
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
             if param.name not in RUNTIME_PARAMETERS:
                 continue
-            if param.name == "sampling_steps" and not (
-                param.value == 0 or 1 <= param.value <= self._enh.max_steps
-            ):
-                reason = (
-                    f"sampling_steps must be between 1 and the model's T = "
-                    f"{self._enh.max_steps} (or 0 for the default {self._default_steps}), "
-                    f"got {param.value}"
-                )
-            else:
-                reason = self._apply(param.name, param.value)
+            reason = self._apply(param.name, param.value)
             if reason:
                 self.get_logger().warning(f"rejected {param.name} = {param.value}: {reason}")
                 return SetParametersResult(successful=False, reason=reason)
