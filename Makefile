@@ -16,7 +16,7 @@ $(STAMP): setup.py
 	$(PY) -m pip install -q --upgrade pip
 	# The CPU wheel of torch first: a plain `torch` requirement would pull a CUDA build.
 	$(PY) -m pip install -q torch==2.13.0
-	# fast: onnx, onnxruntime, openvino for radar_diffusion_ros.backends (optional at run time).
+	# fast: onnx, onnxruntime, openvino for radar_diffusion_ros.runtime.backends (optional at run time).
 	$(PY) -m pip install -q -e '.[ros,dev,fast]'
 	touch $(STAMP)
 

@@ -49,7 +49,7 @@ setup(
             "ros-jazzy-common-interfaces",
             "ros-jazzy-rmw-fastrtps-cpp",
         ],
-        # Faster CPU inference backends (radar_diffusion_ros.backends) and ONNX export;
+        # Faster CPU inference backends (radar_diffusion_ros.runtime.backends) and ONNX export;
         # nncf adds OpenVINO int8. The package works with TorchScript alone.
         "fast": ["onnx>=1.16", "onnxruntime>=1.18", "openvino>=2024.0"],
         "dev": ["pytest>=7", "hypothesis>=6", "ruff>=0.4", "colcon-common-extensions"],

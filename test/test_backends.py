@@ -7,8 +7,13 @@ import pytest
 import torch
 from _synthetic import TINY_NET, small_config
 
-from radar_diffusion_ros import export_onnx
-from radar_diffusion_ros.backends import (
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.core.networks import build_network
+from radar_diffusion_ros.errors import InputError, ModelError
+from radar_diffusion_ros.machine import CpuCapabilities
+from radar_diffusion_ros.runtime import export_onnx
+from radar_diffusion_ros.runtime.backends import (
     BACKENDS,
     ModelSource,
     TorchBackend,
@@ -17,12 +22,7 @@ from radar_diffusion_ros.backends import (
     open_backend,
     preferred_backend,
 )
-from radar_diffusion_ros.cli import main
-from radar_diffusion_ros.config import BEVConfig, Config
-from radar_diffusion_ros.core.networks import build_network
-from radar_diffusion_ros.errors import InputError, ModelError
-from radar_diffusion_ros.export import export_model, load_model
-from radar_diffusion_ros.machine import CpuCapabilities
+from radar_diffusion_ros.runtime.export import export_model, load_model
 
 pytest.importorskip("onnx")
 
@@ -267,7 +267,7 @@ AVX2 = CpuCapabilities("test EPYC", frozenset({"avx2"}))
 @pytest.fixture(params=[AMX, AVX2], ids=["amx", "avx2"])
 def cpu(request, monkeypatch):
     """Each test runs as if on an AMX Xeon and on an AVX2-only EPYC."""
-    from radar_diffusion_ros import backends
+    from radar_diffusion_ros.runtime import backends
 
     monkeypatch.setattr(backends, "cpu_capabilities", lambda: request.param)
     return request.param
@@ -303,9 +303,9 @@ def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch, cpu):
     """What the Enhancer runs: TorchScript when asked (bf16 only where native), the
     preferred backend with ``auto`` (TorchScript with a warning when it cannot be built), an
     error for a named one that fails."""
-    from radar_diffusion_ros import backends
-    from radar_diffusion_ros.backends import open_network
-    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.runtime import backends
+    from radar_diffusion_ros.runtime.backends import open_network
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     cfg = _config(tmp_path, "range")
     assert cfg.inference.bf16
@@ -351,8 +351,8 @@ class _Wrong(torch.nn.Module):
 
 
 def test_self_check_replaces_a_wrong_backend_with_fp32(tmp_path, monkeypatch):
-    from radar_diffusion_ros import backends
-    from radar_diffusion_ros.backends import open_network, self_check
+    from radar_diffusion_ros.runtime import backends
+    from radar_diffusion_ros.runtime.backends import open_network, self_check
 
     cfg = _config(tmp_path, "range")
     loaded = load_model(export_model(_random_network(cfg), cfg, tmp_path / "m.ts"))

@@ -7,13 +7,13 @@ import pytest
 import torch
 from _synthetic import TINY_NET
 
-from radar_diffusion_ros.benchmark import eager_network_from_script, stats
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.commands import benchmark as command
 from radar_diffusion_ros.config import Config, ModelConfig
 from radar_diffusion_ros.core.networks import build_network
 from radar_diffusion_ros.errors import ModelError
-from radar_diffusion_ros.export import export_model, load_model
+from radar_diffusion_ros.lab.benchmark import eager_network_from_script, stats
+from radar_diffusion_ros.runtime.export import export_model, load_model
 
 
 @pytest.mark.parametrize("kind", ["diffusion", "radarhd"])
@@ -116,9 +116,9 @@ def test_tiny_run_writes_json_with_every_stage_and_a_png(tmp_path, capsys):
     assert ref["variant"] == "fp32-eager" and ref["agreement"]["max_abs_diff"] == 0.0
     # the plain TorchScript file computes exactly what its eager rebuild does
     assert result["results"][1]["agreement"]["max_abs_diff"] < 1e-3
-    from radar_diffusion_ros.backends import preferred_backend
-    from radar_diffusion_ros.enhancer import default_model_path
-    from radar_diffusion_ros.export import load_model
+    from radar_diffusion_ros.runtime.backends import preferred_backend
+    from radar_diffusion_ros.runtime.enhancer import default_model_path
+    from radar_diffusion_ros.runtime.export import load_model
 
     want = preferred_backend(load_model(default_model_path()).config)
     assert result["model"]["enhancer_default_variant"] == want  # what from_file runs

@@ -7,8 +7,8 @@ import pytest
 from _synthetic import small_config, synthetic_pairs
 
 from radar_diffusion_ros.cli import main
-from radar_diffusion_ros.training.checkpoint import export_checkpoint
-from radar_diffusion_ros.training.train import fit
+from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+from radar_diffusion_ros.lab.training.train import fit
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +119,11 @@ def test_evaluate_history(model_and_data, capsys):
 
 
 def test_shipped_baseline_enhances_from_the_cli(model_and_data):
-    from radar_diffusion_ros.enhancer import BASELINE_MODEL_NAME, Enhancer, default_model_path
+    from radar_diffusion_ros.runtime.enhancer import (
+        BASELINE_MODEL_NAME,
+        Enhancer,
+        default_model_path,
+    )
 
     root, _ = model_and_data
     path = default_model_path(BASELINE_MODEL_NAME)

@@ -71,7 +71,7 @@ def test_ros2_run_style_start_publishes_and_stops_on_sigint(
     assert exe.is_file() and prefix == prefix_dir
     # The tree's default model is replaced by the small test model, so the node starts with
     # no model_path at all: the shipped-model lookup through ament_index is exercised too.
-    from radar_diffusion_ros.enhancer import DEFAULT_MODEL_NAME
+    from radar_diffusion_ros.runtime.enhancer import DEFAULT_MODEL_NAME
 
     model = share / "models" / DEFAULT_MODEL_NAME
     model.parent.mkdir(parents=True, exist_ok=True)

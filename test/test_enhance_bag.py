@@ -13,15 +13,15 @@ from radar_diffusion_ros.bags.reader import RadarReplay, typestore
 from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.datasets.vod import VoDDataset
-from radar_diffusion_ros.enhancer import Enhancer
-from radar_diffusion_ros.ingest import NodeConfig
+from radar_diffusion_ros.runtime.enhancer import Enhancer
+from radar_diffusion_ros.runtime.ingest import NodeConfig
 
 INPUT_TOPICS = {"/radar/points", "/lidar/points", "/odom", "/tf_static"}
 
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
+    from radar_diffusion_ros.lab.simulator import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("enhance_bag")
     simulate(
@@ -230,7 +230,7 @@ def test_radar_height_reaches_a_ground_referenced_model(bag: Path, tmp_path: Pat
 
     from radar_diffusion_ros.config import Config
     from radar_diffusion_ros.core.networks import build_network
-    from radar_diffusion_ros.export import export_model
+    from radar_diffusion_ros.runtime.export import export_model
 
     bev = {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3, "radar_height": 0.5}
     cfg = Config.from_dict({"bev": bev, "model": TINY_NET,

@@ -13,8 +13,8 @@ from radar_diffusion_ros.bags.enhance_bag import ENHANCED_TOPIC, enhance_bag
 from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.datasets.vod import VoDDataset
-from radar_diffusion_ros.enhancer import Enhancer
-from radar_diffusion_ros.evaluation import CLASSICAL
+from radar_diffusion_ros.lab.evaluation import CLASSICAL
+from radar_diffusion_ros.runtime.enhancer import Enhancer
 
 METRICS = [f"{m}_{d}d" for d in (2, 3) for m in ("cd", "mhd", "ucd", "umhd")]
 ENHANCED = f"enhanced ({ENHANCED_TOPIC})"
@@ -22,7 +22,7 @@ ENHANCED = f"enhanced ({ENHANCED_TOPIC})"
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
+    from radar_diffusion_ros.lab.simulator import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("evaluate_bag")
     simulate(

@@ -10,11 +10,11 @@ from _synthetic import small_config, synthetic_pairs
 
 from radar_diffusion_ros.config import BEVConfig
 from radar_diffusion_ros.core.networks import build_network
-from radar_diffusion_ros.enhancer import Enhancer
 from radar_diffusion_ros.errors import InputError, ModelError
-from radar_diffusion_ros.export import export_model, load_model
-from radar_diffusion_ros.training.checkpoint import export_checkpoint, load_checkpoint_network
-from radar_diffusion_ros.training.train import fit
+from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint, load_checkpoint_network
+from radar_diffusion_ros.lab.training.train import fit
+from radar_diffusion_ros.runtime.enhancer import Enhancer
+from radar_diffusion_ros.runtime.export import export_model, load_model
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ import pytest
 from radar_diffusion_ros.config import Config, GroundConfig
 from radar_diffusion_ros.core.ground import ground_mask, remove_ground
 from radar_diffusion_ros.datasets import simulator as sim
-from radar_diffusion_ros.datasets.simulator import labels as L
 from radar_diffusion_ros.errors import ConfigError, InputError
+from radar_diffusion_ros.lab.simulator import labels as L
 
 CFG = GroundConfig()
 
@@ -65,7 +65,7 @@ def test_removes_ground_keeps_objects(scene: str, request) -> None:
 
 def test_removes_ground_on_16_beam_scans() -> None:
     """VLP-16-like scans (the Astyx-like clips): Patchwork++ on 16 sparse rings."""
-    from radar_diffusion_ros.datasets.simulator.lidar import vlp16
+    from radar_diffusion_ros.lab.simulator.lidar import vlp16
 
     rates = [_rates(f) for t in ("flat", "hilly") for f in _scans(t, 303, vlp16())]
     assert min(g for g, _ in rates) >= 0.85  # measured 0.90-0.97 (64 beams: >= 0.95)

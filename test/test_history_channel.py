@@ -12,7 +12,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.bev import extra_channels
 from radar_diffusion_ros.datasets.pairs import BEVPairs
 from radar_diffusion_ros.errors import DatasetError, InputError
-from radar_diffusion_ros.training.train import PairBatcher, fit
+from radar_diffusion_ros.lab.training.train import PairBatcher, fit
 
 CHANNELS = ("range", "mount", "history")
 
@@ -57,8 +57,8 @@ def test_pairs_carry_their_frame_counts_and_batches_get_each_pairs_own():
 
 
 def test_a_history_model_trains_exports_and_follows_the_frame_count(tmp_path):
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     cfg = mount_config(str(tmp_path / "h"), CHANNELS, iterations=20, log_every=10)
     pairs = history_pairs(6)

@@ -12,8 +12,8 @@ from nav_msgs.msg import Odometry
 
 from radar_diffusion_ros.core.geometry import pose_from_xyzrpy
 from radar_diffusion_ros.errors import ConfigError
-from radar_diffusion_ros.ingest import Ingest, NodeConfig
 from radar_diffusion_ros.ros.pointcloud2 import make_cloud
+from radar_diffusion_ros.runtime.ingest import Ingest, NodeConfig
 
 
 def cloud(t: float, pts: np.ndarray | None = None, frame_id: str = "radar"):

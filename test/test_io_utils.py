@@ -79,11 +79,11 @@ def _bench_result() -> dict:
 
 
 def _writers():
-    from radar_diffusion_ros.benchmark import write_json, write_plot
-    from radar_diffusion_ros.evaluation import write_cdf_plot, write_csv
-    from radar_diffusion_ros.offline import write_cloud_bin
-    from radar_diffusion_ros.paper_suite import write_frontier_plot
-    from radar_diffusion_ros.training import train
+    from radar_diffusion_ros.lab.benchmark import write_json, write_plot
+    from radar_diffusion_ros.lab.evaluation import write_cdf_plot, write_csv
+    from radar_diffusion_ros.lab.paper_suite import write_frontier_plot
+    from radar_diffusion_ros.lab.training import train
+    from radar_diffusion_ros.runtime.offline import write_cloud_bin
     from radar_diffusion_ros.viz import write_png
 
     frontier = [{"steps": 1, "cd_2d": 1.0, "ucd_2d": 1.0, "latency_ms": 1.0}]

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-LAB = ("training", "datasets.simulator", "evaluation", "benchmark", "paper_suite", "realism",
-       "demo", "backend_bench", "offline_eval")  # fmt: skip
+ROOT = Path(__file__).resolve().parents[1] / "radar_diffusion_ros"
+PRODUCT = ("runtime", "ros", "bags", "core", "datasets")  # what a user installs and runs
 
 # Runs a command with every ROS 2 Python package unimportable (as on a machine without ROS).
 NO_ROS = r"""
@@ -32,8 +32,8 @@ sys.exit(code)
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory) -> Path:
     from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
-    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
     from radar_diffusion_ros.datasets.vod import VoDDataset
+    from radar_diffusion_ros.lab.simulator import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("layers")
     simulate(root / "vod", frames=6, seed=5, clips=1, config=SimConfig(sensors=None))
@@ -50,8 +50,29 @@ def _run(args: list[str]) -> tuple[int, set[str], str]:
 
 
 def _lab(modules: set[str]) -> list[str]:
-    prefix = "radar_diffusion_ros."
-    return sorted(m for m in modules if m[len(prefix) :].startswith(LAB))
+    return sorted(m for m in modules if m.startswith("radar_diffusion_ros.lab"))
+
+
+def test_the_product_imports_nothing_of_the_lab():
+    """No module of the runtime, the ROS layer, the bag tools, the core or the dataset readers
+    imports the lab, not even lazily inside a function."""
+    import ast
+
+    offenders = []
+    for part in PRODUCT:
+        for path in sorted((ROOT / part).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = []
+                if isinstance(node, ast.ImportFrom) and node.module:
+                    names = [node.module]
+                elif isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                offenders += [
+                    f"{path.relative_to(ROOT)}: {n}"
+                    for n in names
+                    if n.startswith("radar_diffusion_ros.lab")
+                ]
+    assert offenders == []
 
 
 def test_enhance_imports_nothing_of_the_lab_and_needs_no_ros(drive, tmp_path):
@@ -59,7 +80,7 @@ def test_enhance_imports_nothing_of_the_lab_and_needs_no_ros(drive, tmp_path):
                                "0:2", "--backend", "torchscript"])  # fmt: skip
     assert code == 0, out
     assert len(list((tmp_path / "out").glob("*.bin"))) == 2
-    assert "radar_diffusion_ros.enhancer" in modules
+    assert "radar_diffusion_ros.runtime.enhancer" in modules
     assert _lab(modules) == []
 
 
@@ -78,10 +99,10 @@ def test_onnx_graph_is_cached_by_content(tmp_path, monkeypatch):
     pytest.importorskip("onnx")
     from _synthetic import TINY_NET, small_config
 
-    from radar_diffusion_ros.backends import ModelSource, onnx_cache_path
     from radar_diffusion_ros.config import Config
     from radar_diffusion_ros.core.networks import build_network
-    from radar_diffusion_ros.export import export_model
+    from radar_diffusion_ros.runtime.backends import ModelSource, onnx_cache_path
+    from radar_diffusion_ros.runtime.export import export_model
 
     monkeypatch.setenv("RADAR_DIFFUSION_CACHE", str(tmp_path / "cache"))
     cfg = Config.from_dict({**small_config(str(tmp_path)).to_dict(), "model": TINY_NET})

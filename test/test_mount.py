@@ -75,7 +75,7 @@ def test_config_round_trip_records_the_convention():
 @pytest.mark.skipif(not SHIPPED.is_file(), reason="shipped model absent")
 def test_models_exported_before_keep_behaving_as_before():
     """The radar-frame model ignores any radar height: the same points for every mount."""
-    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     enh = Enhancer.from_file(SHIPPED)
     assert enh.config.bev.z_reference == "sensor"
@@ -95,8 +95,8 @@ def test_enhancer_shifts_a_ground_model_with_the_mount(tmp_path):
     from _synthetic import TINY_NET
 
     from radar_diffusion_ros.core.networks import build_network
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.export import export_model, load_model
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+    from radar_diffusion_ros.runtime.export import export_model, load_model
 
     bev = {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3, "radar_height": 0.47}
     inference = {"steps": 1, "threshold": 1.0}

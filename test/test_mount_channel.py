@@ -16,8 +16,8 @@ from radar_diffusion_ros.core.bev import MOUNT_SCALE, extra_channels
 from radar_diffusion_ros.core.networks import build_network
 from radar_diffusion_ros.datasets.pairs import BEVPairs
 from radar_diffusion_ros.errors import ConfigError, DatasetError, InputError
-from radar_diffusion_ros.training.checkpoint import load_checkpoint_network
-from radar_diffusion_ros.training.train import PairBatcher, TrainingError, fit
+from radar_diffusion_ros.lab.training.checkpoint import load_checkpoint_network
+from radar_diffusion_ros.lab.training.train import PairBatcher, TrainingError, fit
 
 GROUND = {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3, "radar_height": 0.47}
 
@@ -74,8 +74,8 @@ def test_pairs_carry_their_mounts_and_batches_get_each_pairs_own():
 
 
 def test_a_mount_model_trains_exports_and_follows_the_mount(tmp_path):
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     cfg = mount_config(str(tmp_path / "m"), ("range", "mount"), iterations=20, log_every=10)
     pairs = mounted_pairs(6)
@@ -98,7 +98,7 @@ def test_init_from_a_model_without_the_channel_starts_where_it_was(tmp_path):
     zero, so before the first step the network computes what it computed, at any mount."""
     from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
-    from radar_diffusion_ros.training.train import _init_from
+    from radar_diffusion_ros.lab.training.train import _init_from
 
     pairs = mounted_pairs(4)
     base = fit(mount_config(str(tmp_path / "a"), ("range",), iterations=5), pairs, progress=False)
@@ -130,8 +130,8 @@ def test_occupancy_threshold_per_mount(tmp_path):
     Enhancer decodes each frame at its mount's threshold unless a call gives its own."""
     from radar_diffusion_ros.cli import main
     from radar_diffusion_ros.config import InferenceConfig
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.export import load_model
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+    from radar_diffusion_ros.runtime.export import load_model
 
     inf = InferenceConfig(occupancy_threshold_by_mount=((0.5, 0.1), (1.5, 0.03)))
     assert inf.occupancy_threshold_at(0.3) == pytest.approx(0.1)
@@ -171,8 +171,8 @@ def test_occupancy_threshold_per_mount_and_history(tmp_path):
     mount as before; the Enhancer and evaluate decode each frame at its own history."""
     from radar_diffusion_ros.cli import main
     from radar_diffusion_ros.config import InferenceConfig
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.export import load_model
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+    from radar_diffusion_ros.runtime.export import load_model
 
     inf = InferenceConfig(occupancy_threshold_by_mount=((0.5, 0.1, 0.3), (1.5, 0.03, 0.03)))
     assert inf.occupancy_threshold_at(0.5, 1, 5) == pytest.approx(0.1)
@@ -250,8 +250,8 @@ def test_occupancy_target_tolerance_per_mount(tmp_path):
     mount (exact LiDAR pixels for the low rig, 3 x 3 for the high one here), and a run with
     it trains on those targets, cropped and mirrored with the pairs."""
     from radar_diffusion_ros.config import LossConfig
-    from radar_diffusion_ros.training.objectives import dilated_occupancy
-    from radar_diffusion_ros.training.train import PairBatcher
+    from radar_diffusion_ros.lab.training.objectives import dilated_occupancy
+    from radar_diffusion_ros.lab.training.train import PairBatcher
 
     loss = LossConfig(occupancy_dilation=2, occupancy_dilation_by_mount=((0.47, 0), (1.55, 1)))
     np.testing.assert_array_equal(loss.dilation_at(np.array([0.3, 0.9, 1.1, 2.0])), [0, 0, 1, 1])

@@ -58,7 +58,7 @@ def export_test_model(path: Path, head_std: float = 0.0) -> Path:
         SDEConfig,
     )
     from radar_diffusion_ros.core.networks import build_network
-    from radar_diffusion_ros.export import export_model
+    from radar_diffusion_ros.runtime.export import export_model
 
     cfg = Config().replace(
         bev=BEVConfig(resolution=RES),

@@ -30,7 +30,7 @@ FRAMES, SEED = 8, 5
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from radar_diffusion_ros.datasets.simulator import simulate
+    from radar_diffusion_ros.lab.simulator import simulate
 
     root = tmp_path_factory.mktemp("node_vs_offline")
     simulate(root / "vod", frames=FRAMES, seed=11, clips=1)
@@ -56,8 +56,8 @@ def test_node_and_enhance_bag_give_the_same_clouds(bag: Path, tmp_path: Path) ->
 
     from radar_diffusion_ros.bags.enhance_bag import enhance_bag
     from radar_diffusion_ros.bags.reader import last_diagnostics
-    from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.ros.live import enhance_live
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
     from radar_diffusion_ros.topics import ENHANCED_TOPIC
 
     assert torch.get_num_threads() == 1

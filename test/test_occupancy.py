@@ -16,8 +16,8 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.generate import compose_bev
 from radar_diffusion_ros.core.networks import build_network
 from radar_diffusion_ros.errors import ConfigError
-from radar_diffusion_ros.training.objectives import occupancy_target
-from radar_diffusion_ros.training.train import fit
+from radar_diffusion_ros.lab.training.objectives import occupancy_target
+from radar_diffusion_ros.lab.training.train import fit
 
 
 def occupancy_config(out_dir: str, **train) -> Config:
@@ -61,8 +61,8 @@ def test_compose_keeps_pixels_above_the_threshold_with_a_height():
 
 
 def test_trains_exports_and_decodes_at_any_threshold(tmp_path):
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     cfg = occupancy_config(str(tmp_path / "occ"), iterations=150, log_every=25, ema_decay=0.9)
     result = fit(cfg, synthetic_pairs(8), progress=False)
@@ -86,7 +86,7 @@ def test_trains_exports_and_decodes_at_any_threshold(tmp_path):
 def test_cli_enhance_and_evaluate_an_astyx_folder(tmp_path):
     """`enhance` and `evaluate` take the Astyx layout as it is, with --frames, and the
     evaluation shows the classical rows and one row per occupancy threshold."""
-    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
 
     root = write_astyx(tmp_path / "astyx", frames=4)
     cfg = occupancy_config(str(tmp_path / "occ"), iterations=20)
@@ -118,7 +118,7 @@ def test_cli_enhance_and_evaluate_an_astyx_folder(tmp_path):
 
 
 def test_soft_target_decays_with_the_distance_to_lidar():
-    from radar_diffusion_ros.training.objectives import soft_occupancy
+    from radar_diffusion_ros.lab.training.objectives import soft_occupancy
 
     x0 = np.zeros((2, 9, 9), np.uint8)
     x0[0, 4, 4] = 50
@@ -129,8 +129,8 @@ def test_soft_target_decays_with_the_distance_to_lidar():
 
 
 def test_training_with_the_soft_target_crops_it_with_the_pairs(tmp_path):
-    from radar_diffusion_ros.training.objectives import soft_occupancy
-    from radar_diffusion_ros.training.train import PairBatcher
+    from radar_diffusion_ros.lab.training.objectives import soft_occupancy
+    from radar_diffusion_ros.lab.training.train import PairBatcher
 
     pairs = synthetic_pairs(4)
     soft = soft_occupancy(pairs.x0, 0.1, 0.3)
@@ -149,9 +149,9 @@ def test_range_channel_tells_a_crop_where_it_is(tmp_path):
     pair in training and whole at inference, so it can learn range-dependent behaviour."""
     from radar_diffusion_ros.config import BEVConfig
     from radar_diffusion_ros.core.bev import extra_channels
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.training.checkpoint import export_checkpoint
-    from radar_diffusion_ros.training.train import PairBatcher
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.train import PairBatcher
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     bev = BEVConfig()
     r = extra_channels(["range"], bev)
@@ -209,8 +209,8 @@ def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
     the shipped model never uses; numpy and torch inputs give the same BEV."""
     from radar_diffusion_ros.core.generate import generate_bev
     from radar_diffusion_ros.core.sde import MeanRevertingSDE
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.export import export_model, load_model
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+    from radar_diffusion_ros.runtime.export import export_model, load_model
 
     base = occupancy_config(str(tmp_path))
     rows = ((0.47, 0.2, 0.3, 0.35, 0.4, 0.45), (1.55, 0.05, 0.05, 0.05, 0.05, 0.05))

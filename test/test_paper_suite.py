@@ -9,11 +9,11 @@ import pytest
 
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.networks import build_network
-from radar_diffusion_ros.datasets.simulator import simulate
 from radar_diffusion_ros.datasets.vod import VoDDataset
-from radar_diffusion_ros.enhancer import Enhancer, default_model_path
-from radar_diffusion_ros.export import export_model
-from radar_diffusion_ros.paper_suite import registration_pairs, run_paper_suite, write_results
+from radar_diffusion_ros.lab.paper_suite import registration_pairs, run_paper_suite, write_results
+from radar_diffusion_ros.lab.simulator import simulate
+from radar_diffusion_ros.runtime.enhancer import Enhancer, default_model_path
+from radar_diffusion_ros.runtime.export import export_model
 
 
 @pytest.fixture(scope="module")

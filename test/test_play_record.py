@@ -29,7 +29,7 @@ DOMAIN = str(10 + os.getpid() % 30)  # apart from conftest's 40..89
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
+    from radar_diffusion_ros.lab.simulator import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("playrec")
     simulate(root / "vod", frames=6, seed=3, clips=1, config=SimConfig(sensors=None))

@@ -92,7 +92,7 @@ def test_compare_band_and_bracket() -> None:
 
 @pytest.fixture(scope="module")
 def sim_folder(tmp_path_factory) -> Path:
-    from radar_diffusion_ros.datasets.simulator import simulate
+    from radar_diffusion_ros.lab.simulator import simulate
 
     out = tmp_path_factory.mktemp("realism") / "sim"
     simulate(out, frames=4, seed=4, clips=2)  # a VoD-like and an Astyx-like clip
@@ -100,7 +100,7 @@ def sim_folder(tmp_path_factory) -> Path:
 
 
 def test_dataset_stats_of_a_simulated_folder(sim_folder: Path) -> None:
-    from radar_diffusion_ros.realism_report import dataset_stats
+    from radar_diffusion_ros.lab.realism_report import dataset_stats
 
     whole, low, high = dataset_stats(str(sim_folder), progress=False, split_mount=1.0)
     assert whole.n_frames == 4 and low.n_frames == 2 and high.n_frames == 2
@@ -133,7 +133,7 @@ def test_cli_realism_writes_table_and_figure(sim_folder: Path, tmp_path: Path, c
 
 
 def test_source_names() -> None:
-    from radar_diffusion_ros.realism_report import parse_source, source_name
+    from radar_diffusion_ros.lab.realism_report import parse_source, source_name
 
     assert source_name("/data/astyx#0:400") == "astyx 0:400"
     assert source_name("Astyx=/data/astyx#0:400") == "Astyx"
@@ -150,7 +150,7 @@ def test_cli_realism_needs_both_sides(sim_folder: Path, capsys) -> None:
 
 def test_real_references_when_present(real_vod_root: Path) -> None:
     """Real frames (skipped without the data): the statistics are finite and plausible."""
-    from radar_diffusion_ros.realism_report import dataset_stats
+    from radar_diffusion_ros.lab.realism_report import dataset_stats
 
     (vod,) = dataset_stats(str(real_vod_root), progress=False)
     assert vod.n_scored == vod.n_frames >= 1

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from radar_diffusion_ros.errors import InputError
-from radar_diffusion_ros.realtime import StageTimes, StepGovernor
+from radar_diffusion_ros.runtime.realtime import StageTimes, StepGovernor
 
 
 def test_stage_times_keep_a_window_and_give_medians_in_ms():

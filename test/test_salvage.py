@@ -30,7 +30,7 @@ CUT = 0.6
 def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """A 16-frame simulated drive as an intact bag per storage, and each cut at 60 % of its
     bytes with its metadata.yaml gone (a recorder killed mid-write)."""
-    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
+    from radar_diffusion_ros.lab.simulator import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("salvage")
     simulate(root / "vod", frames=16, seed=4, clips=1, config=SimConfig(sensors=None))

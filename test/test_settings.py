@@ -11,9 +11,9 @@ from _synthetic import TINY_NET
 
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.networks import build_network
-from radar_diffusion_ros.enhancer import Enhancer, SamplingSettings
 from radar_diffusion_ros.errors import InputError
-from radar_diffusion_ros.export import export_model, load_model
+from radar_diffusion_ros.runtime.enhancer import Enhancer, SamplingSettings
+from radar_diffusion_ros.runtime.export import export_model, load_model
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ import pytest
 
 from radar_diffusion_ros.core.geometry import invert, is_valid_pose
 from radar_diffusion_ros.datasets import simulator as sim
-from radar_diffusion_ros.datasets.simulator import labels as L
-from radar_diffusion_ros.datasets.simulator.writer import split_frames
 from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.lab.simulator import labels as L
+from radar_diffusion_ros.lab.simulator.writer import split_frames
 
 FRAMES, CLIPS, SEED = 6, 2, 4  # seed 4: a VoD-like clip, then an Astyx-like one
 

@@ -12,7 +12,7 @@ import pytest
 import torch
 from _synthetic import small_config, synthetic_pairs
 
-from radar_diffusion_ros.training.train import PairBatcher, TrainingError, fit
+from radar_diffusion_ros.lab.training.train import PairBatcher, TrainingError, fit
 
 
 def _losses(log: Path) -> list[float]:
@@ -82,7 +82,7 @@ def test_nan_guard_stops_with_a_clear_message(tmp_path, monkeypatch):
     def bad_loss(*args, **kwargs):
         return torch.tensor(float("nan"), requires_grad=True), {}
 
-    monkeypatch.setattr("radar_diffusion_ros.training.objectives.training_loss", bad_loss)
+    monkeypatch.setattr("radar_diffusion_ros.lab.training.objectives.training_loss", bad_loss)
     with pytest.raises(TrainingError, match="loss became nan at iteration 1"):
         fit(small_config(str(tmp_path / "run")), synthetic_pairs(4), progress=False)
 
@@ -99,7 +99,7 @@ import sys, torch
 sys.path.insert(0, {test_dir!r})
 torch.set_num_threads(1)
 from _synthetic import small_config, synthetic_pairs
-from radar_diffusion_ros.training.train import fit
+from radar_diffusion_ros.lab.training.train import fit
 import torch.distributed as dist
 r = fit(small_config({out!r}, iterations=6, log_every=3, ckpt_every=6), synthetic_pairs(8),
         progress=False)
@@ -126,8 +126,8 @@ def test_two_process_ddp_smoke(tmp_path):
 
 
 def test_radarhd_baseline_trains_exports_and_enhances(tmp_path):
-    from radar_diffusion_ros.enhancer import Enhancer
-    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     cfg = small_config(
         str(tmp_path / "hd"), iterations=200, log_every=20, ckpt_every=200, ema_decay=0.9
@@ -149,8 +149,8 @@ def test_data_source_history_suffix(tmp_path):
     """``PATH@1`` builds single-snapshot pairs beside the num_frames ones, cached apart."""
     from radar_diffusion_ros.config import Config
     from radar_diffusion_ros.datasets.pairs import load_or_build_pairs
-    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
     from radar_diffusion_ros.errors import InputError
+    from radar_diffusion_ros.lab.simulator import SimConfig, simulate
 
     simulate(tmp_path / "sim", frames=8, seed=5, clips=1, config=SimConfig(sensors=None))
     cfg = Config.from_dict({"bev": {"num_frames": 3}, "ground": {"enabled": False}})

@@ -27,7 +27,7 @@ TOPICS = {
 
 @pytest.fixture(scope="module")
 def sim_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from radar_diffusion_ros.datasets.simulator import SimConfig, simulate
+    from radar_diffusion_ros.lab.simulator import SimConfig, simulate
 
     out = tmp_path_factory.mktemp("sim") / "vod"
     simulate(out, frames=6, seed=3, clips=2, config=SimConfig(sensors=None))
@@ -177,8 +177,8 @@ def test_real_vod_frames(real_vod_root: Path, tmp_path: Path) -> None:
 def test_several_rigs_in_one_folder_are_refused(tmp_path):
     """/tf_static holds one extrinsic: randomised simulator clips (one rig each) cannot share
     a bag, so the conversion stops with one clear error and leaves nothing."""
-    from radar_diffusion_ros.datasets.simulator import simulate
     from radar_diffusion_ros.errors import DatasetError
+    from radar_diffusion_ros.lab.simulator import simulate
 
     simulate(tmp_path / "vod", frames=4, seed=4, clips=2)  # two clips, two sensor rigs
     ds = VoDDataset(tmp_path / "vod")

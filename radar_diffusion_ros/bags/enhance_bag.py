@@ -30,7 +30,7 @@ from radar_diffusion_ros.bags.reader import (
 from radar_diffusion_ros.bags.writing import AtomicBag, copy_connection
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import DatasetError, InputError
-from radar_diffusion_ros.ingest import NodeConfig
+from radar_diffusion_ros.runtime.ingest import NodeConfig
 from radar_diffusion_ros.topics import (
     CLOUD_TYPE,
     ENHANCED_FIELDS,

@@ -30,8 +30,8 @@ import numpy as np
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.core.geometry import invert
 from radar_diffusion_ros.errors import DatasetError
-from radar_diffusion_ros.ingest import Ingest, NodeConfig
-from radar_diffusion_ros.message_fields import pose_to_matrix, read_points
+from radar_diffusion_ros.runtime.ingest import Ingest, NodeConfig
+from radar_diffusion_ros.runtime.message_fields import pose_to_matrix, read_points
 from radar_diffusion_ros.topics import CLOUD_TYPE, DIAGNOSTICS_TOPIC, ODOM_TYPE, TF_TYPE, XYZ
 
 __all__ = [

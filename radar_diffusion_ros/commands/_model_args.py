@@ -26,7 +26,7 @@ def add_model_arguments(p: argparse.ArgumentParser, seed_help: str) -> None:
 
 def enhancer_from_args(args: argparse.Namespace) -> Any:
     """The Enhancer of :func:`add_model_arguments`' flags."""
-    from radar_diffusion_ros.enhancer import Enhancer
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     return Enhancer.from_file(
         args.model,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from radar_diffusion_ros.backend_names import RUNTIME_BACKENDS
+from radar_diffusion_ros.runtime.backend_names import RUNTIME_BACKENDS
 
 # Kept here so that --help needs no torch; test_benchmark checks them against the library.
 VARIANT_NAMES = (
@@ -14,7 +14,7 @@ VARIANT_NAMES = (
     "torchscript-bf16",
     "torchscript-cl",
     "torchscript-bf16-cl",
-    *RUNTIME_BACKENDS,  # the inference backends of radar_diffusion_ros.backends
+    *RUNTIME_BACKENDS,  # the inference backends of radar_diffusion_ros.runtime.backends
 )
 DEFAULT_VARIANTS = ("fp32-eager", "torchscript", "torchscript-bf16", "openvino", "openvino-bf16")
 DEFAULT_MAX_MISMATCH = 0.02
@@ -133,8 +133,13 @@ def run(args: argparse.Namespace) -> int:
     if args.node:
         return run_node(args)
 
-    from radar_diffusion_ros.benchmark import format_table, run_benchmark, write_json, write_plot
-    from radar_diffusion_ros.benchmark.stats import Tolerance
+    from radar_diffusion_ros.lab.benchmark import (
+        format_table,
+        run_benchmark,
+        write_json,
+        write_plot,
+    )
+    from radar_diffusion_ros.lab.benchmark.stats import Tolerance
 
     result = run_benchmark(
         model=args.model,

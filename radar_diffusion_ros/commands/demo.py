@@ -48,8 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from radar_diffusion_ros.demo import DemoSettings, run_demo
-    from radar_diffusion_ros.evaluation import summary_table
+    from radar_diffusion_ros.lab.demo import DemoSettings, run_demo
+    from radar_diffusion_ros.lab.evaluation import summary_table
 
     settings = DemoSettings(
         out=Path(args.out),

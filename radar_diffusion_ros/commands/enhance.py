@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.datasets import open_dataset
-    from radar_diffusion_ros.offline import enhance_dataset
+    from radar_diffusion_ros.runtime.offline import enhance_dataset
 
     enh = enhancer_from_args(args)
     ds = open_dataset(

@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _enhance(enh: Any, bag: Any, args: argparse.Namespace) -> Any:
     from radar_diffusion_ros.bags.enhance_bag import enhance_bag
-    from radar_diffusion_ros.ingest import NodeConfig
+    from radar_diffusion_ros.runtime.ingest import NodeConfig
 
     return enhance_bag(
         enh,

@@ -126,9 +126,9 @@ def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.datasets import open_dataset
     from radar_diffusion_ros.datasets.pairs import with_history
     from radar_diffusion_ros.datasets.vod import load_lidar_bin
-    from radar_diffusion_ros.enhancer import Enhancer
     from radar_diffusion_ros.errors import InputError
-    from radar_diffusion_ros.evaluation import (
+    from radar_diffusion_ros.io_utils import atomic_write_text
+    from radar_diffusion_ros.lab.evaluation import (
         classical_methods,
         evaluate_dataset,
         model_methods,
@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         write_cdf_plot,
         write_csv,
     )
-    from radar_diffusion_ros.io_utils import atomic_write_text
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     if args.suite:
         return _run_suite(args)
@@ -180,8 +180,8 @@ def run(args: argparse.Namespace) -> int:
         methods["enhanced (folder)"] = read_enhanced
 
     if args.bag:
-        from radar_diffusion_ros.bags.evaluation import evaluate_bag
         from radar_diffusion_ros.commands._bag_args import input_bag
+        from radar_diffusion_ros.lab.bag_evaluation import evaluate_bag
 
         with input_bag(args) as bag:
             rows, notes = evaluate_bag(
@@ -226,9 +226,13 @@ def _run_suite(args: argparse.Namespace) -> int:
     import torch
 
     from radar_diffusion_ros.datasets import open_dataset
-    from radar_diffusion_ros.enhancer import BASELINE_MODEL_NAME, Enhancer, default_model_path
     from radar_diffusion_ros.errors import InputError
-    from radar_diffusion_ros.paper_suite import run_paper_suite, write_results
+    from radar_diffusion_ros.lab.paper_suite import run_paper_suite, write_results
+    from radar_diffusion_ros.runtime.enhancer import (
+        BASELINE_MODEL_NAME,
+        Enhancer,
+        default_model_path,
+    )
 
     if not args.dataset:
         raise InputError("--suite paper runs on a dataset folder: give --dataset")

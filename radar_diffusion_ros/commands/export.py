@@ -64,7 +64,7 @@ def _mount_rows(values: list[str]) -> list[list[float]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from radar_diffusion_ros.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
 
     inference = {
         k: v

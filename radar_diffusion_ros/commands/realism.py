@@ -51,7 +51,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.errors import InputError
-    from radar_diffusion_ros.realism_report import dataset_stats, report_markdown, write_report
+    from radar_diffusion_ros.lab.realism_report import dataset_stats, report_markdown, write_report
 
     if not args.real or not args.sim:
         raise InputError("realism: give at least one --real and one --sim dataset")

@@ -56,7 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from radar_diffusion_ros.datasets.simulator import (
+    from radar_diffusion_ros.lab.simulator import (
         SceneConfig,
         SensorRandomisation,
         SimConfig,

@@ -49,7 +49,7 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
 
 def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.config_file import load_config
-    from radar_diffusion_ros.training.train import train
+    from radar_diffusion_ros.lab.training.train import train
 
     cfg = load_config(args.config, overrides=parse_overrides(args.set))
     result = train(

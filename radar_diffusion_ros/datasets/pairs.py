@@ -18,7 +18,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import DatasetError, InputError
 from radar_diffusion_ros.io_utils import atomic_path
-from radar_diffusion_ros.pipeline import lidar_bev, radar_bev
+from radar_diffusion_ros.runtime.pipeline import lidar_bev, radar_bev
 
 __all__ = ["BEVPairs", "build_pairs", "load_or_build_pairs"]
 

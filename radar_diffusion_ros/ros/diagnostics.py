@@ -10,7 +10,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-from radar_diffusion_ros.realtime import StageTimes
+from radar_diffusion_ros.runtime.realtime import StageTimes
 
 __all__ = ["STALL_ERROR_S", "NodeStats", "health", "make_status"]
 

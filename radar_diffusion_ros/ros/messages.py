@@ -7,7 +7,7 @@ import numpy as np
 from sensor_msgs.msg import Image
 
 from radar_diffusion_ros.errors import InputError
-from radar_diffusion_ros.message_fields import MessageError, pose_to_matrix, stamp_to_sec
+from radar_diffusion_ros.runtime.message_fields import MessageError, pose_to_matrix, stamp_to_sec
 
 __all__ = ["MessageError", "make_mono8", "pose_to_matrix", "stamp_to_sec"]
 

@@ -32,13 +32,13 @@ from sensor_msgs.msg import Image, PointCloud2
 
 from radar_diffusion_ros.core.frame_buffer import Batch
 from radar_diffusion_ros.errors import ConfigError, InputError, RadarDiffusionError
-from radar_diffusion_ros.ingest import Ingest, IngestResult, NodeConfig
 from radar_diffusion_ros.machine import cpu_capabilities
-from radar_diffusion_ros.realtime import StepGovernor
 from radar_diffusion_ros.ros.diagnostics import NodeStats, health, make_status
 from radar_diffusion_ros.ros.messages import make_mono8
 from radar_diffusion_ros.ros.parameters import PARAMETERS, RUNTIME_PARAMETERS, describe, make_qos
 from radar_diffusion_ros.ros.pointcloud2 import make_cloud
+from radar_diffusion_ros.runtime.ingest import Ingest, IngestResult, NodeConfig
+from radar_diffusion_ros.runtime.realtime import StepGovernor
 from radar_diffusion_ros.topics import (
     DIAGNOSTICS_TOPIC,
     ENHANCED_BEV_TOPIC,
@@ -136,7 +136,7 @@ class EnhancerNode(Node):
     # --- set-up -----------------------------------------------------------------------
 
     def _load(self, p: dict[str, Any]) -> Any:
-        from radar_diffusion_ros.enhancer import Enhancer, default_model_path
+        from radar_diffusion_ros.runtime.enhancer import Enhancer, default_model_path
 
         path = Path(p["model_path"]) if p["model_path"] else default_model_path()
         self._model_path = path

@@ -39,7 +39,7 @@ def _untrained_model(path: Path) -> Path:
 
     from radar_diffusion_ros.config import Config
     from radar_diffusion_ros.core.networks import build_network
-    from radar_diffusion_ros.export import export_model
+    from radar_diffusion_ros.runtime.export import export_model
 
     torch.manual_seed(0)
     cfg = Config()
@@ -140,10 +140,10 @@ def run_node_benchmark(
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import PointCloud2
 
-    from radar_diffusion_ros.enhancer import default_model_path
     from radar_diffusion_ros.ros.live import EnhancerProcess
     from radar_diffusion_ros.ros.node import NODE_NAME
     from radar_diffusion_ros.ros.play import ros_node
+    from radar_diffusion_ros.runtime.enhancer import default_model_path
     from radar_diffusion_ros.topics import (
         DIAGNOSTICS_TOPIC,
         ENHANCED_TOPIC,

@@ -13,7 +13,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from radar_diffusion_ros.errors import ConfigError
-from radar_diffusion_ros.ingest import NodeConfig
+from radar_diffusion_ros.runtime.ingest import NodeConfig
 
 __all__ = ["PARAMETERS", "QOS_CHOICES", "RUNTIME_PARAMETERS", "describe", "make_qos"]
 

@@ -13,7 +13,7 @@ from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
 
 from radar_diffusion_ros.errors import InputError
-from radar_diffusion_ros.message_fields import (
+from radar_diffusion_ros.runtime.message_fields import (
     POINTFIELD_DTYPES,
     cloud_dtype,
     read_points,

@@ -1,0 +1,251 @@
+"""Held-out evaluation: raw multi-frame radar and enhanced clouds against ground-removed LiDAR.
+
+The reference of every frame is the LiDAR scan with its ground removed, moved into the radar
+frame and cropped to the FOV and the BEV box; raw radar is cropped the same way, so both are
+judged on the region a BEV can represent.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radar_diffusion_ros.config import BEVConfig, Config
+from radar_diffusion_ros.core.classical import dilate, outlier_filter_dilate
+from radar_diffusion_ros.core.metrics import cloud_metrics
+from radar_diffusion_ros.datasets.base import Dataset
+from radar_diffusion_ros.io_utils import atomic_path, save_figure
+from radar_diffusion_ros.runtime.pipeline import in_bev_box, lidar_reference, radar_input_points
+
+__all__ = [
+    "CLASSICAL",
+    "METRICS",
+    "Sample",
+    "classical_methods",
+    "classical_points",
+    "evaluate_dataset",
+    "model_methods",
+    "reference_config",
+    "summary_table",
+    "write_cdf_plot",
+    "write_csv",
+]
+
+METRICS = ("cd", "mhd", "ucd", "umhd")
+
+
+@dataclass(frozen=True)
+class Sample:
+    """What a method gets for one frame: the radar history (oldest first) with world poses,
+    the radar's height above the ground, the evaluation window in the radar frame, and the raw
+    radar of the history as the ``radar`` row scores it (moved into the newest frame, cropped
+    to the FOV and box)."""
+
+    frame_id: str
+    clouds: list[np.ndarray]
+    poses: list[np.ndarray]
+    radar_height: float | None
+    bev: BEVConfig
+    radar: np.ndarray
+
+
+# A method maps a Sample to points in the radar frame (or to (points, seconds) when it reuses
+# an earlier computation and knows its true cost).
+Method = Callable[[Sample], "np.ndarray | tuple[np.ndarray, float]"]
+
+# The classical rows (name -> points from the raw radar, see core.classical): the 3 x 3
+# dilation (0.25 m) of the real-data comparison; radius outlier removal (1 m, >= 1 neighbour)
+# before it; and a wider 5 x 5 dilation at 0.2 m, which scores better than the 3 x 3 one on
+# real radar (so a learned model is held to the stronger of the two).
+CLASSICAL: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "dilation 3x3": dilate,
+    "outlier removal + dilation": lambda p: outlier_filter_dilate(p, radius=1.0, min_neighbours=1),
+    "dilation 5x5": lambda p: dilate(p, spacing=0.2, size=5),
+}
+
+
+def classical_points(fn: Callable[[np.ndarray], np.ndarray], raw: np.ndarray, bev: BEVConfig):
+    """One classical row: ``fn`` of the raw radar, cropped to the box like the raw radar."""
+    pts = fn(raw)
+    return pts[in_bev_box(pts, bev)]
+
+
+def classical_methods() -> dict[str, Method]:
+    """The classical rows as evaluation methods (:func:`classical_points` of each frame)."""
+
+    def method(fn: Callable[[np.ndarray], np.ndarray]) -> Method:
+        return lambda s: classical_points(fn, s.radar, s.bev)
+
+    return {name: method(fn) for name, fn in CLASSICAL.items()}
+
+
+def reference_config(path: str | Path | None) -> Config:
+    """The config whose BEV window scores every row: the model's at ``path``, else the
+    default model's, else the defaults (no model file at all)."""
+    from radar_diffusion_ros.errors import ModelError
+    from radar_diffusion_ros.runtime.enhancer import default_model_path
+    from radar_diffusion_ros.runtime.export import load_model
+
+    try:
+        return load_model(path or default_model_path()).config
+    except ModelError:
+        if path is not None:
+            raise
+        return Config()
+
+
+def model_methods(
+    enh: Any,
+    name: str,
+    steps: Sequence[int] | None = None,
+    thresholds: Sequence[float] | None = None,
+    occupancy_thresholds: Sequence[float] | None = None,
+) -> dict[str, Method]:
+    """One method per (steps, grey threshold, occupancy threshold) of one Enhancer
+    (defaults: its own). Sampling depends on neither threshold: each frame is sampled once
+    per step count and decoded at every threshold (evaluate_dataset calls
+    the methods in order); the settings go per call, the Enhancer is not changed."""
+    from radar_diffusion_ros.core.bev import decode
+
+    thresholds = list(thresholds or [enh.threshold])
+    has_occ = enh.config.model.has_occupancy
+    occ_thresholds = list(occupancy_thresholds or [enh.occupancy_threshold]) if has_occ else [0]
+    last: dict[int, tuple[str, Any, float]] = {}
+    methods: dict[str, Method] = {}
+    for n in steps or [enh.steps]:
+        for thr in thresholds:
+            for othr in occ_thresholds:
+
+                def model(s: Sample, n: int = n, thr: float = thr, othr: float = othr) -> Any:
+                    if last.get(n, ("",))[0] != s.frame_id:
+                        settings = enh.with_settings(steps=n)
+                        t0 = time.perf_counter()
+                        res = enh.enhance(s.clouds, s.poses, s.radar_height, settings)
+                        last[n] = (s.frame_id, res, time.perf_counter() - t0)
+                    _, res, seconds = last[n]
+                    t0 = time.perf_counter()
+                    if has_occ and othr is not None:
+                        out = enh.compose(res.height, res.occupancy, othr)
+                    else:  # enhance() already decoded at the model's own threshold
+                        out = res.bev_float
+                    pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
+                    return pts, seconds + time.perf_counter() - t0
+
+                label = name if enh.max_steps == 1 else f"{name} {n} steps"
+                if len(thresholds) > 1:
+                    label += f" thr {thr:g}"
+                if len(occ_thresholds) > 1:
+                    label += " p per mount" if othr is None else f" p {othr:g}"
+                methods[label] = model
+    return methods
+
+
+def evaluate_dataset(
+    dataset: Dataset,
+    cfg: Config,
+    methods: dict[str, Method],
+    limit: int | None = None,
+    every: int = 1,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Per-frame rows: for every method and dims 2/3, the four metrics and the latency.
+
+    The window of every frame is ``cfg.bev`` at the frame's radar height (ground-referenced
+    configs), so every row of a frame is scored against the same reference.
+    """
+    from tqdm import tqdm
+
+    rows: list[dict[str, Any]] = []
+    idx = [i for i in range(0, len(dataset), every)][:limit]
+    for i in tqdm(idx, desc="evaluate", unit="frame", disable=not progress):
+        frame = dataset[i]
+        if frame.pose is None or frame.lidar is None:
+            continue
+        bev = cfg.bev.in_radar_frame(frame.radar_height)
+        hist = dataset.history(i, cfg.bev.num_frames)
+        clouds, poses = [dataset.radar(j) for j in hist], [dataset.pose(j) for j in hist]
+        ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
+        raw = radar_input_points(clouds, poses, bev)
+        raw = raw[in_bev_box(raw, bev)]
+        sample = Sample(frame.frame_id, clouds, poses, frame.radar_height, bev, raw)
+        outputs = {"radar": (raw, 0.0)}
+        for name, method in methods.items():
+            t0 = time.perf_counter()
+            pts = method(sample)
+            seconds = time.perf_counter() - t0
+            if isinstance(pts, tuple):  # (points, seconds): a method that reuses a result
+                pts, seconds = pts
+            outputs[name] = (pts, seconds)
+        for name, (pts, seconds) in outputs.items():
+            row: dict[str, Any] = {"frame": frame.frame_id, "method": name, "points": len(pts)}
+            row["latency_ms"] = seconds * 1000.0
+            row["ref_points"] = len(ref)
+            for dims in (2, 3):
+                m = cloud_metrics(pts[:, :3], ref[:, :3], dims=dims)
+                row.update({f"{k}_{dims}d": m[k] for k in METRICS})
+            rows.append(row)
+    return rows
+
+
+def _mean(values: Sequence[float]) -> float:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if len(v) else math.nan
+
+
+def summary_table(rows: list[dict[str, Any]], dims: Sequence[int] = (2, 3)) -> str:
+    """Markdown table: per method, mean metrics over the scored frames, points, latency."""
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    head = ["method"] + [f"{k.upper()} {d}D" for d in dims for k in METRICS]
+    head += ["points", "latency ms (median)", "frames", "unscored"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in methods:
+        rs = [r for r in rows if r["method"] == m]
+        cells = [m] + [f"{_mean([r[f'{k}_{d}d'] for r in rs]):.3f}" for d in dims for k in METRICS]
+        cells.append(f"{_mean([r['points'] for r in rs]):.0f}")
+        lat = np.median([r["latency_ms"] for r in rs]) if rs else math.nan
+        # Frames with an empty cloud have NaN metrics (core.metrics policy): counted, not averaged.
+        unscored = sum(not math.isfinite(r["cd_2d"]) for r in rs)
+        timed = m != "radar" and m not in CLASSICAL
+        cells += [f"{lat:.1f}" if timed else "-", str(len(rs)), str(unscored)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
+    path = Path(path)
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["frame"])
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def write_cdf_plot(rows: list[dict[str, Any]], path: str | Path, dims: int = 2) -> Path:
+    """Per-frame CDFs of CD and UCD for every method (lower and further left is better)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, key in zip(axes, ("cd", "ucd"), strict=True):
+        for m in dict.fromkeys(r["method"] for r in rows):
+            v = np.sort([r[f"{key}_{dims}d"] for r in rows if r["method"] == m])
+            v = v[np.isfinite(v)]
+            ax.plot(v, np.arange(1, len(v) + 1) / max(len(v), 1), label=m)
+        ax.set_xlabel(f"{key.upper()} {dims}D per frame (m)")
+        ax.set_ylabel("fraction of frames")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return path

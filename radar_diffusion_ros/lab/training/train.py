@@ -1,0 +1,408 @@
+"""Training loop: BEV pairs -> mean-reverting SDE with the masked objective.
+
+Reads like the paper's training procedure: draw t, diffuse the LiDAR BEV towards the radar
+BEV, predict, take the masked matching loss, step Lion, update the EMA weights. Everything a
+long CPU run needs is here too: atomic checkpoints with ``resume``, a CSV log and a loss
+plot, a NaN/inf guard, seeds, bf16 autocast and DDP under ``torchrun``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+
+from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.bev import MOUNT_SCALE, history_value
+from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
+from radar_diffusion_ros.errors import RadarDiffusionError
+from radar_diffusion_ros.io_utils import atomic_path, save_figure
+from radar_diffusion_ros.lab.training.checkpoint import adapted_state, added_channels
+from radar_diffusion_ros.machine import cpu_capabilities
+
+__all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]
+
+LOG_FIELDS = ("step", "loss", "j_target", "j_blank", "occupancy_ratio", "lr", "sec_per_it")
+
+
+class TrainingError(RadarDiffusionError):
+    """Training cannot go on (diverged, or a checkpoint does not fit the config)."""
+
+
+@dataclass
+class TrainResult:
+    step: int
+    last_checkpoint: Path
+    log_path: Path
+    val: dict[str, float]
+
+
+class PairBatcher:
+    """Random batches of (mu, x0) float tensors in [0, 1], with random crops and flips.
+
+    Its only state is a numpy Generator, saved in checkpoints so a resumed run draws the
+    same batches it would have drawn without the interruption. ``target`` (N, H, W) float
+    images in [0, 1] (a soft occupancy target made from the full BEVs) are cropped and flipped
+    with the pairs and returned as a third tensor. ``extra`` (C, H, W): the model's extra input
+    channels, appended to mu; channel ``mount_channel`` (if given) takes each pair's own mount
+    (``pairs.radar_height / MOUNT_SCALE``), and ``history_channel`` its own frame count.
+    """
+
+    def __init__(
+        self,
+        pairs: BEVPairs,
+        batch_size: int,
+        crop: int | None,
+        flip: bool,
+        seed: int,
+        target: np.ndarray | None = None,
+        extra: np.ndarray | None = None,
+        mount_channel: int | None = None,
+        history_channel: int | None = None,
+        num_frames: int = 1,
+    ):
+        self.pairs, self.batch_size, self.crop, self.flip = pairs, batch_size, crop, flip
+        self.target, self.extra, self.mount_channel = target, extra, mount_channel
+        self.history_channel, self.num_frames = history_channel, num_frames
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self) -> tuple[torch.Tensor, ...]:
+        n, h, w = self.pairs.mu.shape
+        idx = self.rng.integers(0, n, self.batch_size)
+        c = self.crop or h
+        ys = self.rng.integers(0, h - c + 1, self.batch_size)
+        xs = self.rng.integers(0, w - min(c, w) + 1, self.batch_size)
+        flips = self.rng.random(self.batch_size) < 0.5 if self.flip else np.zeros(self.batch_size)
+        mu = np.empty((self.batch_size, 1, c, min(c, w)), dtype=np.uint8)
+        x0 = np.empty_like(mu)
+        soft = None if self.target is None else np.empty(mu.shape, np.float32)
+        for k, (i, y, x, f) in enumerate(zip(idx, ys, xs, flips, strict=True)):
+            a = self.pairs.mu[i, y : y + c, x : x + c]
+            b = self.pairs.x0[i, y : y + c, x : x + c]
+            # A left-right mirror of a scene is a valid scene (y -> -y).
+            mu[k, 0], x0[k, 0] = (a[:, ::-1], b[:, ::-1]) if f else (a, b)
+            if soft is not None:
+                t = self.target[i, y : y + c, x : x + c]
+                soft[k, 0] = t[:, ::-1] if f else t
+        to = lambda a: torch.from_numpy(a).float().div_(255.0)  # noqa: E731
+        mu_t = to(mu)
+        if self.extra is not None:  # position channels: cropped (and mirrored) with the pair
+            ex = np.stack(
+                [
+                    self.extra[:, y : y + c, x : x + c][:, :, ::-1]
+                    if f
+                    else self.extra[:, y : y + c, x : x + c]
+                    for y, x, f in zip(ys, xs, flips, strict=True)
+                ]
+            )
+            if self.mount_channel is not None:
+                ex[:, self.mount_channel] = (self.pairs.radar_height[idx] / MOUNT_SCALE)[
+                    :, None, None
+                ]
+            if self.history_channel is not None:
+                value = history_value(self.pairs.frames[idx], self.num_frames)
+                ex[:, self.history_channel] = value[:, None, None]
+            mu_t = torch.cat([mu_t, torch.from_numpy(np.ascontiguousarray(ex))], dim=1)
+        if soft is None:
+            return mu_t, to(x0)
+        return mu_t, to(x0), torch.from_numpy(soft)
+
+
+def training_precision(bf16: bool | str, device: torch.device) -> tuple[bool, str]:
+    """``(bf16 autocast?, why)`` for ``train.bf16`` (``auto``, true or false) on ``device``."""
+    if device.type == "cuda":
+        native = torch.cuda.is_bf16_supported()
+        where = torch.cuda.get_device_name(device)
+    else:
+        caps = cpu_capabilities()
+        native, where = caps.native_bf16, caps.describe()
+    if bf16 == "auto":
+        return native, f"train.bf16 auto: {'native' if native else 'no native'} bf16 on {where}"
+    if bf16 and not native:
+        return True, f"train.bf16 true, EMULATED on {where}: expect it to be far slower than fp32"
+    return bool(bf16), f"train.bf16 {str(bool(bf16)).lower()} on {where}"
+
+
+def _dist_info() -> tuple[int, int]:
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def _setup_distributed() -> None:
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not dist.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        dist.init_process_group(backend=backend)
+
+
+def _atomic_save(obj: Any, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
+
+
+def _load_pairs(roots: tuple[str, ...], cfg: Config, split: str | None) -> BEVPairs:
+    return BEVPairs.concat([load_or_build_pairs(r, cfg, cfg.train.cache_dir, split) for r in roots])
+
+
+def _check_resumable(saved: Config, cfg: Config) -> None:
+    """A run may be resumed with more iterations or other logging, never other maths."""
+    loose = ("iterations", "log_every", "ckpt_every", "val_every", "num_workers", "threads")
+    a = replace(saved.train, **{k: getattr(cfg.train, k) for k in loose})
+    if replace(saved, train=a) != cfg:
+        raise TrainingError(
+            "the checkpoint was trained with a different config; start a new out_dir or "
+            "use the same config (only iterations and logging intervals may change)"
+        )
+
+
+def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: Any) -> None:
+    """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``.
+
+    The checkpoint's model must be this one, or this one with fewer ``input_channels`` (a
+    prefix of them: the added channels start with zero weights, so the network starts out
+    computing what it computed), and/or with attention where this one has none (a smaller,
+    faster network that keeps every other weight)."""
+    if not path.is_file():
+        raise TrainingError(f"train.init_from: no checkpoint at {path}")
+    state = torch.load(path, map_location=device, weights_only=False)
+    if not isinstance(state, dict) or "ema" not in state or "config" not in state:
+        raise TrainingError(f"train.init_from: {path} is not a training checkpoint")
+    saved = Config.from_dict(state["config"])
+    grows = added_channels(saved.model, cfg.model)
+    drops = bool(saved.model.attention) and not cfg.model.attention
+    names = cfg.model.input_channels
+    rest = replace(saved.model, input_channels=names, attention=cfg.model.attention)
+    if rest != cfg.model or grows is None:
+        raise TrainingError(
+            f"train.init_from: {path} has another model section ({saved.model}); the network "
+            "must be the same (or take extra input channels after its own, or drop its "
+            "attention) to start from it"
+        )
+    if not grows and not drops:
+        ema.load_state_dict(state["ema"])
+        net.load_state_dict(ema.module.state_dict())
+        return
+    prefix = "module."
+    weights = {k[len(prefix) :]: v for k, v in state["ema"].items() if k.startswith(prefix)}
+    net.load_state_dict(adapted_state(weights, net))
+    ema.module.load_state_dict(net.state_dict())
+
+
+def plot_log(log_path: Path, png_path: Path) -> None:
+    """Loss curve and occupancy ratio from the CSV log (so a collapse is visible at a glance)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(log_path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return
+    step = [int(r["step"]) for r in rows]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.5))
+    for key in ("loss", "j_target", "j_blank"):
+        ax1.plot(step, [float(r[key]) for r in rows], label=key)
+    ax1.set_yscale("log")
+    ax1.set_xlabel("iteration")
+    ax1.legend()
+    ax2.plot(step, [float(r["occupancy_ratio"]) for r in rows])
+    ax2.axhline(1.0, color="k", lw=0.5)
+    ax2.set_xlabel("iteration")
+    ax2.set_ylabel("occupied output / occupied LiDAR")
+    fig.tight_layout()
+    save_figure(fig, png_path)
+
+
+def train(
+    cfg: Config,
+    resume: bool = False,
+    progress: bool = True,
+    stop_after: int | None = None,
+) -> TrainResult:
+    """Train (or resume) the model of ``cfg`` on its ``train.data`` folders.
+
+    ``stop_after`` ends this call after that many iterations (a time-boxed session) with a
+    checkpoint, without changing the run's target ``cfg.train.iterations``.
+    """
+    if not cfg.train.data:
+        raise TrainingError("train.data is empty: give at least one VoD-layout folder")
+    pairs = _load_pairs(cfg.train.data, cfg, split=None)
+    val_pairs = _load_pairs(cfg.train.val_data, cfg, split=None) if cfg.train.val_data else None
+    return fit(cfg, pairs, val_pairs, resume=resume, progress=progress, stop_after=stop_after)
+
+
+def fit(
+    cfg: Config,
+    pairs: BEVPairs,
+    val_pairs: BEVPairs | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    stop_after: int | None = None,
+) -> TrainResult:
+    """Train (or resume) on BEV pairs into ``cfg.train.out_dir``."""
+    from lion_pytorch import Lion
+    from torch.nn.parallel import DistributedDataParallel
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+    from tqdm import tqdm
+
+    from radar_diffusion_ros.core.networks import build_network
+    from radar_diffusion_ros.core.sde import MeanRevertingSDE
+    from radar_diffusion_ros.lab.training.objectives import training_loss
+    from radar_diffusion_ros.lab.training.validate import validate
+
+    tc = cfg.train
+    _setup_distributed()
+    rank, world = _dist_info()
+    if tc.threads:
+        torch.set_num_threads(tc.threads)
+    device = torch.device(
+        f"cuda:{rank % torch.cuda.device_count()}" if torch.cuda.is_available() else "cpu"
+    )
+    out = Path(tc.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path, log_path = out / "last.pt", out / "log.csv"
+
+    torch.manual_seed(tc.seed + rank)
+    soft = None
+    if cfg.model.occupancy_head and cfg.loss.occupancy_softness > 0:
+        from radar_diffusion_ros.lab.training.objectives import soft_occupancy
+
+        # From the full BEVs, so that LiDAR just outside a crop still counts.
+        soft = soft_occupancy(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_softness)
+    elif cfg.model.occupancy_head and cfg.loss.occupancy_dilation_by_mount:
+        from radar_diffusion_ros.lab.training.objectives import dilated_occupancy
+
+        soft = dilated_occupancy(pairs.x0, cfg.loss.dilation_at(pairs.radar_height))
+    extra = None
+    if cfg.model.input_channels:
+        from radar_diffusion_ros.core.bev import extra_channels
+
+        extra = extra_channels(cfg.model.input_channels, cfg.bev)
+    names = cfg.model.input_channels
+    batcher = PairBatcher(
+        pairs,
+        tc.batch_size,
+        tc.crop,
+        tc.flip,
+        seed=tc.seed * 1000 + rank,
+        target=soft,
+        extra=extra,
+        mount_channel=names.index("mount") if "mount" in names else None,
+        history_channel=names.index("history") if "history" in names else None,
+        num_frames=cfg.bev.num_frames,
+    )
+
+    net = build_network(cfg.model).to(device)
+    sde = MeanRevertingSDE(cfg.sde).to(device)
+    opt = Lion(net.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(tc.ema_decay), use_buffers=True)
+    step, val = 0, {}
+    if resume and ckpt_path.is_file():
+        state = torch.load(ckpt_path, map_location=device, weights_only=False)
+        _check_resumable(Config.from_dict(state["config"]), cfg)
+        net.load_state_dict(state["net"])
+        ema.load_state_dict(state["ema"])
+        opt.load_state_dict(state["opt"])
+        batcher.rng.bit_generator.state = state["batcher_rng"][rank % len(state["batcher_rng"])]
+        torch.set_rng_state(state["torch_rng"])
+        step, val = state["step"], state.get("val", {})
+    elif ckpt_path.is_file() and rank == 0:
+        raise TrainingError(
+            f"{ckpt_path} exists: pass --resume to continue it, or use a new out_dir"
+        )
+    elif tc.init_from:
+        _init_from(net, ema, cfg, Path(tc.init_from), device)
+    model = DistributedDataParallel(net) if world > 1 else net
+    gen = torch.Generator(device="cpu").manual_seed(tc.seed * 7919 + rank + step)
+
+    def checkpoint() -> None:
+        if rank != 0:
+            return
+        _atomic_save(
+            {
+                "config": cfg.to_dict(),
+                "step": step,
+                "net": net.state_dict(),
+                "ema": ema.state_dict(),
+                "opt": opt.state_dict(),
+                "batcher_rng": [batcher.rng.bit_generator.state],
+                "torch_rng": torch.get_rng_state(),
+                "val": val,
+            },
+            ckpt_path,
+        )
+        plot_log(log_path, out / "loss.png")
+
+    if rank == 0 and not log_path.exists():
+        with open(log_path, "w", newline="") as f:
+            csv.writer(f).writerow(LOG_FIELDS)
+    end = tc.iterations if stop_after is None else min(tc.iterations, step + stop_after)
+    bar = tqdm(total=end, initial=step, desc="train", unit="it", disable=not progress or rank != 0)
+    use_bf16, why = training_precision(tc.bf16, device)
+    if rank == 0:
+        tqdm.write(f"training precision: {'bf16 autocast' if use_bf16 else 'fp32'} ({why})")
+    amp = torch.autocast(device.type, dtype=torch.bfloat16, enabled=use_bf16)
+    acc: dict[str, float] = {}
+    t_last = time.perf_counter()
+    model.train()
+    while step < end:
+        cond, x0, *target = (a.to(device, non_blocking=True) for a in batcher())
+        mu = cond[:, :1]  # the radar BEV; cond adds the model's extra input channels
+        t = sde.sample_t(mu.shape[0], generator=gen).to(device)
+        noise = torch.randn(mu.shape, generator=gen).to(device)
+        x_t = sde.q_sample(x0, mu, t, noise)
+        with amp:
+            output = model(cond) if cfg.model.kind == "radarhd" else model(x_t, cond, t)
+        loss, stats = training_loss(
+            cfg, sde, output.float(), x_t, x0, mu, t, noise, target[0] if target else None
+        )
+        if not torch.isfinite(loss):
+            raise TrainingError(
+                f"loss became {loss.item()} at iteration {step + 1}; the last good checkpoint is "
+                f"{ckpt_path} (lower train.lr, or check the data)"
+            )
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if tc.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(net.parameters(), tc.grad_clip)
+        opt.step()
+        ema.update_parameters(net)
+        step += 1
+        bar.update(1)
+        for k, v in {"loss": loss.item(), **stats}.items():
+            acc[k] = acc.get(k, 0.0) + float(v)
+        acc["_n"] = acc.get("_n", 0.0) + 1
+        if step % tc.log_every == 0 or step == end:
+            n = acc.pop("_n")
+            row = {k: acc.get(k, math.nan) / n for k in LOG_FIELDS[1:5]}
+            now = time.perf_counter()
+            row.update(step=step, lr=tc.lr, sec_per_it=(now - t_last) / n)
+            t_last, acc = now, {}
+            bar.set_postfix(loss=f"{row['loss']:.4f}", occ=f"{row['occupancy_ratio']:.2f}")
+            if rank == 0:
+                with open(log_path, "a", newline="") as f:
+                    csv.writer(f).writerow([row[k] for k in LOG_FIELDS])
+        if (
+            val_pairs is not None
+            and rank == 0
+            and (step % tc.val_every == 0 or step == tc.iterations)
+        ):
+            val = validate(ema.module, sde, cfg, val_pairs, tc.val_frames, tc.val_steps, device)
+            val["step"] = step
+            bar.write(f"val @ {step}: " + ", ".join(f"{k}={v:.3f}" for k, v in val.items()))
+            model.train()
+        if step % tc.ckpt_every == 0 or step == end:
+            checkpoint()
+    bar.close()
+    if world > 1:
+        dist.barrier()
+    return TrainResult(step=step, last_checkpoint=ckpt_path, log_path=log_path, val=val)

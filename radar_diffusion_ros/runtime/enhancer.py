@@ -1,0 +1,363 @@
+"""The Enhancer: the whole method as one facade, free of ROS and file formats.
+
+``enhance`` reads like the paper's inference path: move the last frames into the newest radar
+frame, rasterise them into the BEV ``mu``, run the reverse SDE from ``mu + lambda z`` with the
+chosen number of steps, and turn the generated BEV back into 3D points. The node, the bag
+tools and the CLI all call this class as it is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from radar_diffusion_ros.config import BEVConfig, Config, check_steps
+from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
+from radar_diffusion_ros.core.generate import compose_bev, generate
+from radar_diffusion_ros.core.sde import MeanRevertingSDE
+from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
+from radar_diffusion_ros.runtime.export import LoadedModel, load_model
+from radar_diffusion_ros.runtime.pipeline import radar_input_points
+
+__all__ = [
+    "BASELINE_MODEL_NAME",
+    "DEFAULT_MODEL_NAME",
+    "SIM_MODEL_NAME",
+    "EnhancedFrame",
+    "Enhancer",
+    "SamplingSettings",
+    "default_model_path",
+]
+
+# The default: trained on real radar (Astyx HiRes2019, CC BY-NC-SA 4.0, models/README.md)
+# beside low-mount simulated clips, with the radar's mount and the number of aggregated
+# frames as inputs (models/README.md).
+DEFAULT_MODEL_NAME = "radar_diffusion_astyx_sharp.ts"
+SIM_MODEL_NAME = "radar_diffusion_tiny.ts"  # the simulator-only model
+BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
+
+
+def default_model_path(name: str = DEFAULT_MODEL_NAME) -> Path:
+    """A shipped model (default: ours): the installed share folder when ROS knows the
+    package, else the source tree's ``models/``."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        share = Path(get_package_share_directory("radar_diffusion_ros")) / "models"
+        if (share / name).is_file():
+            return share / name
+    except Exception:  # not installed as a ROS package, or no ament_index: use the tree
+        pass
+    return Path(__file__).resolve().parents[2] / "models" / name
+
+
+def resolve_device(device: str) -> torch.device:
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ModelError(f"device {device!r} requested but CUDA is not available here")
+    try:
+        return torch.device(device)
+    except RuntimeError as exc:
+        raise ModelError(f"unknown device {device!r}: use auto, cpu or cuda[:N]") from exc
+
+
+@dataclass(frozen=True)
+class SamplingSettings:
+    """How one call samples: overrides of the model's operating point (its embedded
+    ``inference``): reverse-SDE steps, noise seed, output grey threshold, occupancy
+    probability threshold. ``None`` is the one spelling of "the model's own" (for the
+    occupancy threshold: the model's for the frame's mount and history,
+    ``inference.occupancy_threshold_at``); ``Enhancer.checked`` resolves it. Passed per call
+    (``Enhancer.enhance(..., settings=...)``) or swapped whole, never edited in place."""
+
+    steps: int | None = None
+    seed: int = 0
+    threshold: float | None = None
+    occupancy_threshold: float | None = None
+
+
+@dataclass
+class EnhancedFrame:
+    """Result of one enhancement, everything in the newest radar frame."""
+
+    points: np.ndarray  # (K, 4) float32 x, y, z, value
+    radar_bev: np.ndarray  # (H, W) uint8 input
+    bev: np.ndarray  # (H, W) uint8 output
+    bev_float: np.ndarray  # (H, W) float32 output in [0, 1], before rounding and threshold
+    timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
+    # Models with an occupancy output: the generated heights before the occupancy cut, and
+    # the occupancy probability (both (H, W) float32), to decode at other thresholds.
+    height: np.ndarray | None = None
+    occupancy: np.ndarray | None = None
+
+
+class _Setting:
+    """One field of ``Enhancer.settings`` as an attribute; assigning swaps in a new, checked
+    settings object (the old one is never edited)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        return self if obj is None else getattr(obj.settings, self.name)
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj._settings = obj.with_settings(**{self.name: value})  # checked there
+
+
+class Enhancer:
+    """Radar frames with poses -> dense LiDAR-like 3D points.
+
+    ``backend``: the runtime of the network (:func:`backends.open_network`): ``torchscript``
+    (the loaded module, the default here), ``auto`` (the fastest correct one installed,
+    what :meth:`from_file` uses) or a backend name; ``threads`` its thread count.
+    ``self_check``: compare the backend with fp32 at load (:func:`backends.self_check`; off
+    only where a variant is measured as it is, as in ``benchmark``).
+    ``backend_name`` says what runs, ``backend_why`` why (the CPU's native precisions, the
+    load-time self-check), ``backend_warning`` why the wanted backend did not run, if so.
+    """
+
+    def __init__(
+        self,
+        model: LoadedModel,
+        device: str = "cpu",
+        steps: int | None = None,
+        seed: int = 0,
+        threshold: float | None = None,
+        sampler: str | None = None,
+        occupancy_threshold: float | None = None,
+        backend: str = "torchscript",
+        threads: int | None = None,
+        self_check: bool = True,
+    ) -> None:
+        from radar_diffusion_ros.runtime.backends import open_network
+
+        self.model = model
+        self.config: Config = model.config
+        self.device = resolve_device(device)
+        model = dataclasses.replace(model, module=model.module.to(self.device))
+        choice = open_network(model, backend, threads, self.device.type, check=self_check)
+        self.net, self.backend_name = choice.net, choice.name
+        self.backend_why, self.backend_warning = choice.why, choice.warning
+        self.sde = (
+            MeanRevertingSDE(self.config.sde).to(self.device)
+            if self.config.model.kind == "diffusion"
+            else None
+        )
+        inf = self.config.inference
+        self.sampler = sampler or inf.sampler
+        self._fov = (
+            torch.from_numpy(fov_image_mask(self.config.bev)).float().to(self.device)[None, None]
+            if inf.fov_mask
+            else None
+        )
+        self._settings = self.checked(SamplingSettings(steps, seed, threshold, occupancy_threshold))
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | Path | None = None,
+        device: str = "cpu",
+        backend: str = "auto",
+        **kwargs: Any,
+    ) -> Enhancer:
+        """Load an exported model (default: the shipped one) and build an Enhancer, on the
+        fastest correct backend installed unless ``backend`` says otherwise."""
+        dev = resolve_device(device)
+        model = load_model(path or default_model_path(), device=dev)
+        return cls(model, device=str(dev), backend=backend, **kwargs)
+
+    @property
+    def max_steps(self) -> int:
+        """Largest valid ``steps`` (T); a one-pass baseline has exactly one step."""
+        return self.config.sde.T if self.sde is not None else 1
+
+    def checked(self, settings: SamplingSettings) -> SamplingSettings:
+        """``settings`` resolved and checked: ``None`` for steps or threshold is the model's
+        own (``inference`` of the model file, its operating point); InputError if this model
+        cannot sample with them."""
+        inf = self.config.inference
+        steps = inf.steps if settings.steps is None else settings.steps
+        if isinstance(steps, np.integer):
+            steps = int(steps)
+        try:
+            if self.sde is None:  # the one-pass baseline
+                if steps != 1:
+                    raise ConfigError(f"sampling steps must be 1 for a one-pass model, got {steps}")
+            else:
+                check_steps(self.sampler, steps, self.max_steps)
+        except ConfigError as exc:
+            raise InputError(str(exc)) from None
+        threshold = inf.threshold if settings.threshold is None else settings.threshold
+        if not 0 < float(threshold) <= 255:
+            raise InputError(
+                f"threshold is in grey levels and must be in (0, 255], got {threshold}"
+            )
+        occ = settings.occupancy_threshold
+        if occ is not None and not 0 < float(occ) < 1:
+            raise InputError(f"occupancy threshold is a probability in (0, 1), got {occ}")
+        return dataclasses.replace(
+            settings,
+            steps=steps,
+            seed=int(settings.seed),
+            threshold=float(threshold),
+            occupancy_threshold=None if occ is None else float(occ),
+        )
+
+    def occupancy_threshold_for(
+        self,
+        radar_height: float | None = None,
+        settings: SamplingSettings | None = None,
+        frames: int | None = None,
+    ) -> float:
+        """The occupancy threshold a frame from a radar ``radar_height`` m above the ground,
+        aggregating ``frames`` radar frames, is decoded at: the settings' own, else the
+        model's for that mount and history (None: the model's default mount; a full
+        ``num_frames`` buffer)."""
+        s = settings or self._settings
+        if s.occupancy_threshold is not None:
+            return s.occupancy_threshold
+        h = self.config.bev.radar_height if radar_height is None else float(radar_height)
+        return self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
+
+    @property
+    def settings(self) -> SamplingSettings:
+        """The sampling settings calls use unless they pass their own (immutable; assigning
+        swaps the whole object, so a concurrent call sees the old or the new one)."""
+        return self._settings
+
+    @settings.setter
+    def settings(self, value: SamplingSettings) -> None:
+        self._settings = self.checked(value)
+
+    def with_settings(self, **changes: Any) -> SamplingSettings:
+        """The current settings with ``changes``, checked: for one call's ``settings=``."""
+        return self.checked(dataclasses.replace(self._settings, **changes))
+
+    # The single settings as attributes: each assignment swaps in a new settings object.
+    steps = _Setting()
+    seed = _Setting()
+    threshold = _Setting()
+    occupancy_threshold = _Setting()  # probability a pixel needs (models with occupancy)
+
+    @property
+    def num_frames(self) -> int:
+        return self.config.bev.num_frames
+
+    def warm_up(self, runs: int = 2) -> None:
+        """A few inferences on a dummy cloud: TorchScript optimises its graph during the first
+        calls, which would otherwise show up as seconds of latency on the first real frames.
+        Outputs do not depend on it (each call reseeds its generator)."""
+        cfg = self.config.bev
+        x = np.linspace(cfg.x_range[0] + 1.0, cfg.x_range[1] - 1.0, 64, dtype=np.float32)
+        cloud = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+        for _ in range(max(runs, 0)):
+            self.enhance([cloud], [np.eye(4)])
+
+    def _generate(
+        self,
+        mu: np.ndarray,
+        settings: SamplingSettings | None = None,
+        radar_height: float | None = None,
+        frames: int | None = None,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        s = settings or self._settings
+        x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
+        gen = torch.Generator(device=self.device).manual_seed(s.seed)
+        height, occ = generate(
+            self.net,
+            self.sde,
+            self.config,
+            x.to(self.device),
+            s.steps,
+            gen,
+            self.sampler,
+            self._fov,
+            radar_height=radar_height,
+            frames=frames,
+            # The outer autocast only matters for the TorchScript module; other backends set
+            # their own precision (chosen from the CPU, backends.choose_backend).
+            bf16=self.backend_name == "torchscript-bf16",
+        )
+        return height[0, 0].cpu().numpy(), None if occ is None else occ[0, 0].cpu().numpy()
+
+    def compose(
+        self, height: np.ndarray, occupancy: np.ndarray | None, threshold: float | None = None
+    ) -> np.ndarray:
+        """Output BEV in [0, 1]: ``height`` where the occupancy reaches ``threshold`` (default
+        ``occupancy_threshold``); ``height`` itself for models without occupancy."""
+        thr = self.occupancy_threshold_for() if threshold is None else threshold
+        return compose_bev(height, occupancy, thr)
+
+    def enhance_bev(
+        self,
+        mu: np.ndarray,
+        settings: SamplingSettings | None = None,
+        radar_height: float | None = None,
+        frames: int | None = None,
+    ) -> np.ndarray:
+        """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1] (``radar_height``:
+        the mount, for models with a ``mount`` channel; None: the model's default;
+        ``frames``: the radar frames the BEV aggregates; None: a full buffer)."""
+        s = settings or self._settings
+        height, occupancy = self._generate(mu, s, radar_height, frames)
+        thr = self.occupancy_threshold_for(radar_height, s, frames)
+        return self.compose(height, occupancy, thr)
+
+    def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
+        """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
+        ground (ground-referenced models; None: the model's default mount). Models with a
+        radar-frame window ignore the height."""
+        return self.config.bev.in_radar_frame(radar_height)
+
+    def enhance(
+        self,
+        clouds: Sequence[np.ndarray],
+        poses: Sequence[np.ndarray],
+        radar_height: float | None = None,
+        settings: SamplingSettings | None = None,
+    ) -> EnhancedFrame:
+        """Enhance the newest frame of ``clouds`` (each (N, >=3) in its own radar frame, oldest
+        first) given their world poses; only the last ``num_frames`` are used.
+        ``radar_height``: the radar's height above the ground, for ground-referenced models.
+        ``settings``: this call's sampling settings (default: ``self.settings``, read once)."""
+        s = settings or self._settings
+        if len(clouds) == 0:
+            raise InputError("enhance: no radar frame given")
+        for i, c in enumerate(clouds):
+            if c.ndim != 2 or c.shape[1] < 3:
+                raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
+        try:
+            bev_cfg = self.bev_geometry(radar_height)
+        except ConfigError as exc:
+            raise InputError(f"enhance: {exc}") from None
+        t0 = time.perf_counter()
+        pts = radar_input_points(clouds, poses, bev_cfg)
+        t1 = time.perf_counter()
+        mu = rasterise(pts, bev_cfg)
+        t2 = time.perf_counter()
+        frames = min(len(clouds), self.num_frames)
+        height, occupancy = self._generate(mu, s, radar_height, frames)
+        out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s, frames))
+        t3 = time.perf_counter()
+        points = decode(out, bev_cfg, threshold=s.threshold)
+        bev = np.rint(out * 255.0).astype(np.uint8)
+        t4 = time.perf_counter()
+        timings = {"aggregate": t1 - t0, "rasterise": t2 - t1, "sample": t3 - t2, "decode": t4 - t3}
+        return EnhancedFrame(
+            points=points,
+            radar_bev=mu,
+            bev=bev,
+            bev_float=out,
+            timings=timings,
+            height=None if occupancy is None else height,
+            occupancy=occupancy,
+        )

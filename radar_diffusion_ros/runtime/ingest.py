@@ -1,0 +1,209 @@
+"""The enhancer's input side, once: radar and odometry messages in, a pose-aligned buffer out.
+
+``Ingest`` is what the ``radar_enhancer`` node does with each message it receives, and what
+``enhance-bag`` / ``evaluate --bag`` do with each message of a bag (``bags.reader
+.RadarReplay``), so both aggregate the same frames with the same poses by construction:
+
+- a radar PointCloud2 is parsed (at most ``max_points``), points with a NaN/Inf coordinate
+  are dropped and counted, an empty cloud or a repeated stamp is skipped with a reason;
+- an odometry message is checked against ``odom_frame``/``base_frame``, its pose converted
+  (zero quaternions and NaNs skipped with a reason) and composed with the radar extrinsic
+  ``radar_to_base``, giving T_odom_radar;
+- both go into one ``FrameBuffer``; when to ``take`` a batch is the caller's clock (wall time
+  in the node, bag time offline).
+
+Pure: no rclpy and no threads. The message conversions work on rclpy messages and on
+rosbags' deserialised ones alike (same field names). ``NodeConfig`` is the typed form of the
+node parameters that shape the input, with the node's defaults.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from radar_diffusion_ros.core.frame_buffer import FrameBuffer
+from radar_diffusion_ros.core.geometry import pose_from_xyzrpy
+from radar_diffusion_ros.errors import ConfigError, InputError
+from radar_diffusion_ros.runtime.message_fields import (
+    MessageError,
+    pose_to_matrix,
+    read_points,
+    stamp_to_sec,
+)
+
+__all__ = ["Ingest", "IngestResult", "NodeConfig"]
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """The node parameters that decide which frames and poses are aggregated (the ROS
+    parameters of the same names; these defaults are the node's)."""
+
+    num_frames: int = 5
+    odom_tolerance: float = 0.1
+    max_frame_age: float = 1.0
+    use_odometry: bool = True
+    max_points: int = 200000
+    radar_frame: str = ""
+    odom_frame: str = ""
+    base_frame: str = ""
+    radar_to_base: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    # The radar's height above the ground (m), for models with a ground-referenced BEV
+    # window (bev.z_reference: ground); 0: the mount the model was made for (bev.radar_height).
+    radar_height: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("odom_tolerance", "max_frame_age"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"parameter {key} must be a finite number >= 0, got {value}")
+        if self.max_frame_age <= 0:
+            raise ConfigError(f"parameter max_frame_age must be > 0, got {self.max_frame_age}")
+        if self.max_points < 1:
+            raise ConfigError(f"parameter max_points must be >= 1, got {self.max_points}")
+        if self.num_frames < 1:
+            raise ConfigError(f"parameter num_frames must be >= 1, got {self.num_frames}")
+        if not (math.isfinite(self.radar_height) and self.radar_height >= 0):
+            raise ConfigError(
+                f"parameter radar_height must be a finite number >= 0 (m), got {self.radar_height}"
+            )
+        vals = tuple(float(v) for v in self.radar_to_base)
+        if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
+            raise ConfigError(
+                f"parameter radar_to_base must be 6 finite numbers (x y z roll pitch yaw), "
+                f"got {list(self.radar_to_base)}"
+            )
+        object.__setattr__(self, "radar_to_base", vals)
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> NodeConfig:
+        """The fields present in ``params`` (e.g. every node parameter); others default."""
+        return cls(**{f.name: params[f.name] for f in fields(cls) if f.name in params})
+
+    @property
+    def mount_height(self) -> float | None:
+        """``radar_height`` as the Enhancer takes it (None: the model's own mount)."""
+        return float(self.radar_height) if self.radar_height > 0 else None
+
+    @property
+    def T_base_radar(self) -> np.ndarray:
+        """4x4 pose of the radar in the base frame (``radar_to_base``)."""
+        return pose_from_xyzrpy(*self.radar_to_base)
+
+
+@dataclass(frozen=True)
+class IngestResult:
+    """What became of one message: accepted, or skipped with a ``reason`` (the diagnostics
+    key) and a ``message`` for the log; ``reset`` when its stamp went backwards and the
+    buffer was cleared."""
+
+    accepted: bool
+    reason: str = ""
+    message: str = ""
+    reset: bool = False
+
+
+_IGNORED = IngestResult(False)
+
+
+class Ingest:
+    """Parse, check and buffer radar and odometry messages (see the module docstring).
+
+    ``lock`` (any context manager, e.g. the node's ``threading.Condition``) is held while the
+    buffer and the counters change, never while a cloud is parsed.
+    """
+
+    def __init__(self, config: NodeConfig | None = None, lock: Any = None) -> None:
+        self.config = c = config or NodeConfig()
+        self.T_base_radar = c.T_base_radar
+        self.buffer = FrameBuffer(
+            num_frames=c.num_frames,
+            odom_tolerance=c.odom_tolerance,
+            max_age=c.max_frame_age,
+            use_odometry=c.use_odometry,
+        )
+        self.lock = lock if lock is not None else contextlib.nullcontext()
+        self.radar_in = 0
+        self.odom_in = 0
+        self.accepted = 0  # radar frames that went into the buffer
+        self.skipped: Counter[str] = Counter()  # radar messages, by reason
+        self.odom_skipped: Counter[str] = Counter()
+        self.nonfinite_points = 0
+
+    def _skip(self, counter: Counter[str], reason: str, message: str) -> IngestResult:
+        with self.lock:
+            counter[reason] += 1
+        return IngestResult(False, reason, message)
+
+    def radar(self, msg: Any, arrival: float, token: object = None) -> IngestResult:
+        """A radar PointCloud2 received at ``arrival`` (the caller's clock, seconds);
+        ``token`` is handed back with the frame in its Batch (default: the header)."""
+        with self.lock:
+            self.radar_in += 1
+        try:
+            pts = read_points(msg, drop_invalid=False, max_points=self.config.max_points)
+        except MessageError as exc:
+            return self._skip(self.skipped, exc.reason, f"radar cloud: {exc}")
+        except Exception as exc:  # never let a malformed message stop the caller
+            return self._skip(self.skipped, "unreadable", f"radar cloud: {exc!r}")
+        finite = np.isfinite(pts).all(axis=1)
+        dropped = int((~finite).sum())
+        if dropped:
+            pts = pts[finite]
+        stamp = stamp_to_sec(msg.header.stamp)
+        frame_id = self.config.radar_frame or msg.header.frame_id
+        with self.lock:
+            self.nonfinite_points += dropped
+            if pts.shape[0] == 0:
+                self.skipped["empty"] += 1
+                return IngestResult(False, "empty", "radar cloud has no finite points")
+            try:
+                reset = self.buffer.add_radar(
+                    stamp, pts, arrival, frame_id, msg.header if token is None else token
+                )
+            except InputError as exc:
+                self.skipped["repeated_stamp"] += 1
+                return IngestResult(False, "repeated_stamp", f"radar cloud: {exc}")
+            self.accepted += 1
+        return IngestResult(True, reset=bool(reset))
+
+    def odometry(self, msg: Any, arrival: float | None = None) -> IngestResult:
+        """A nav_msgs/Odometry of the base frame received at ``arrival`` (the caller's clock,
+        as for radar; it lets the buffer learn the odometry's latency and notice an outage);
+        ignored with ``use_odometry`` false."""
+        c = self.config
+        if not c.use_odometry:
+            return _IGNORED
+        with self.lock:
+            self.odom_in += 1
+        if c.odom_frame and msg.header.frame_id != c.odom_frame:
+            return self._skip(
+                self.odom_skipped,
+                "wrong_frame",
+                f"odometry frame_id {msg.header.frame_id!r}, expected {c.odom_frame!r}",
+            )
+        if c.base_frame and msg.child_frame_id != c.base_frame:
+            return self._skip(
+                self.odom_skipped,
+                "wrong_child_frame",
+                f"odometry child_frame_id {msg.child_frame_id!r}, expected {c.base_frame!r}",
+            )
+        try:
+            T_odom_base = pose_to_matrix(msg.pose.pose)
+        except MessageError as exc:
+            return self._skip(self.odom_skipped, exc.reason, str(exc))
+        stamp = stamp_to_sec(msg.header.stamp)
+        with self.lock:
+            try:
+                reset = self.buffer.add_odometry(stamp, T_odom_base @ self.T_base_radar, arrival)
+            except InputError as exc:
+                self.odom_skipped["invalid"] += 1
+                return IngestResult(False, "invalid", f"odometry: {exc}")
+        return IngestResult(True, reset=bool(reset))
