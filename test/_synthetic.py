@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from radar_diffusion_ros.config import Config
-from radar_diffusion_ros.datasets.pairs import BEVPairs
+from radar_diffusion_ros.lab.training.pairs import BEVPairs
 
 TINY_NET = {"preset": "custom", "nf": 8, "ch_mult": [1, 2], "num_res_blocks": 1, "attention": False}
 SMALL_BEV = {"x_range": [0, 7.5], "y_range": [-3.75, 3.75]}  # 64 x 64 pixels

@@ -147,8 +147,8 @@ def test_detection_and_frame_ranges(tmp_path):
 def test_bev_pairs_and_evaluation_on_the_fixture(tmp_path):
     """Astyx goes through the same BEV pairs and evaluation as VoD, with no conversion."""
     from radar_diffusion_ros.config import Config
-    from radar_diffusion_ros.datasets.pairs import load_or_build_pairs
     from radar_diffusion_ros.lab.evaluation import classical_methods, evaluate_dataset
+    from radar_diffusion_ros.lab.training.pairs import load_or_build_pairs
 
     root = write_astyx(tmp_path / "astyx")
     cfg = Config.from_dict(

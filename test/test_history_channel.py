@@ -10,8 +10,8 @@ from test_mount_channel import GROUND, mount_config, mounted_pairs
 
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.bev import extra_channels
-from radar_diffusion_ros.datasets.pairs import BEVPairs
 from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.lab.training.pairs import BEVPairs
 from radar_diffusion_ros.lab.training.train import PairBatcher, fit
 
 CHANNELS = ("range", "mount", "history")

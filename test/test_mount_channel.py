@@ -14,9 +14,9 @@ from _synthetic import small_config, synthetic_pairs
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.bev import MOUNT_SCALE, extra_channels
 from radar_diffusion_ros.core.networks import build_network
-from radar_diffusion_ros.datasets.pairs import BEVPairs
 from radar_diffusion_ros.errors import ConfigError, DatasetError, InputError
 from radar_diffusion_ros.lab.training.checkpoint import load_checkpoint_network
+from radar_diffusion_ros.lab.training.pairs import BEVPairs
 from radar_diffusion_ros.lab.training.train import PairBatcher, TrainingError, fit
 
 GROUND = {"z_reference": "ground", "z_range": [-0.3, 2.2], "gamma": -0.3, "radar_height": 0.47}

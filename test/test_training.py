@@ -148,9 +148,9 @@ def test_radarhd_baseline_trains_exports_and_enhances(tmp_path):
 def test_data_source_history_suffix(tmp_path):
     """``PATH@1`` builds single-snapshot pairs beside the num_frames ones, cached apart."""
     from radar_diffusion_ros.config import Config
-    from radar_diffusion_ros.datasets.pairs import load_or_build_pairs
     from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.lab.simulator import SimConfig, simulate
+    from radar_diffusion_ros.lab.training.pairs import load_or_build_pairs
 
     simulate(tmp_path / "sim", frames=8, seed=5, clips=1, config=SimConfig(sensors=None))
     cfg = Config.from_dict({"bev": {"num_frames": 3}, "ground": {"enabled": False}})

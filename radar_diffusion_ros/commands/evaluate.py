@@ -124,7 +124,6 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from radar_diffusion_ros.datasets import open_dataset
-    from radar_diffusion_ros.datasets.pairs import with_history
     from radar_diffusion_ros.datasets.vod import load_lidar_bin
     from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.io_utils import atomic_write_text
@@ -137,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         write_cdf_plot,
         write_csv,
     )
+    from radar_diffusion_ros.lab.training.pairs import with_history
     from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     if args.suite:

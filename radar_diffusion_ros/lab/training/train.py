@@ -22,10 +22,10 @@ import torch.distributed as dist
 
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.bev import MOUNT_SCALE, history_value
-from radar_diffusion_ros.datasets.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
 from radar_diffusion_ros.lab.training.checkpoint import adapted_state, added_channels
+from radar_diffusion_ros.lab.training.pairs import BEVPairs, load_or_build_pairs
 from radar_diffusion_ros.machine import cpu_capabilities
 
 __all__ = ["PairBatcher", "TrainResult", "TrainingError", "fit", "train"]

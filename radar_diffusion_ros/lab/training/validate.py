@@ -10,7 +10,7 @@ from radar_diffusion_ros.core.bev import decode, fov_image_mask
 from radar_diffusion_ros.core.generate import generate_bev
 from radar_diffusion_ros.core.metrics import cloud_metrics
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
-from radar_diffusion_ros.datasets.pairs import BEVPairs
+from radar_diffusion_ros.lab.training.pairs import BEVPairs
 
 __all__ = ["validate"]
 
