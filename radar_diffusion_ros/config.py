@@ -16,7 +16,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
-from radar_diffusion_ros.config_train import LossConfig, TrainConfig
+from radar_diffusion_ros.config_train import LossConfig, TrainConfig, by_mount
 from radar_diffusion_ros.errors import ConfigError
 from radar_diffusion_ros.strict import build_dataclass, to_plain
 from radar_diffusion_ros.strict import check as _check
@@ -337,12 +337,8 @@ class InferenceConfig:
         rows = self.occupancy_threshold_by_mount
         if not rows:
             return self.occupancy_threshold
-        heights = [r[0] for r in rows]
         # this mount's thresholds, for frame counts evenly spaced from 1 to num_frames
-        at_mount = [
-            float(np.interp(radar_height, heights, [r[c] for r in rows]))
-            for c in range(1, len(rows[0]))
-        ]
+        at_mount = [float(by_mount(rows, radar_height, c)) for c in range(1, len(rows[0]))]
         if len(at_mount) == 1:
             return at_mount[0]
         if frames is None or num_frames <= 1:

@@ -11,7 +11,18 @@ import numpy as np
 
 from radar_diffusion_ros.strict import check as _check
 
-__all__ = ["LossConfig", "TrainConfig"]
+__all__ = ["LossConfig", "TrainConfig", "by_mount"]
+
+
+def by_mount(
+    rows: tuple[tuple[float, ...], ...], radar_height: float | np.ndarray, column: int = 1
+):
+    """The one lookup rule of every per-mount table (``[[height m, value, ...], ...]``: the
+    inference thresholds, the training target's dilation): column ``column`` linear in the
+    mount height between rows, held beyond the first and last."""
+    ordered = sorted(rows)
+    heights = [r[0] for r in ordered]
+    return np.interp(radar_height, heights, [r[column] for r in ordered])
 
 
 @dataclass(frozen=True)
@@ -38,12 +49,12 @@ class LossConfig:
     # > 0: a distance-aware soft target instead, exp(-d / occupancy_softness) with d (m) the
     # distance to the nearest LiDAR pixel (occupancy_dilation is then unused).
     occupancy_softness: float = 0.0
-    # [[mount height m, dilation], ...]: each training pair takes the dilation of the row
-    # nearest its radar mount instead of occupancy_dilation. The tolerance belongs to the
-    # reference LiDAR: a 16-beam scan (the high Astyx rig) hits a wall in rings with gaps
-    # between them, so "near a LiDAR pixel" is the fair target there, while a 64-beam scan
-    # (the low rigs) draws the wall itself, and a target three pixels wide teaches the head
-    # to paint every thin structure thick. Empty: occupancy_dilation for every pair.
+    # [[mount height m, dilation], ...]: each training pair takes the dilation at its radar
+    # mount (:func:`by_mount`, rounded to whole pixels) instead of occupancy_dilation. The
+    # tolerance belongs to the reference LiDAR: a 16-beam scan (the high Astyx rig) hits a
+    # wall in rings with gaps between them, so "near a LiDAR pixel" is the fair target there,
+    # while a 64-beam scan (the low rigs) draws the wall itself, and a target three pixels
+    # wide teaches the head to paint every thin structure thick. Empty: occupancy_dilation for every pair.
     occupancy_dilation_by_mount: tuple[tuple[float, ...], ...] = ()
 
     def dilation_at(self, radar_height: np.ndarray) -> np.ndarray:
@@ -52,9 +63,7 @@ class LossConfig:
         rows = self.occupancy_dilation_by_mount
         if not rows:
             return np.full(heights.shape, self.occupancy_dilation, dtype=int)
-        mounts = np.array([r[0] for r in rows])
-        nearest = np.abs(heights[:, None] - mounts[None, :]).argmin(axis=1)
-        return np.array([int(rows[j][1]) for j in nearest], dtype=int)
+        return np.rint(by_mount(rows, heights)).astype(int)
 
     def validate(self, path: str = "loss") -> None:
         rows = self.occupancy_dilation_by_mount

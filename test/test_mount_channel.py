@@ -246,8 +246,9 @@ def test_init_from_drops_the_attention_of_a_larger_network(tmp_path):
 
 
 def test_occupancy_target_tolerance_per_mount(tmp_path):
-    """loss.occupancy_dilation_by_mount: each pair's target is dilated by the row nearest its
-    mount (exact LiDAR pixels for the low rig, 3 x 3 for the high one here), and a run with
+    """loss.occupancy_dilation_by_mount: each pair's target is dilated by the table's value at
+    its mount (the one per-mount rule: linear between rows, here rounded to whole pixels;
+    exact LiDAR pixels for the low rig, 3 x 3 for the high one), and a run with
     it trains on those targets, cropped and mirrored with the pairs."""
     from radar_diffusion_ros.config import LossConfig
     from radar_diffusion_ros.lab.training.objectives import dilated_occupancy
