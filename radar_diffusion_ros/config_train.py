@@ -54,7 +54,8 @@ class LossConfig:
     # tolerance belongs to the reference LiDAR: a 16-beam scan (the high Astyx rig) hits a
     # wall in rings with gaps between them, so "near a LiDAR pixel" is the fair target there,
     # while a 64-beam scan (the low rigs) draws the wall itself, and a target three pixels
-    # wide teaches the head to paint every thin structure thick. Empty: occupancy_dilation for every pair.
+    # wide teaches the head to paint every thin structure thick. Empty: occupancy_dilation
+    # for every pair.
     occupancy_dilation_by_mount: tuple[tuple[float, ...], ...] = ()
 
     def dilation_at(self, radar_height: np.ndarray) -> np.ndarray:
