@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radar_diffusion_ros.datasets import simulator as sim
+from radar_diffusion_ros.lab import simulator as sim
 from radar_diffusion_ros.lab.simulator import labels as L
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,8 +9,8 @@ import pytest
 
 from radar_diffusion_ros.config import Config, GroundConfig
 from radar_diffusion_ros.core.ground import ground_mask, remove_ground
-from radar_diffusion_ros.datasets import simulator as sim
 from radar_diffusion_ros.errors import ConfigError, InputError
+from radar_diffusion_ros.lab import simulator as sim
 from radar_diffusion_ros.lab.simulator import labels as L
 
 CFG = GroundConfig()

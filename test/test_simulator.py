@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from radar_diffusion_ros.core.geometry import invert, is_valid_pose
-from radar_diffusion_ros.datasets import simulator as sim
 from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.lab import simulator as sim
 from radar_diffusion_ros.lab.simulator import labels as L
 from radar_diffusion_ros.lab.simulator.writer import split_frames
 
