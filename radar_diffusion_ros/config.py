@@ -275,8 +275,11 @@ def check_steps(sampler: str, steps: Any, T: int) -> None:
     statement of the step rules (1..T; ``posterior`` exactly T; ``sde`` / ``ode`` a divisor
     of T, evenly strided), asked by the config on load, the Enhancer and the node."""
     _check(sampler in SAMPLER_NAMES, f"unknown sampler {sampler!r}; valid: {SAMPLER_NAMES}")
-    ok = not isinstance(steps, bool) and isinstance(steps, int) and 1 <= steps <= T
-    _check(ok, f"sampling steps must be an integer in 1..{T}, got {steps!r}")
+    _check(
+        not isinstance(steps, bool) and isinstance(steps, int) and steps >= 1,
+        f"sampling steps must be an integer in 1..{T}, got {steps!r}",
+    )
+    _check(steps <= T, f"sampling steps must be in 1..{T}: {steps} exceeds sde.T = {T}")
     _check(sampler != "posterior" or steps == T, f"sampler 'posterior' needs steps = {T}")
     _check(
         sampler not in ("sde", "ode") or T % steps == 0,
@@ -387,7 +390,7 @@ class Config:
             try:
                 check_steps(self.inference.sampler, self.inference.steps, self.sde.T)
             except ConfigError as exc:
-                raise ConfigError(f"inference: {exc}") from None
+                raise ConfigError(f"inference.steps / inference.sampler: {exc}") from None
         _check(
             "mount" not in self.model.input_channels or self.bev.z_reference == "ground",
             "model.input_channels 'mount' needs bev.z_reference 'ground' (a known mount)",
