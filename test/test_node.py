@@ -189,15 +189,16 @@ class Harness:
     def odom(self, t: float, T: np.ndarray | None = None) -> None:
         self.odom_pub.publish(odom_msg(t, np.eye(4) if T is None else T))
 
-    def frame(self, dt: float = 0.077, seed: int = 0) -> float:
+    def frame(self, dt: float = 0.077, seed: int = 0, wait_odometry: bool = True) -> float:
         """Odometry around the next stamp, received by the node, then a radar cloud at it;
         returns the stamp. (Waiting for the odometry keeps the order fixed: two topics have
-        no delivery order, and a loaded machine would otherwise decide which comes first.)"""
+        no delivery order, and a loaded machine would otherwise decide which comes first;
+        ``wait_odometry=False`` sends as fast as possible.)"""
         self.t += dt
         before = self.snap()["odom_in"]
         self.odom(self.t - 0.01)
         self.odom(self.t + 0.01)
-        if self.odom_pub.get_subscription_count() > 0:
+        if wait_odometry and self.odom_pub.get_subscription_count() > 0:
             wait_for(lambda: self.snap()["odom_in"] >= before + 2, what="the odometry")
         self.radar(random_radar(seed=seed), self.t)
         return self.t
@@ -564,7 +565,7 @@ def test_latest_frame_wins_without_backlog(harness):
     h.set_params(sampling_steps=10)
     before = h.snap()
     for i in range(25):
-        h.frame(dt=0.01, seed=i)
+        h.frame(dt=0.01, seed=i, wait_odometry=False)
         time.sleep(0.01)  # 100 Hz input: faster than inference
     h.wait_output(h.t)  # the last frame always comes out: nothing is left queued
     after = h.snap()
