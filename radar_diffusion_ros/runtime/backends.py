@@ -19,25 +19,26 @@ name                      what runs
 ``eager``                 the eager ``nn.Module`` (rebuilt from the model), fp32: reference
 ``eager-bf16``            the same under bf16 autocast
 ``torchscript``           the TorchScript module as loaded, fp32
-``torchscript-bf16``      the same under bf16 autocast (what ``generate`` does with
-                          ``inference.bf16``: today's Enhancer default)
+``torchscript-bf16``      the same under bf16 autocast (the portable path where the CPU
+                          has native bf16 and the model's ``inference.bf16`` allows it)
 ``compile``               ``torch.compile`` (inductor, weight freezing) of the eager network
 ``compile-bf16``          the same under bf16 autocast
 ``ort``                   onnxruntime CPU, fp32, all graph optimisations
-``ort-int8``              onnxruntime, static int8 (QDQ, per-channel weights) calibrated on
-                          simulated frames
+``ort-int8``              onnxruntime, static int8 (QDQ, per-channel weights; 7-bit weights
+                          without VNNI), calibrated on inputs the caller gives
 ``openvino``              OpenVINO CPU, ``INFERENCE_PRECISION_HINT`` f32
 ``openvino-bf16``         OpenVINO CPU, bf16 inference precision (AMX / AVX512-BF16 CPUs)
 ``openvino-int8``         OpenVINO CPU after NNCF post-training int8 quantisation (needs
-                          ``nncf``)
+                          ``nncf`` and calibration inputs)
 ========================  =================================================================
 
 The ONNX-based backends (``ort*``, ``openvino*``) need the optional extra ``fast``
 (``onnx``, ``onnxruntime``, ``openvino``); they run on CPU only. They take the graph of
-:mod:`radar_diffusion_ros.runtime.export_onnx` (or export one from a TorchScript model on the fly),
-pad inputs to the network's size multiple like the network does, and crop the output.
-OpenVINO compiles the graph for each new input shape (static shapes are faster than
-dynamic ones in its CPU plugin) and keeps the last few compiled models.
+:mod:`radar_diffusion_ros.runtime.export_onnx` (for a TorchScript model: exported once and
+cached by the file's content, :func:`onnx_cache_path`), pad inputs to the network's size
+multiple like the network does, and crop the output. OpenVINO compiles the graph for each
+new input shape (static shapes are faster than dynamic ones in its CPU plugin) and keeps
+the last few compiled models.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.generate import with_extra_channels
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.io_utils import atomic_write_bytes
-from radar_diffusion_ros.machine import cpu_capabilities
+from radar_diffusion_ros.machine import cpu_capabilities, native_bf16
 from radar_diffusion_ros.runtime.backend_base import (
     Backend,
     CompiledBackend,
@@ -90,6 +91,7 @@ __all__ = [
     "open_backend",
     "open_network",
     "preferred_backend",
+    "runs_bf16",
     "self_check",
     "self_check_inputs",
     "time_vector",
@@ -242,7 +244,7 @@ def choose_backend(config: Config, available: Sequence[str] | None = None) -> tu
     """
     names = available_backends() if available is None else list(available)
     caps = cpu_capabilities()
-    bf16 = bool(config.inference.bf16) and caps.native_bf16
+    bf16 = runs_bf16(config)
     if config.inference.bf16 and not bf16:
         precision = f"fp32: no native bf16 on {caps.describe()}"
     elif bf16:
@@ -255,10 +257,19 @@ def choose_backend(config: Config, available: Sequence[str] | None = None) -> tu
     return ("torchscript-bf16" if bf16 else "torchscript"), f"{precision}; OpenVINO not installed"
 
 
-def torchscript_name(config: Config) -> str:
+def runs_bf16(config: Config, device: str = "cpu") -> bool:
+    """The one precision rule: bf16 where the model allows it (``inference.bf16``) and the
+    device has it natively (CPU: AMX / AVX512-BF16, :func:`machine.cpu_capabilities`)."""
+    if not config.inference.bf16:
+        return False
+    if device != "cpu":
+        return native_bf16(device)
+    return cpu_capabilities().native_bf16
+
+
+def torchscript_name(config: Config, device: str = "cpu") -> str:
     """The TorchScript backend a model runs as: bf16 autocast only where native."""
-    bf16 = bool(config.inference.bf16) and cpu_capabilities().native_bf16
-    return "torchscript-bf16" if bf16 else "torchscript"
+    return "torchscript-bf16" if runs_bf16(config, device) else "torchscript"
 
 
 @dataclass(frozen=True)
@@ -354,7 +365,7 @@ def open_network(
         raise InputError(f"unknown backend {backend!r}; valid: {valid}")
     if device != "cpu":
         if backend in ("auto", "torchscript", "torchscript-bf16"):
-            name = "torchscript-bf16" if model.config.inference.bf16 else "torchscript"
+            name = torchscript_name(model.config, device)
             return BackendChoice(model.module, name, f"the TorchScript module on {device}")
         raise InputError(f"backend {backend!r} runs on CPU only, not on {device}")
     if backend == "auto":
