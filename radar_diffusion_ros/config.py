@@ -205,6 +205,11 @@ class ModelConfig:
     num_res_blocks: int | None = None
     attention: bool | None = None
     dropout: float = 0.0
+    # Space-to-depth factor at the input (and depth-to-space at the output): 2 folds each
+    # 2 x 2 block of pixels into channels, so every level runs at half the resolution for a
+    # quarter of the convolution cost while each output pixel still has its own channel.
+    # 1: the paper's full-resolution U-Net.
+    stem_stride: int = 1
     # Extra input channels beside the radar BEV (see core.bev.extra_channels): ``range``,
     # each pixel's distance from the radar / the farthest BEV corner. The network is
     # translation-equivariant and trains on crops, so without it a crop does not tell it how
@@ -247,6 +252,7 @@ class ModelConfig:
         _check(all(m >= 1 for m in net["ch_mult"]), f"{path}.ch_mult entries must be >= 1")
         _check(net["num_res_blocks"] >= 1, f"{path}.num_res_blocks must be >= 1")
         _check(0 <= self.dropout < 1, f"{path}.dropout must be in [0, 1)")
+        _check(self.stem_stride in (1, 2, 4), f"{path}.stem_stride must be 1, 2 or 4")
         _check(
             len(set(self.input_channels)) == len(self.input_channels),
             f"{path}.input_channels has duplicates: {list(self.input_channels)}",
@@ -264,6 +270,11 @@ class ModelConfig:
     @property
     def depth(self) -> int:
         return len(self.resolved()["ch_mult"]) - 1
+
+    @property
+    def multiple(self) -> int:
+        """What an input's height and width are padded to a multiple of."""
+        return 2**self.depth * self.stem_stride
 
 
 Sampler = Literal["fewstep_posterior", "fewstep_deterministic", "posterior", "sde", "ode"]
@@ -401,11 +412,12 @@ class Config:
             f"inference.occupancy_threshold_by_mount rows have {len(rows[0]) - 1 if rows else 0} "
             f"thresholds, more than the {self.bev.num_frames} frame counts of bev.num_frames",
         )
-        depth = self.model.depth
+        multiple = self.model.multiple
         if self.train.crop is not None:
             _check(
-                self.train.crop % (2**depth) == 0,
-                f"train.crop {self.train.crop} must be a multiple of 2**depth = {2**depth}",
+                self.train.crop % multiple == 0,
+                f"train.crop {self.train.crop} must be a multiple of "
+                f"2**depth * model.stem_stride = {multiple}",
             )
 
     @classmethod

@@ -107,6 +107,11 @@ class TrainConfig:
     ckpt_every: int = 500
     val_every: int = 2000
     grad_clip: float = 1.0
+    # Share of each batch whose x_t is the sampler's own state after its first step (the
+    # network's x0 estimate at t = T re-noised to a random s < T) instead of a forward-process
+    # draw: what the network sees at the second and later reverse steps, which plain training
+    # never shows it (so extra steps drift). 0: plain training.
+    rollout: float = 0.0
     threads: int | None = None
     # A checkpoint whose EMA weights start this run (fine-tuning with another loss weight or
     # number of input frames); its model section must equal this config's. Optimiser and step

@@ -222,3 +222,33 @@ def test_base_preset_is_paper_scale() -> None:
     assert 20_000_000 <= count_parameters(net) <= 150_000_000
     frozen = count_parameters(net, trainable_only=False)
     assert frozen == count_parameters(net)
+
+
+def test_stem_stride_keeps_pixels_and_cuts_compute() -> None:
+    """Space-to-depth at the input: any size in, same size out, each output pixel its own
+    value, the prior at init on every occupancy sub-pixel, a quarter of the FLOPs."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    full = ConditionalUNet(**SMALL, occupancy_head=True)
+    strided = ConditionalUNet(**SMALL, occupancy_head=True, stem_stride=2)
+    assert strided.multiple == 2 * full.multiple
+    x_t, mu, t = _cond(37, 50)
+    with torch.no_grad():
+        out = strided(x_t, mu, t)
+    assert out.shape == (2, 2, 37, 50)
+    assert torch.allclose(torch.sigmoid(out[:, 1]), torch.full((2, 37, 50), 0.0474), atol=1e-3)
+    _randomise_head(strided).eval()
+    with torch.no_grad():
+        out = strided(x_t, mu, t)
+    # a 2 x 2 block's four pixels differ: the output is not a nearest-upsampled half image
+    assert (out[:, 0, 0:2, 0:2].std(dim=(-1, -2)) > 0).all()
+    flops = []
+    for net in (full, strided):
+        with torch.no_grad(), FlopCounterMode(display=False) as counter:
+            net(*_cond(64, 64))
+        flops.append(counter.get_total_flops())
+    assert flops[1] < 0.35 * flops[0]
+    cfg = ModelConfig(preset="custom", **SMALL, stem_stride=2)
+    cfg.validate()
+    assert build_network(cfg).multiple == cfg.multiple == 2 * 2 ** (len(SMALL["ch_mult"]) - 1)
+    torch.jit.script(strided)  # deployable

@@ -172,3 +172,37 @@ def test_data_source_history_suffix(tmp_path):
     for bad in ("@0", "@4", "@x"):
         with pytest.raises(InputError, match="@N suffix"):
             load_or_build_pairs(f"{tmp_path / 'sim'}{bad}", cfg, cache)
+
+
+def test_rollout_states_are_the_samplers_second_step() -> None:
+    """``train.rollout``: the chosen samples get the few-step sampler's state after one step
+    from x_T (times in 1..T-1), the others keep their forward-process draw."""
+    import torch
+
+    from radar_diffusion_ros.config import Config
+    from radar_diffusion_ros.core.networks import build_network
+    from radar_diffusion_ros.core.sde import MeanRevertingSDE
+    from radar_diffusion_ros.lab.training.train import rollout_states
+
+    cfg = Config.from_dict(
+        {
+            "model": {"preset": "custom", "nf": 8, "ch_mult": [1, 2], "num_res_blocks": 1,
+                      "attention": False, "occupancy_head": True, "stem_stride": 2},
+            "train": {"crop": 32, "rollout": 0.5},
+        }
+    )
+    net = build_network(cfg.model).eval()
+    sde = MeanRevertingSDE(cfg.sde)
+    gen = torch.Generator().manual_seed(0)
+    mu = torch.rand(64, 1, 16, 16, generator=gen)
+    x_t = torch.full_like(mu, 7.0)  # recognisable: no real state is 7 everywhere
+    t = torch.full((64,), sde.T, dtype=torch.long)
+    new_x, new_t = rollout_states(net, sde, cfg, mu, x_t, t, 0.5, gen)
+    changed = (new_t != sde.T)
+    assert 16 <= int(changed.sum()) <= 48
+    assert ((new_t[changed] >= 1) & (new_t[changed] < sde.T)).all()
+    assert torch.equal(new_x[~changed], x_t[~changed])
+    assert (new_x[changed] != 7.0).all() and torch.isfinite(new_x).all()
+    assert torch.equal(x_t, torch.full_like(mu, 7.0))  # the caller's tensors are untouched
+    none_x, none_t = rollout_states(net, sde, cfg, mu, x_t, t, 0.0, gen)
+    assert none_x is x_t and none_t is t

@@ -203,9 +203,13 @@ class UNetBackbone(nn.Module):
         attention: bool,
         dropout: float = 0.0,
         emb_dim: int = 0,
+        stem_stride: int = 1,
     ) -> None:
         super().__init__()
         widths = [nf * m for m in ch_mult]
+        self.stem_stride = stem_stride
+        s2 = stem_stride * stem_stride
+        in_ch, out_ch = in_ch * s2, out_ch * s2
         depth = len(widths) - 1
         self.depth = depth
 
@@ -234,6 +238,8 @@ class UNetBackbone(nn.Module):
         self.channels_last_inference = True
 
     def forward(self, x: Tensor, emb: Tensor | None) -> Tensor:
+        if self.stem_stride > 1:
+            x = F.pixel_unshuffle(x, self.stem_stride)
         h = self.stem(x)
         if self.channels_last_inference and not self.training and h.device.type == "cpu":
             # Inference on CPU: oneDNN convs are fastest in NHWC, and a 1- or 2-channel input
@@ -247,7 +253,10 @@ class UNetBackbone(nn.Module):
         h = self.mid2(self.mid_attn(self.mid1(h, emb)), emb)
         for level in self.decoder:
             h = level(h, skips.pop(), emb)
-        return self.head(F.silu(self.head_norm(h)))
+        out = self.head(F.silu(self.head_norm(h)))
+        if self.stem_stride > 1:
+            out = F.pixel_shuffle(out, self.stem_stride)
+        return out
 
 
 class ConditionalUNet(nn.Module):
@@ -270,10 +279,11 @@ class ConditionalUNet(nn.Module):
         in_channels: int = 1,
         occupancy_head: bool = False,
         extra_channels: int = 0,
+        stem_stride: int = 1,
     ) -> None:
         super().__init__()
         emb_dim = 4 * nf
-        self.multiple = 2 ** (len(ch_mult) - 1)
+        self.multiple = 2 ** (len(ch_mult) - 1) * stem_stride
         self.time_embed = nn.Sequential(
             SinusoidalEmbedding(nf), nn.Linear(nf, emb_dim), nn.SiLU(), nn.Linear(emb_dim, emb_dim)
         )
@@ -288,12 +298,14 @@ class ConditionalUNet(nn.Module):
             attention,
             dropout,
             emb_dim,
+            stem_stride,
         )
         nn.init.zeros_(self.backbone.head.weight)
         nn.init.zeros_(self.backbone.head.bias)
         if occupancy_head:  # the last channel: occupancy logit, starting at the prior
+            s2 = stem_stride * stem_stride  # depth-to-space: channel c is head channels c*s2..
             with torch.no_grad():
-                self.backbone.head.bias[-1] = _OCCUPANCY_PRIOR_LOGIT
+                self.backbone.head.bias[-s2:] = _OCCUPANCY_PRIOR_LOGIT
 
     def forward(self, x_t: Tensor, mu: Tensor, t: Tensor) -> Tensor:
         h = x_t.shape[-2]
@@ -323,15 +335,18 @@ class RadarHDUNet(nn.Module):
         attention: bool,
         dropout: float = 0.0,
         in_channels: int = 1,
+        stem_stride: int = 1,
     ) -> None:
         super().__init__()
-        self.multiple = 2 ** (len(ch_mult) - 1)
+        self.multiple = 2 ** (len(ch_mult) - 1) * stem_stride
         self.backbone = UNetBackbone(
-            in_channels, 2, nf, ch_mult, num_res_blocks, attention, dropout, emb_dim=0
+            in_channels, 2, nf, ch_mult, num_res_blocks, attention, dropout, 0, stem_stride
         )
         nn.init.zeros_(self.backbone.head.weight)
+        s2 = stem_stride * stem_stride
         with torch.no_grad():
-            self.backbone.head.bias.copy_(torch.tensor([_OCCUPANCY_PRIOR_LOGIT, 0.0]))
+            prior = torch.tensor([_OCCUPANCY_PRIOR_LOGIT, 0.0]).repeat_interleave(s2)
+            self.backbone.head.bias.copy_(prior)
 
     def forward(self, mu: Tensor) -> Tensor:
         h = mu.shape[-2]
@@ -352,6 +367,7 @@ def build_network(model_cfg: ModelConfig) -> nn.Module:
         "num_res_blocks": int(net["num_res_blocks"]),
         "attention": bool(net["attention"]),
         "dropout": float(model_cfg.dropout),
+        "stem_stride": int(model_cfg.stem_stride),
     }
     extra = len(model_cfg.input_channels)
     if model_cfg.kind == "diffusion":

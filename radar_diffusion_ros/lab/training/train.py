@@ -196,6 +196,47 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
     ema.module.load_state_dict(net.state_dict())
 
 
+def rollout_states(
+    net: Any,
+    sde: Any,
+    cfg: Config,
+    cond: torch.Tensor,
+    x_t: torch.Tensor,
+    t: torch.Tensor,
+    share: float,
+    gen: torch.Generator,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(x_t, t)`` with a ``share`` of the samples replaced by the few-step sampler's state
+    after its first step: ``x_T = mu + lambda z``, the network's x0 estimate there (the
+    expected BEV, as :func:`core.generate.generate` re-noises it), then the OU-bridge
+    posterior ``x_s | x_T, x0_hat`` at a random ``s`` in 1..T-1 (exposure-bias training)."""
+    from radar_diffusion_ros.core.generate import expected_bev
+
+    pick = (torch.rand(x_t.shape[0], generator=gen) < share).nonzero().flatten()
+    if len(pick) == 0 or sde.T < 2:
+        return x_t, t
+    c = cond[pick]
+    mu = c[:, : x_t.shape[1]]
+    T = torch.full((len(pick),), sde.T, dtype=torch.long)
+    s = torch.randint(1, sde.T, (len(pick),), generator=gen)
+    z = torch.randn(mu.shape, generator=gen).to(mu.device)
+    z2 = torch.randn(mu.shape, generator=gen).to(mu.device)
+    T, s = T.to(x_t.device), s.to(x_t.device)
+    with torch.no_grad():
+        x_T = mu + sde.lambda_ * z
+        out = net(x_T, c, T).float()
+        if cfg.model.occupancy_head:
+            heights = sde.x0_from_output(out[:, :-1], x_T, mu, T, cfg.model.prediction)
+            x0_hat = expected_bev(heights.clamp(0, 1), torch.sigmoid(out[:, -1:]))
+        else:
+            x0_hat = sde.x0_from_output(out, x_T, mu, T, cfg.model.prediction).clamp(0, 1)
+        mean, std = sde.posterior(x_T, x0_hat, mu, T, s)
+    x_t, t = x_t.clone(), t.clone()
+    x_t[pick] = mean + std * z2
+    t[pick] = s
+    return x_t, t
+
+
 def plot_log(log_path: Path, png_path: Path) -> None:
     """Loss curve and occupancy ratio from the CSV log (so a collapse is visible at a glance)."""
     import matplotlib
@@ -360,6 +401,9 @@ def fit(
         t = sde.sample_t(mu.shape[0], generator=gen).to(device)
         noise = torch.randn(mu.shape, generator=gen).to(device)
         x_t = sde.q_sample(x0, mu, t, noise)
+        if tc.rollout > 0 and cfg.model.kind == "diffusion":
+            with amp:
+                x_t, t = rollout_states(model, sde, cfg, cond, x_t, t, tc.rollout, gen)
         with amp:
             output = model(cond) if cfg.model.kind == "radarhd" else model(x_t, cond, t)
         loss, stats = training_loss(
