@@ -186,8 +186,15 @@ def test_rollout_states_are_the_samplers_second_step() -> None:
 
     cfg = Config.from_dict(
         {
-            "model": {"preset": "custom", "nf": 8, "ch_mult": [1, 2], "num_res_blocks": 1,
-                      "attention": False, "occupancy_head": True, "stem_stride": 2},
+            "model": {
+                "preset": "custom",
+                "nf": 8,
+                "ch_mult": [1, 2],
+                "num_res_blocks": 1,
+                "attention": False,
+                "occupancy_head": True,
+                "stem_stride": 2,
+            },
             "train": {"crop": 32, "rollout": 0.5},
         }
     )
@@ -198,7 +205,7 @@ def test_rollout_states_are_the_samplers_second_step() -> None:
     x_t = torch.full_like(mu, 7.0)  # recognisable: no real state is 7 everywhere
     t = torch.full((64,), sde.T, dtype=torch.long)
     new_x, new_t = rollout_states(net, sde, cfg, mu, x_t, t, 0.5, gen)
-    changed = (new_t != sde.T)
+    changed = new_t != sde.T
     assert 16 <= int(changed.sum()) <= 48
     assert ((new_t[changed] >= 1) & (new_t[changed] < sde.T)).all()
     assert torch.equal(new_x[~changed], x_t[~changed])
