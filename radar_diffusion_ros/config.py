@@ -9,6 +9,7 @@ describes itself.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -326,6 +327,16 @@ class InferenceConfig:
     # is surer of itself, and the single snapshot of a node at start-up (or of a snapshot
     # dataset) needs another threshold than a full buffer.
     occupancy_threshold_by_mount: tuple[tuple[float, ...], ...] = ()
+    # Models with an occupancy output publish a per-point confidence: the occupancy
+    # probability of the point's pixel through this monotone table of [raw p, calibrated p]
+    # rows (raw strictly ascending, calibrated non-decreasing, both in [0, 1]; linear in
+    # between, held beyond the ends; empty: the raw probability). Fitted by
+    # `radar-diffusion evaluate` (confidence_calibration_<label>.json) on held-out frames and
+    # embedded with `radar-diffusion export --confidence-calibration`, it makes the
+    # confidence read as P(a LiDAR return within confidence_radius metres (2D) of the
+    # point). Models without an occupancy output publish confidence 1.0.
+    confidence_calibration: tuple[tuple[float, float], ...] = ()
+    confidence_radius: float = 0.25  # m: the hit radius the calibration means
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
@@ -342,6 +353,26 @@ class InferenceConfig:
         _check(all(math.isfinite(h) and h >= 0 for h in heights), f"{key}: heights >= 0 m")
         _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
         _check(all(0 < p < 1 for r in rows for p in r[1:]), f"{key}: thresholds must be in (0, 1)")
+        key = f"{path}.confidence_calibration"
+        table = self.confidence_calibration
+        _check(
+            all(0 <= v <= 1 for r in table for v in r),
+            f"{key}: rows are [raw p, calibrated p], both in [0, 1]",
+        )
+        raw, calibrated = [r[0] for r in table], [r[1] for r in table]
+        _check(
+            all(a < b for a, b in itertools.pairwise(raw)),
+            f"{key}: raw probabilities must be strictly ascending, got {raw}",
+        )
+        _check(
+            all(a <= b for a, b in itertools.pairwise(calibrated)),
+            f"{key}: calibrated probabilities must be non-decreasing (a monotone map), got "
+            f"{calibrated}",
+        )
+        _check(
+            0 < self.confidence_radius <= 10,
+            f"{path}.confidence_radius must be in (0, 10] m, got {self.confidence_radius}",
+        )
 
     def occupancy_threshold_at(
         self, radar_height: float, frames: int | None = None, num_frames: int = 1

@@ -39,7 +39,9 @@ TF_TYPE = "tf2_msgs/msg/TFMessage"
 XYZ = ("x", "y", "z")  # the fields every cloud must have
 RADAR_FIELDS = (*XYZ, "RCS", "v_r", "v_r_compensated", "time")  # VoD radar
 LIDAR_FIELDS = (*XYZ, "reflectance")
-ENHANCED_FIELDS = (*XYZ, "value")  # float32, what the node publishes
+# float32, what the node publishes: value is grey / 255 (the height code), confidence the
+# calibrated occupancy probability of the point's pixel (1.0 for models without occupancy).
+ENHANCED_FIELDS = (*XYZ, "value", "confidence")
 
 
 def relative(topic: str) -> str:

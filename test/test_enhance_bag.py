@@ -15,6 +15,7 @@ from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.datasets.vod import VoDDataset
 from radar_diffusion_ros.runtime.enhancer import Enhancer
 from radar_diffusion_ros.runtime.ingest import NodeConfig
+from radar_diffusion_ros.topics import ENHANCED_FIELDS
 
 INPUT_TOPICS = {"/radar/points", "/lidar/points", "/odom", "/tf_static"}
 
@@ -96,12 +97,19 @@ def test_copies_input_and_adds_the_node_output(bag: Path, cli_out: Path, enhance
         assert msg.header.stamp == radar[k][1].header.stamp and msg.header.frame_id == "radar"
         assert t == radar[k][0]
         assert [(f.name, f.offset, f.datatype) for f in msg.fields] == [
-            ("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("value", 12, 7)
+            ("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("value", 12, 7), ("confidence", 16, 7)
         ]  # fmt: skip
+        assert msg.point_step == 20
         hist = [j for j in range(max(0, k - 4), k + 1) if stamps[k] - stamps[j] <= 10**9]
-        ref = enhancer.enhance([clouds[j] for j in hist], [poses[j] for j in hist]).points
-        got = _fields(msg, ("x", "y", "z", "value"))
+        res = enhancer.enhance([clouds[j] for j in hist], [poses[j] for j in hist])
+        ref = res.with_confidence()
+        got = _fields(msg, ENHANCED_FIELDS)
         assert got.shape == ref.shape and got.tobytes() == ref.tobytes(), k
+        # the default model has an occupancy head and no fitted table: the confidence is
+        # the occupancy probability of each point's pixel, at least the model's threshold
+        conf = got[:, 4]
+        assert len(conf) == 0 or (conf.min() >= 0 and conf.max() <= 1), k
+        assert (conf >= enhancer.occupancy_threshold_for(None, None, len(hist)) - 1e-6).all()
         # what rclpy reads from the bag is the message the node would publish
         ros = deserialize_message(dst[ENHANCED_TOPIC][k][1], PointCloud2)
         assert ros == make_cloud(ref, header=ros.header)
@@ -249,6 +257,8 @@ def test_radar_height_reaches_a_ground_referenced_model(bag: Path, tmp_path: Pat
         msgs = _raw(out)[ENHANCED_TOPIC]
         clouds = [ts.deserialize_cdr(m, "sensor_msgs/msg/PointCloud2") for _, m in msgs]
         z[h] = np.concatenate([_fields(c, ("z",))[:, 0] for c in clouds if c.width])
+        conf = np.concatenate([_fields(c, ("confidence",))[:, 0] for c in clouds if c.width])
+        assert (conf == 1.0).all()  # a model without an occupancy output: confidence 1
     assert len(z[0.5]) > 0
     # the window sits 1 m lower in the radar frame: every decoded height is 1 m lower
     assert z[1.5].max() <= z[0.5].max() - 0.9 and z[1.5].min() <= z[0.5].min() - 0.9

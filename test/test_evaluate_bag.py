@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +55,9 @@ def test_bag_dataset_has_the_folder_history(data: dict[str, Path]) -> None:
             np.testing.assert_array_equal(frame.lidar, vod.lidar(i))
             np.testing.assert_allclose(frame.pose, vod.pose(i), atol=1e-9)
             np.testing.assert_allclose(frame.T_radar_lidar, vod.T_radar_lidar(i), atol=1e-9)
-            assert ds.enhanced(i).shape[1] == 4
+            enhanced = ds.enhanced(i)
+            assert enhanced.shape[1] == 5  # x, y, z, value, confidence
+            assert enhanced[:, 4].min() >= 0 and enhanced[:, 4].max() <= 1
 
 
 def test_evaluate_bag_matches_folder_evaluation(data: dict[str, Path], capsys) -> None:
@@ -98,6 +101,48 @@ def test_model_here_equals_the_enhanced_topic(data: dict[str, Path]) -> None:
     for a, b in zip(model, topic, strict=True):
         assert a["frame"] == b["frame"] and a["points"] == b["points"]
         assert [a[m] for m in METRICS] == [b[m] for m in METRICS]
+    # the default model has an occupancy head: its confidence is checked against the LiDAR
+    with open(out / "reliability_model_1_steps.csv", newline="") as f:
+        bins = list(csv.DictReader(f))
+    assert bins and sum(int(b["count"]) for b in bins) == sum(int(r["points"]) for r in model)
+    assert all(0 <= float(b["hit_rate"]) <= 1 for b in bins)
+    fitted = json.loads((out / "confidence_calibration_model_1_steps.json").read_text())
+    assert fitted["frames"] == 4 and fitted["radius_m"] == 0.25
+    table = fitted["confidence_calibration"]
+    assert table and (np.diff(np.array(table)[:, 1]) >= 0).all()
+    assert (out / "reliability.png").stat().st_size > 1000
+
+
+def test_an_older_bag_without_confidence_still_evaluates(data: dict[str, Path]) -> None:
+    """Enhanced clouds with only x, y, z, value (bags from before the confidence field)
+    read with confidence NaN and score as before."""
+    from rosbags.rosbag2 import Reader, Writer
+
+    from radar_diffusion_ros.bags.messages import cloud_message
+    from radar_diffusion_ros.bags.reader import cloud_points, typestore
+
+    old = data["root"] / "old_layout"
+    ts = typestore()
+    with Reader(data["enhanced"]) as reader, Writer(old, version=9) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=ts)
+                 for c in reader.connections}  # fmt: skip
+        for conn, t, raw in reader.messages():
+            if conn.topic == ENHANCED_TOPIC:
+                msg = ts.deserialize_cdr(raw, conn.msgtype)
+                pts = cloud_points(msg, ("x", "y", "z", "value"))
+                four = cloud_message(ts, msg.header, pts, ("x", "y", "z", "value"))
+                raw = ts.serialize_cdr(four, conn.msgtype)
+            writer.write(conns[conn.id], t, raw)
+    with BagDataset(old, enhanced_topic=ENHANCED_TOPIC) as ds:
+        pts = ds.enhanced(7)
+        assert pts.shape[1] == 5 and len(pts) and np.isnan(pts[:, 4]).all()
+    out = data["root"] / "ev_old"
+    assert main(["evaluate", "--bag", str(old), "--radar-height", "0.5", "--out", str(out)]) == 0
+    new = data["root"] / "ev_new"
+    assert main(["evaluate", "--bag", str(data["enhanced"]), "--radar-height", "0.5",
+                 "--out", str(new)]) == 0  # fmt: skip
+    np.testing.assert_array_equal(_metrics(_rows(out), ENHANCED), _metrics(_rows(new), ENHANCED))
+    assert not list(out.glob("reliability*"))  # no model ran here
 
 
 def test_bag_without_enhanced_topic_and_errors(data: dict[str, Path], tmp_path: Path, capsys):

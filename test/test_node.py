@@ -44,10 +44,15 @@ ROOT = Path(__file__).resolve().parents[1]
 RES = 30.0 / 64.0  # BEV resolution of the test model
 
 
-def export_test_model(path: Path, head_std: float = 0.0) -> Path:
+def export_test_model(
+    path: Path, head_std: float = 0.0, confidence_calibration: tuple | None = None
+) -> Path:
     """Untrained tiny diffusion model, 64 x 64 BEV, T = 10, default 2 steps, fp32.
     ``head_std`` > 0 gives the output head random weights, so the output depends on the
-    sampling noise (and the seed), not only on the 0.5 bias."""
+    sampling noise (and the seed), not only on the 0.5 bias. ``confidence_calibration``
+    given: the model has an occupancy head (its logit also 0.5 everywhere) and this table."""
+    import dataclasses
+
     import torch
 
     from radar_diffusion_ros.config import (
@@ -64,8 +69,12 @@ def export_test_model(path: Path, head_std: float = 0.0) -> Path:
         bev=BEVConfig(resolution=RES),
         model=ModelConfig(preset="custom", nf=8, ch_mult=(1, 2), num_res_blocks=1, attention=False),
         sde=SDEConfig(T=10),
-        inference=InferenceConfig(steps=2, bf16=False),
+        inference=InferenceConfig(
+            steps=2, bf16=False, confidence_calibration=confidence_calibration or ()
+        ),
     )
+    if confidence_calibration is not None:
+        cfg = cfg.replace(model=dataclasses.replace(cfg.model, occupancy_head=True))
     torch.manual_seed(0)
     net = build_network(cfg.model)
     torch.nn.init.constant_(net.backbone.head.bias, 0.5)  # x0 = 0.5 everywhere
@@ -312,9 +321,11 @@ def test_dense_clouds_in_the_radar_frame(harness):
     stamps = [harness.frame(seed=i) for i in range(6)]
     msg = harness.wait_output(stamps[-1])
     assert msg.header.frame_id == "radar_front"
-    assert [f.name for f in msg.fields] == ["x", "y", "z", "value"]
-    pts = read_points(msg, ("x", "y", "z", "value"))
+    assert [f.name for f in msg.fields] == ["x", "y", "z", "value", "confidence"]
+    assert msg.point_step == 20
+    pts = read_points(msg, ("x", "y", "z", "value", "confidence"))
     assert pts.shape[0] > 1000  # dense: far more than the 150 input points
+    assert (pts[:, 4] == 1.0).all()  # a model without an occupancy output: confidence 1
     yaw = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
     assert pts[:, 0].min() >= 0 and pts[:, 0].max() <= 30 and np.abs(yaw).max() <= 61
     snap = harness.snap()
@@ -328,6 +339,25 @@ def test_dense_clouds_in_the_radar_frame(harness):
         "frames_dropped",
         "frames_skipped",
     } <= keys
+
+
+def test_occupancy_model_publishes_its_calibrated_confidence(ros, tmp_path):
+    """Every point carries the occupancy probability of its pixel (sigmoid(0.5) for this
+    model) through the model's embedded calibration table."""
+    from radar_diffusion_ros.core.confidence import calibrate
+
+    table = ((0.5, 0.2), (0.7, 0.4))
+    model = export_test_model(tmp_path / "occ.ts", confidence_calibration=table)
+    h = Harness(model, namespace="confidence", radar_qos_depth=50)
+    try:
+        msg = h.wait_output(h.frame())
+    finally:
+        h.close()
+    assert [f.name for f in msg.fields] == ["x", "y", "z", "value", "confidence"]
+    pts = read_points(msg, ("x", "y", "z", "value", "confidence"))
+    assert pts.shape[0] > 1000
+    expected = calibrate(np.float32(1 / (1 + np.exp(-0.5))), table)  # ~0.32
+    np.testing.assert_allclose(pts[:, 4], expected, atol=1e-5)
 
 
 def test_sampling_steps_change_at_runtime_and_invalid_is_rejected(harness):

@@ -115,6 +115,12 @@ def test_cli_enhance_and_evaluate_an_astyx_folder(tmp_path):
     assert methods == {"radar", "dilation 3x3", "outlier removal + dilation", "dilation 5x5",
                        "model 1 steps p 0.2", "model 1 steps p 0.6"}  # fmt: skip
     assert "dilation 3x3" in (ev / "summary.md").read_text()
+    # the confidence of each occupancy threshold's points, against the LiDAR
+    for label in ("model_1_steps_p_0.2", "model_1_steps_p_0.6"):
+        head = (ev / f"reliability_{label}.csv").read_text().splitlines()[0]
+        assert head == "bin_low,bin_high,mean_confidence,hit_rate,count"
+        assert (ev / f"confidence_calibration_{label}.json").is_file()
+    assert (ev / "reliability.png").is_file()
 
 
 def test_soft_target_decays_with_the_distance_to_lidar():

@@ -22,22 +22,30 @@ from radar_diffusion_ros.ros.pointcloud2 import (
     read_points,
     structured_view,
 )
+from radar_diffusion_ros.topics import ENHANCED_FIELDS
 
 
 def xyzv(n: int, seed: int = 0) -> np.ndarray:
-    return np.random.default_rng(seed).normal(size=(n, 4)).astype(np.float32)
+    """n points of the enhanced layout: x, y, z, value, confidence."""
+    return np.random.default_rng(seed).normal(size=(n, 5)).astype(np.float32)
 
 
 def test_round_trip_through_rclpy_serialisation():
     pts = xyzv(500)
-    msg = make_cloud(pts, frame_id="radar", field_names=("x", "y", "z", "value"))
-    assert [f.name for f in msg.fields] == ["x", "y", "z", "value"]
+    msg = make_cloud(pts, frame_id="radar")  # the enhanced layout by default
+    assert [f.name for f in msg.fields] == ["x", "y", "z", "value", "confidence"]
+    assert tuple(f.name for f in msg.fields) == ENHANCED_FIELDS
+    assert [f.offset for f in msg.fields] == [0, 4, 8, 12, 16]
     assert all(f.datatype == PointField.FLOAT32 for f in msg.fields)
-    assert msg.point_step == 16 and msg.row_step == 16 * 500 and msg.height == 1
+    assert msg.point_step == 20 and msg.row_step == 20 * 500 and msg.height == 1
     back = deserialize_message(serialize_message(msg), PointCloud2)
     assert back.header.frame_id == "radar"
-    np.testing.assert_array_equal(read_points(back, ("x", "y", "z", "value")), pts)
+    np.testing.assert_array_equal(read_points(back, ENHANCED_FIELDS), pts)
+    np.testing.assert_array_equal(read_points(back, ("confidence", "x")), pts[:, [4, 0]])
     np.testing.assert_array_equal(read_points(back), pts[:, :3])
+    old = make_cloud(pts[:, :4], field_names=("x", "y", "z", "value"))  # the older layout
+    assert old.point_step == 16
+    np.testing.assert_array_equal(read_points(old, ("x", "y", "z", "value")), pts[:, :4])
 
 
 def test_float64_fields_in_any_order_with_padding():
@@ -103,7 +111,7 @@ def test_nan_and_inf_points_are_dropped_unless_asked_to_keep():
 
 
 def test_empty_cloud():
-    msg = make_cloud(np.zeros((0, 4), np.float32))
+    msg = make_cloud(np.zeros((0, 5), np.float32))
     assert read_points(msg).shape == (0, 3)
     assert read_points(deserialize_message(serialize_message(msg), PointCloud2)).shape == (0, 3)
 
@@ -123,11 +131,11 @@ def test_rejections_name_the_problem():
 
     msg = make_cloud(xyzv(10))
     msg.data = bytes(msg.data)[:-3]
-    _bad("bad_layout", msg, "157 bytes, expected row_step 160")
+    _bad("bad_layout", msg, "197 bytes, expected row_step 200")
 
     msg = make_cloud(xyzv(10))
-    msg.row_step = 100
-    _bad("bad_layout", msg, "row_step 100 is smaller")
+    msg.row_step = 150
+    _bad("bad_layout", msg, "row_step 150 is smaller")
 
     msg = make_cloud(xyzv(10))
     msg.point_step = 12  # the 'value' field at offset 12 no longer fits
@@ -151,7 +159,7 @@ def test_rejections_name_the_problem():
 
     _bad("too_many_points", good, "10 points, more than max 5", max_points=5)
 
-    with pytest.raises(InputError, match=r"\(N, 4\)"):
+    with pytest.raises(InputError, match=r"\(N, 5\)"):
         make_cloud(np.zeros((3, 3), np.float32))
 
 
@@ -160,9 +168,9 @@ def test_building_a_large_cloud_uses_the_fast_path():
     t0 = time.perf_counter()
     msg = make_cloud(pts)
     elapsed = time.perf_counter() - t0
-    assert len(msg.data) == 16_000_000
+    assert len(msg.data) == 20_000_000
     # bytes path: ~20 ms here; assigning a numpy array instead takes over a second
-    assert elapsed < 0.5, f"building a 16 MB cloud took {elapsed:.3f} s"
+    assert elapsed < 0.5, f"building a 20 MB cloud took {elapsed:.3f} s"
     t0 = time.perf_counter()
     out = read_points(msg)
     assert time.perf_counter() - t0 < 0.5 and out.shape == (1_000_000, 3)

@@ -160,7 +160,10 @@ class BagDataset:
 
     def _add_enhanced(self, msg: Any) -> None:
         s = msg.header.stamp
-        self._enhanced[s.sec * 10**9 + s.nanosec] = cloud_points(msg, ENHANCED_FIELDS)
+        pts = cloud_points(msg, ENHANCED_FIELDS)
+        if "confidence" not in {f.name for f in msg.fields}:  # an older bag (x, y, z, value)
+            pts[:, ENHANCED_FIELDS.index("confidence")] = np.nan  # unknown, not zero
+        self._enhanced[s.sec * 10**9 + s.nanosec] = pts
 
     def _read_enhanced(self, bag: Path, topic: str) -> None:
         """The clouds of ``topic`` in another bag (a recording of the node), by stamp."""
@@ -277,7 +280,9 @@ class BagDataset:
         return bool(self._enhanced)
 
     def enhanced(self, index: int) -> np.ndarray | None:
-        """(K, 4) x, y, z, value of the enhanced cloud stamped like frame ``index``, or None."""
+        """(K, 5) x, y, z, value, confidence (``topics.ENHANCED_FIELDS``) of the enhanced
+        cloud stamped like frame ``index``, or None. Clouds of older bags, which have only
+        x, y, z, value, read with confidence NaN (unknown)."""
         return self._enhanced.get(self._infos[self._check(index)].stamp_ns)
 
     def lidar(self, index: int) -> np.ndarray | None:

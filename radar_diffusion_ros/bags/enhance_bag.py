@@ -65,9 +65,10 @@ class EnhanceBagSummary:
 
 def enhanced_message(ts: Any, points: np.ndarray, batch: Batch) -> bytes:
     """CDR bytes of what the node publishes for ``batch``: the ``make_cloud`` layout (float32
-    x, y, z, value; unorganised, little-endian) under the newest radar frame's stamp and the
-    frame id the node uses. Serialised by rosbags, which zeroes CDR padding (rclpy leaves
-    it uninitialised), so the same seed gives the same bytes."""
+    x, y, z, value, confidence, ``topics.ENHANCED_FIELDS``: ``points`` is
+    ``EnhancedFrame.with_confidence()``; unorganised, little-endian) under the newest radar
+    frame's stamp and the frame id the node uses. Serialised by rosbags, which zeroes CDR
+    padding (rclpy leaves it uninitialised), so the same seed gives the same bytes."""
     info = batch.newest.token
     header = header_message(ts, info.stamp_ns, batch.newest.frame_id)
     msg = cloud_message(ts, header, points, ENHANCED_FIELDS)
@@ -131,7 +132,8 @@ def enhance_bag(
                     except InputError:
                         summary.rejected += 1
                         continue
-                    writer.write(enhanced_conn, when, enhanced_message(ts, res.points, batch))
+                    msg = enhanced_message(ts, res.with_confidence(), batch)
+                    writer.write(enhanced_conn, when, msg)
                     summary.enhanced += 1
                     fps = summary.enhanced / max(time.perf_counter() - t_start, 1e-9)
                     bar.set_postfix(fps=f"{fps:.2f}")

@@ -18,10 +18,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Offline, without DDS: every message of IN is copied to OUT unchanged, and each "
             "radar frame with a pose gets a sensor_msgs/PointCloud2 (float32 x, y, z, value, "
-            "header of the radar frame) on /radar/enhanced_points. Frames are aggregated "
-            "exactly as the node does (its frame buffer, odometry interpolated to the radar "
-            "stamps, the default node parameters); the sampler is re-seeded with --seed for "
-            "every frame. OUT appears only once the bag is complete."
+            "confidence; header of the radar frame) on /radar/enhanced_points. Frames are "
+            "aggregated exactly as the node does (its frame buffer, odometry interpolated to the "
+            "radar stamps, the default node parameters); the sampler is re-seeded with --seed "
+            "for every frame. OUT appears only once the bag is complete."
         ),
     )
     p.add_argument("bag", metavar="IN", help="input rosbag2 folder")

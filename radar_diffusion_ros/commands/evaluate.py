@@ -21,7 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "into the radar frame with /tf_static, and the clouds of --enhanced-topic (e.g. from "
         "`enhance-bag` or a recording of the node) matched by stamp; frames without an "
         "enhanced cloud are left out; the model runs here only with --model or --steps. "
-        "Writes per_frame.csv, summary.md and cdf_2d.png into --out.",
+        "Writes per_frame.csv, summary.md and cdf_2d.png into --out; for each model with an "
+        "occupancy output also reliability_<label>.csv, reliability.png and "
+        "confidence_calibration_<label>.json (the raw occupancy of its points against "
+        "LiDAR within inference.confidence_radius, for export --confidence-calibration).",
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument(
@@ -128,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.io_utils import atomic_write_text
     from radar_diffusion_ros.lab.evaluation import (
+        ConfidenceRecorder,
         classical_methods,
         evaluate_dataset,
         model_methods,
@@ -135,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
         summary_table,
         write_cdf_plot,
         write_csv,
+        write_reliability,
     )
     from radar_diffusion_ros.lab.training.pairs import with_history
     from radar_diffusion_ros.runtime.enhancer import Enhancer
@@ -156,19 +161,22 @@ def run(args: argparse.Namespace) -> int:
     cfg = reference_config(paths[0])
     if args.history is not None:
         cfg = with_history(cfg, args.history, "--history")
+    with_confidence = {}  # method label -> its model's inference config
     if run_model:
         for path in paths:
             enh = Enhancer.from_file(path, seed=args.seed)
             name = "model" if len(paths) == 1 else f"model {Path(str(path)).stem}"
-            methods.update(
-                model_methods(
-                    enh,
-                    name,
-                    args.steps,
-                    args.thresholds,
-                    args.occupancy_thresholds,
-                )
+            these = model_methods(
+                enh,
+                name,
+                args.steps,
+                args.thresholds,
+                args.occupancy_thresholds,
             )
+            methods.update(these)
+            if enh.config.model.has_occupancy:
+                with_confidence.update(dict.fromkeys(these, enh.config.inference))
+    recorder = ConfidenceRecorder(with_confidence)
     empty = np.zeros((0, 4), np.float32)
     if args.enhanced:
         folder = Path(args.enhanced)
@@ -196,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
                 radar_height=args.radar_height,
                 limit=args.limit,
                 every=args.every,
+                observe=recorder,
             )
         for note in notes:
             print(note, file=sys.stderr)
@@ -204,7 +213,9 @@ def run(args: argparse.Namespace) -> int:
         ds = open_dataset(
             args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
         )
-        rows = evaluate_dataset(ds, cfg, methods, limit=args.limit, every=args.every)
+        rows = evaluate_dataset(
+            ds, cfg, methods, limit=args.limit, every=args.every, observe=recorder
+        )
         source = args.dataset + (f" frames {args.frames}" if args.frames else "")
         source += f", {cfg.bev.num_frames}-frame radar history"
     out = Path(args.out)
@@ -215,8 +226,9 @@ def run(args: argparse.Namespace) -> int:
         f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n",
     )
     write_cdf_plot(rows, out / "cdf_2d.png")
+    extra = write_reliability(recorder, out, frames={r["frame"] for r in rows})
     print(table)
-    print(f"wrote {out}/per_frame.csv, summary.md, cdf_2d.png")
+    print(f"wrote {out}/per_frame.csv, summary.md, cdf_2d.png", *(p.name for p in extra), sep=", ")
     return 0
 
 

@@ -43,6 +43,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "0.47:0.1:0.2 1.55:0.03:0.03, or one per frame count 0.47:0.1:0.3:0.35:0.3:0.3",
     )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
+    p.add_argument(
+        "--confidence-calibration",
+        default=None,
+        metavar="FILE.json",
+        help="embed a fitted confidence calibration (confidence_calibration_<label>.json from "
+        "`radar-diffusion evaluate` on validation frames): its table becomes "
+        "inference.confidence_calibration and its radius inference.confidence_radius",
+    )
     p.set_defaults(func=run)
 
 
@@ -63,6 +71,32 @@ def _mount_rows(values: list[str]) -> list[list[float]]:
     return sorted(rows)
 
 
+def _calibration(path: str) -> dict[str, object]:
+    """The inference keys of a calibration file: ``{"confidence_calibration": [[raw p,
+    calibrated p], ...], "radius_m": r}`` as ``evaluate`` writes it, or a bare list of rows
+    (the config checks the rows)."""
+    import json
+    from pathlib import Path
+
+    from radar_diffusion_ros.errors import InputError
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"--confidence-calibration {path}: {exc}") from None
+    if isinstance(data, list):
+        return {"confidence_calibration": data}
+    if not isinstance(data, dict) or "confidence_calibration" not in data:
+        raise InputError(
+            f"--confidence-calibration {path}: expected evaluate's confidence_calibration_"
+            "<label>.json (a 'confidence_calibration' list of [raw p, calibrated p] rows)"
+        )
+    keys = {"confidence_calibration": data["confidence_calibration"]}
+    if "radius_m" in data:
+        keys["confidence_radius"] = data["radius_m"]
+    return keys
+
+
 def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
 
@@ -79,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
     if args.occupancy_threshold_by_mount:
         by_mount = _mount_rows(args.occupancy_threshold_by_mount)
         inference["occupancy_threshold_by_mount"] = by_mount
+    if args.confidence_calibration:
+        inference.update(_calibration(args.confidence_calibration))
     path, meta = export_checkpoint(
         args.checkpoint,
         args.output,

@@ -153,23 +153,31 @@ def rasterise(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
     return bev
 
 
-def decode(bev: np.ndarray, cfg: BEVConfig, threshold: float = 0.5) -> np.ndarray:
+def decode(
+    bev: np.ndarray, cfg: BEVConfig, threshold: float = 0.5, extra: np.ndarray | None = None
+) -> np.ndarray:
     """(N, 4) float32 points x, y, z, value from a BEV: one point per pixel >= threshold.
 
     ``bev`` is uint8 grey levels or float in [0, 1]; ``threshold`` is in grey levels.
     x, y are pixel centres, z comes from the grey value, value is grey / 255.
+    ``extra``: an (H, W) image (e.g. the occupancy probability) whose value at each decoded
+    pixel becomes a fifth column, so a per-pixel quantity stays aligned with its point.
     """
     bev = np.asarray(bev)
     if bev.shape != (cfg.height, cfg.width):
         raise InputError(f"decode: BEV shape {bev.shape} != ({cfg.height}, {cfg.width})")
+    if extra is not None and np.shape(extra) != bev.shape:
+        raise InputError(f"decode: extra image shape {np.shape(extra)} != BEV {bev.shape}")
     grey = bev.astype(np.float64) if bev.dtype == np.uint8 else bev.astype(np.float64) * 255.0
     rows, cols = np.nonzero(grey >= threshold)
     g = np.clip(grey[rows, cols], 0.0, 255.0)
-    out = np.empty((len(rows), 4), dtype=np.float32)
+    out = np.empty((len(rows), 4 if extra is None else 5), dtype=np.float32)
     out[:, 0] = cfg.x_range[1] - (rows + 0.5) * cfg.resolution
     out[:, 1] = cfg.y_range[1] - (cols + 0.5) * cfg.resolution
     out[:, 2] = grey_to_heights(g, cfg)
     out[:, 3] = g / 255.0
+    if extra is not None:
+        out[:, 4] = np.asarray(extra)[rows, cols]
     return out
 
 

@@ -16,7 +16,13 @@ import numpy as np
 
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.errors import DatasetError
-from radar_diffusion_ros.topics import ENHANCED_TOPIC, LIDAR_TOPIC, ODOM_TOPIC, RADAR_TOPIC
+from radar_diffusion_ros.topics import (
+    ENHANCED_FIELDS,
+    ENHANCED_TOPIC,
+    LIDAR_TOPIC,
+    ODOM_TOPIC,
+    RADAR_TOPIC,
+)
 
 __all__ = ["evaluate_bag"]
 
@@ -33,12 +39,14 @@ def evaluate_bag(
     radar_height: float | None = None,
     limit: int | None = None,
     every: int = 1,
+    observe: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None,
 ) -> tuple[list[dict[str, Any]], list[str]]:
     """Per-frame rows (as ``evaluate_dataset``) and notes for the user.
 
     ``enhanced_topic`` None: the default topic if the bag has it; "" for none. Frames without
     an enhanced cloud are left out (and counted in a note). ``radar_height``: the radar's
     height above the ground (None: the model's mount, as the node's ``radar_height`` 0).
+    ``observe``: as in ``evaluate_dataset`` (it also sees frames left out afterwards).
     """
     from radar_diffusion_ros.bags.dataset import BagDataset
     from radar_diffusion_ros.bags.reader import open_bag
@@ -59,7 +67,7 @@ def evaluate_bag(
         radar_height=radar_height or 0.0,
     )
     notes: list[str] = []
-    empty = np.zeros((0, 4), np.float32)
+    empty = np.zeros((0, len(ENHANCED_FIELDS)), np.float32)
     methods = dict(methods)
     with BagDataset(
         bag,
@@ -79,7 +87,7 @@ def evaluate_bag(
                 return empty if pts is None else pts
 
             methods[f"enhanced ({topic})"] = read_enhanced
-        rows = evaluate_dataset(ds, cfg, methods, limit=limit, every=every)
+        rows = evaluate_dataset(ds, cfg, methods, limit=limit, every=every, observe=observe)
         if topic:
             keep = {fid for fid, i in index.items() if ds.enhanced(i) is not None}
             left_out = len({r["frame"] for r in rows} - keep)

@@ -23,7 +23,12 @@ import numpy as np
 
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.io_utils import atomic_write_text
-from radar_diffusion_ros.topics import DIAGNOSTICS_TOPIC, ENHANCED_TOPIC, RADAR_TOPIC
+from radar_diffusion_ros.topics import (
+    DIAGNOSTICS_TOPIC,
+    ENHANCED_FIELDS,
+    ENHANCED_TOPIC,
+    RADAR_TOPIC,
+)
 
 __all__ = ["DemoResult", "DemoSettings", "run_demo", "write_report"]
 
@@ -235,7 +240,7 @@ def run_demo(settings: DemoSettings, log: Callable[[str], None] = lambda _line: 
             progress=True,
         ) as ds:
             index = {fid: i for i, fid in enumerate(ds.frame_ids)}
-            empty = np.zeros((0, 4), np.float32)
+            empty = np.zeros((0, len(ENHANCED_FIELDS)), np.float32)
 
             def node_cloud(s: Any) -> np.ndarray:
                 pts = ds.enhanced(index[s.frame_id])

@@ -27,6 +27,7 @@ from radar_diffusion_ros.runtime.pipeline import in_bev_box, lidar_reference, ra
 __all__ = [
     "CLASSICAL",
     "METRICS",
+    "ConfidenceRecorder",
     "Sample",
     "classical_methods",
     "classical_points",
@@ -36,6 +37,7 @@ __all__ = [
     "summary_table",
     "write_cdf_plot",
     "write_csv",
+    "write_reliability",
 ]
 
 METRICS = ("cd", "mhd", "ucd", "umhd")
@@ -111,7 +113,9 @@ def model_methods(
     """One method per (steps, grey threshold, occupancy threshold) of one Enhancer
     (defaults: its own). Sampling depends on neither threshold: each frame is sampled once
     per step count and decoded at every threshold (evaluate_dataset calls
-    the methods in order); the settings go per call, the Enhancer is not changed."""
+    the methods in order); the settings go per call, the Enhancer is not changed. For models
+    with an occupancy output the points have a fifth column, the raw occupancy probability
+    of their pixel (what :class:`ConfidenceRecorder` fits the confidence calibration on)."""
     from radar_diffusion_ros.core.bev import decode
 
     thresholds = list(thresholds or [enh.threshold])
@@ -135,7 +139,8 @@ def model_methods(
                         out = enh.compose(res.height, res.occupancy, othr)
                     else:  # enhance() already decoded at the model's own threshold
                         out = res.bev_float
-                    pts = decode(out, enh.bev_geometry(s.radar_height), threshold=thr)
+                    extra = res.occupancy if has_occ else None
+                    pts = decode(out, enh.bev_geometry(s.radar_height), thr, extra=extra)
                     return pts, seconds + time.perf_counter() - t0
 
                 label = name if enh.max_steps == 1 else f"{name} {n} steps"
@@ -154,11 +159,14 @@ def evaluate_dataset(
     limit: int | None = None,
     every: int = 1,
     progress: bool = True,
+    observe: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Per-frame rows: for every method and dims 2/3, the four metrics and the latency.
 
     The window of every frame is ``cfg.bev`` at the frame's radar height (ground-referenced
-    configs), so every row of a frame is scored against the same reference.
+    configs), so every row of a frame is scored against the same reference. ``observe``, if
+    given, sees every (frame id, method, points, reference) scored (e.g. a
+    :class:`ConfidenceRecorder`).
     """
     from tqdm import tqdm
 
@@ -184,6 +192,8 @@ def evaluate_dataset(
                 pts, seconds = pts
             outputs[name] = (pts, seconds)
         for name, (pts, seconds) in outputs.items():
+            if observe is not None:
+                observe(frame.frame_id, name, pts, ref)
             row: dict[str, Any] = {"frame": frame.frame_id, "method": name, "points": len(pts)}
             row["latency_ms"] = seconds * 1000.0
             row["ref_points"] = len(ref)
@@ -246,6 +256,140 @@ def write_cdf_plot(rows: list[dict[str, Any]], path: str | Path, dims: int = 2) 
         ax.set_ylabel("fraction of frames")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return path
+
+
+class ConfidenceRecorder:
+    """The data of the confidence calibration, gathered while ``evaluate_dataset`` scores.
+
+    ``methods`` maps a method label (a model with an occupancy output, whose points carry
+    their raw occupancy probability in a fifth column, :func:`model_methods`) to the model's
+    inference config (its ``confidence_radius`` and its current ``confidence_calibration``).
+    For each frame and such method it keeps each predicted point's raw probability and
+    whether a reference LiDAR point lies within ``confidence_radius`` m of it in 2D: one
+    KD-tree query per frame and method on the reference the metrics already use.
+    """
+
+    def __init__(self, methods: dict[str, Any]) -> None:
+        self.methods = dict(methods)
+        self._data: dict[str, list[tuple[str, np.ndarray, np.ndarray]]] = {m: [] for m in methods}
+
+    def __call__(self, frame_id: str, method: str, points: np.ndarray, ref: np.ndarray) -> None:
+        inference = self.methods.get(method)
+        if inference is None or points.ndim != 2 or points.shape[1] < 5:
+            return
+        from scipy.spatial import cKDTree
+
+        hit = np.zeros(len(points), bool)
+        if len(points) and len(ref):
+            dist, _ = cKDTree(ref[:, :2]).query(
+                points[:, :2], distance_upper_bound=inference.confidence_radius
+            )
+            hit = np.isfinite(dist)
+        self._data[method].append((frame_id, points[:, 4].astype(np.float64), hit))
+
+    def samples(
+        self, method: str, frames: set[str] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """(raw probabilities, hits, frame count) of ``method`` over ``frames`` (default:
+        all recorded)."""
+        kept = [(p, h) for f, p, h in self._data.get(method, []) if frames is None or f in frames]
+        if not kept:
+            return np.zeros(0), np.zeros(0, bool), 0
+        raw, hit = (np.concatenate(c) for c in zip(*kept, strict=True))
+        return raw, hit, len(kept)
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None  # JSON has no NaN
+
+
+def _slug(label: str) -> str:
+    """A method label as a file name part (``model 2 steps p 0.3`` -> ``model_2_steps_p_0.3``)."""
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in label.strip()) or "model"
+
+
+def write_reliability(
+    recorder: ConfidenceRecorder, out: str | Path, frames: set[str] | None = None, bins: int = 10
+) -> list[Path]:
+    """For every recorded method: ``reliability_<label>.csv`` (per confidence bin: its range,
+    the mean published confidence, the observed hit rate, the count), the fitted
+    ``confidence_calibration_<label>.json`` (for ``export --confidence-calibration``) and
+    one ``reliability.png`` for all of them. The published confidence is the raw probability
+    through the model's own table (the identity if it has none); the fit is always on the
+    raw probability, so it replaces that table. ``frames``: only these frames (those the
+    evaluation kept). Returns the files written (none without a recorded method)."""
+    import json
+
+    from radar_diffusion_ros.core.confidence import (
+        calibrate,
+        calibration_error,
+        fit_calibration,
+        reliability,
+    )
+    from radar_diffusion_ros.io_utils import atomic_write_text
+
+    out = Path(out)
+    written: list[Path] = []
+    curves: dict[str, Any] = {}
+    for method, inference in recorder.methods.items():
+        raw, hit, n_frames = recorder.samples(method, frames)
+        published = calibrate(raw, inference.confidence_calibration)
+        table = reliability(published, hit, bins)
+        fit = fit_calibration(raw, hit)
+        calibrated = reliability(calibrate(raw, fit.table), hit, bins)
+        slug = _slug(method)
+        path = out / f"reliability_{slug}.csv"
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["bin_low", "bin_high", "mean_confidence", "hit_rate", "count"])
+            for b in table:
+                w.writerow([f"{b.low:.2f}", f"{b.high:.2f}", f"{b.mean_confidence:.4f}",
+                            f"{b.hit_rate:.4f}", b.count])  # fmt: skip
+        written.append(path)
+        doc = {
+            "method": method,
+            "radius_m": inference.confidence_radius,
+            "points": int(raw.size),
+            "frames": n_frames,
+            "confidence_calibration": [list(r) for r in fit.table],
+            "calibration_error_published": _finite(calibration_error(table)),
+            "calibration_error_fitted_in_sample": _finite(calibration_error(calibrated)),
+            "meaning": "rows [raw occupancy p, calibrated p]: P(a reference LiDAR point within "
+            "radius_m (2D) of the point); embed with radar-diffusion export "
+            "--confidence-calibration FILE",
+        }
+        path = out / f"confidence_calibration_{slug}.json"
+        atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
+        written.append(path)
+        curves[method] = (table, inference.confidence_radius)
+    if curves:
+        written.append(_reliability_plot(curves, out / "reliability.png"))
+    return written
+
+
+def _reliability_plot(curves: dict[str, Any], path: Path) -> Path:
+    """Observed hit rate against the mean published confidence, one line per method, with
+    the diagonal of a calibrated confidence."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.8, 4.2))
+    ax.plot([0, 1], [0, 1], color="grey", lw=0.8, ls="--", label="calibrated")
+    for method, (table, radius) in curves.items():
+        x = [b.mean_confidence for b in table]
+        y = [b.hit_rate for b in table]
+        ax.plot(x, y, marker="o", ms=3, label=f"{method} (r {radius:g} m)")
+    ax.set_xlabel("mean published confidence per bin")
+    ax.set_ylabel("share with LiDAR within r (2D)")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     save_figure(fig, path)
     return path

@@ -269,7 +269,7 @@ class EnhancerNode(Node):
         header = batch.newest.token
         header.frame_id = batch.newest.frame_id
         t_built = time.monotonic()
-        cloud = make_cloud(result.points, header=header)
+        cloud = make_cloud(result.with_confidence(), header=header)
         image = None
         if self._bev_pub is not None:
             image = make_mono8(np.hstack([result.radar_bev, result.bev]), header)

@@ -20,6 +20,7 @@ import torch
 
 from radar_diffusion_ros.config import BEVConfig, Config, check_steps
 from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
+from radar_diffusion_ros.core.confidence import calibrate
 from radar_diffusion_ros.core.generate import compose_bev, generate
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
@@ -86,9 +87,17 @@ class SamplingSettings:
 
 @dataclass
 class EnhancedFrame:
-    """Result of one enhancement, everything in the newest radar frame."""
+    """Result of one enhancement, everything in the newest radar frame.
 
-    points: np.ndarray  # (K, 4) float32 x, y, z, value
+    ``points`` keeps the View-of-Delft layout of the ``enhance`` command's .bin files;
+    ``confidence`` is aligned with it row by row: the calibrated occupancy probability of
+    each point's pixel through ``inference.confidence_calibration`` (with a fitted table:
+    P(a LiDAR return within ``inference.confidence_radius`` m in 2D)), 1.0 for models
+    without an occupancy output.
+    :meth:`with_confidence` is both side by side, the published message's layout."""
+
+    points: np.ndarray  # (K, 4) float32 x, y, z, value (grey / 255, the height code)
+    confidence: np.ndarray  # (K,) float32 in [0, 1], aligned with points
     radar_bev: np.ndarray  # (H, W) uint8 input
     bev: np.ndarray  # (H, W) uint8 output
     bev_float: np.ndarray  # (H, W) float32 output in [0, 1], before rounding and threshold
@@ -97,6 +106,11 @@ class EnhancedFrame:
     # the occupancy probability (both (H, W) float32), to decode at other thresholds.
     height: np.ndarray | None = None
     occupancy: np.ndarray | None = None
+
+    def with_confidence(self) -> np.ndarray:
+        """(K, 5) float32 x, y, z, value, confidence: ``topics.ENHANCED_FIELDS``, what the
+        node and ``enhance-bag`` publish."""
+        return np.column_stack([self.points, self.confidence]).astype(np.float32, copy=False)
 
 
 class _Setting:
@@ -312,6 +326,19 @@ class Enhancer:
         thr = self.occupancy_threshold_for(radar_height, s, frames)
         return self.compose(height, occupancy, thr)
 
+    def decode_with_confidence(
+        self, out: np.ndarray, occupancy: np.ndarray | None, bev_cfg: BEVConfig, threshold: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``decode`` of the output BEV ``out`` at the grey ``threshold``: (K, 4) points and
+        their (K,) confidence, the occupancy of each point's pixel through the model's
+        ``inference.confidence_calibration`` (1.0 everywhere without an occupancy output)."""
+        if occupancy is None:
+            points = decode(out, bev_cfg, threshold=threshold)
+            return points, np.ones(len(points), np.float32)
+        both = decode(out, bev_cfg, threshold=threshold, extra=occupancy)
+        table = self.config.inference.confidence_calibration
+        return np.ascontiguousarray(both[:, :4]), calibrate(both[:, 4], table)
+
     def bev_geometry(self, radar_height: float | None = None) -> BEVConfig:
         """The model's BEV window in the radar frame for a radar ``radar_height`` m above the
         ground (ground-referenced models; None: the model's default mount). Models with a
@@ -348,12 +375,13 @@ class Enhancer:
         height, occupancy = self._generate(mu, s, radar_height, frames)
         out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s, frames))
         t3 = time.perf_counter()
-        points = decode(out, bev_cfg, threshold=s.threshold)
+        points, confidence = self.decode_with_confidence(out, occupancy, bev_cfg, s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)
         t4 = time.perf_counter()
         timings = {"aggregate": t1 - t0, "rasterise": t2 - t1, "sample": t3 - t2, "decode": t4 - t3}
         return EnhancedFrame(
             points=points,
+            confidence=confidence,
             radar_bev=mu,
             bev=bev,
             bev_float=out,

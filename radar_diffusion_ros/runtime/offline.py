@@ -21,7 +21,8 @@ log = logging.getLogger("radar_diffusion_ros.runtime.offline")
 
 
 def write_cloud_bin(path: Path, points: np.ndarray) -> None:
-    """float32 N x 4 .bin, written under a temporary name and renamed."""
+    """float32 N x 4 .bin (x, y, z, value: the View-of-Delft layout, no confidence column),
+    written under a temporary name and renamed."""
     atomic_write_bytes(path, np.ascontiguousarray(points, dtype=np.float32).tobytes())
 
 

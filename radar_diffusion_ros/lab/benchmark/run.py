@@ -166,7 +166,7 @@ def _frame(
     result = enh.enhance(*window)
     t1 = time.perf_counter()
     if build_cloud is not None:
-        build_cloud(result.points)
+        build_cloud(result.with_confidence())
     t2 = time.perf_counter()
     stages = dict(result.timings)
     steps = max(len(timed.times), 1)
