@@ -1,9 +1,10 @@
-# The default model, models/radar_diffusion_astyx_fast.ts (models/README.md): a U-Net that
+# Stage 1 of the fast model (models/README.md): a U-Net that
 # folds 2 x 2 pixels into channels at its input (model.stem_stride 2: every level at half
 # the resolution, 2.7 GFLOP per 256 x 256 forward instead of 10.4) trained from scratch on
 # 5-frame buffers at both mounts beside single real frames, with a distance-aware occupancy
 # target (loss.occupancy_softness): CD and UCD charge a near miss by its distance.
-#   radar-diffusion train --config config/train_fast.yaml [--resume]
+#   radar-diffusion train --config config/train_fast.yaml --set train.iterations=6000 [--resume]
+# (stage 2, config/train_fast_base.yaml, starts from its 6,000-iteration checkpoint)
 # Data (models/README.md): Astyx fetched to data/astyx, the simulated clips of
 #   radar-diffusion simulate --out data/sim_vod/train --frames 600 --clips 12 --sim-seed 3101 --profile vod
 #   radar-diffusion simulate --out data/sim5/train_low --frames 600 --clips 12 --sim-seed 4201 --profile vod

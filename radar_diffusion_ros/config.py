@@ -227,6 +227,11 @@ class ModelConfig:
     # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches
     # inference.occupancy_threshold and takes their height from the sampled BEV.
     occupancy_head: bool = False
+    # > 0 (odd, pixels): the occupancy logit is a residual on the classical prior, the
+    # k x k dilation of the radar BEV's occupied pixels (+3 inside it: probability 1/2 at the
+    # head's initial prior). The network starts as that dilation and learns to prune ghosts
+    # and fill gaps, so it never has to learn to express the dilation it must beat.
+    occupancy_base: int = 0
 
     def __post_init__(self) -> None:
         # Fill the preset's values in, so a saved config stays valid if a preset changes later.
@@ -261,6 +266,10 @@ class ModelConfig:
         _check(
             not (self.occupancy_head and self.kind == "radarhd"),
             f"{path}.occupancy_head is for diffusion models (radarhd always has one)",
+        )
+        _check(
+            self.occupancy_base == 0 or (self.occupancy_base % 2 == 1 and self.occupancy_head),
+            f"{path}.occupancy_base must be 0 or an odd kernel size with occupancy_head",
         )
 
     @property

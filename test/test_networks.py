@@ -252,3 +252,26 @@ def test_stem_stride_keeps_pixels_and_cuts_compute() -> None:
     cfg.validate()
     assert build_network(cfg).multiple == cfg.multiple == 2 * 2 ** (len(SMALL["ch_mult"]) - 1)
     torch.jit.script(strided)  # deployable
+
+
+def test_occupancy_base_starts_as_the_dilation() -> None:
+    """``occupancy_base``: at init the occupancy is the k x k dilation of the radar's occupied
+    pixels (p = 1/2 inside, the prior outside), in eager and frozen TorchScript alike."""
+    net = ConditionalUNet(**SMALL, occupancy_head=True, occupancy_base=5).eval()
+    mu = torch.zeros(1, 1, 32, 32)
+    mu[0, 0, 10, 20] = 0.4
+    x_t = torch.zeros_like(mu)
+    t = torch.tensor([50])
+    with torch.no_grad():
+        p = torch.sigmoid(net(x_t, mu, t)[0, 1])
+    inside = torch.zeros(32, 32, dtype=torch.bool)
+    inside[8:13, 18:23] = True
+    assert torch.allclose(p[inside], torch.full_like(p[inside], 0.5))
+    assert torch.allclose(p[~inside], torch.full_like(p[~inside], 0.0474), atol=1e-3)
+    frozen = torch.jit.freeze(torch.jit.script(net))
+    with torch.no_grad():
+        assert torch.allclose(torch.sigmoid(frozen(x_t, mu, t)[0, 1]), p)
+    with pytest.raises(Exception, match="occupancy_base"):
+        ModelConfig(occupancy_head=True, occupancy_base=4).validate()
+    with pytest.raises(Exception, match="occupancy_base"):
+        ModelConfig(occupancy_head=False, occupancy_base=5).validate()

@@ -32,6 +32,10 @@ __all__ = [
     "pad_to_multiple",
 ]
 
+# What the classical prior adds to the occupancy logit inside its dilation
+# (``occupancy_base``): from the prior's -3 to 0, probability 1/2.
+_OCCUPANCY_BASE_GAIN = 3.0
+
 # Occupancy prior of the RadarHD logit at init: LiDAR BEVs are ~5 % occupied, so starting at
 # p = sigmoid(-3) ~ 0.05 avoids a first phase spent only on learning the class balance.
 _OCCUPANCY_PRIOR_LOGIT = -3.0
@@ -280,9 +284,12 @@ class ConditionalUNet(nn.Module):
         occupancy_head: bool = False,
         extra_channels: int = 0,
         stem_stride: int = 1,
+        occupancy_base: int = 0,
     ) -> None:
         super().__init__()
         emb_dim = 4 * nf
+        self.occupancy_base = occupancy_base if occupancy_head else 0
+        self.base_gain = _OCCUPANCY_BASE_GAIN
         self.multiple = 2 ** (len(ch_mult) - 1) * stem_stride
         self.time_embed = nn.Sequential(
             SinusoidalEmbedding(nf), nn.Linear(nf, emb_dim), nn.SiLU(), nn.Linear(emb_dim, emb_dim)
@@ -317,7 +324,13 @@ class ConditionalUNet(nn.Module):
         x = torch.cat([x_t - mu[:, : self.in_channels], mu], dim=1)
         x = pad_to_multiple(x, self.multiple)
         # float32 out: the SDE maths on the prediction must not run in bf16 under autocast.
-        return self.backbone(x, emb)[:, :, :h, :w].float()
+        out = self.backbone(x, emb)[:, :, :h, :w].float()
+        k = self.occupancy_base
+        if k > 0:  # residual on the k x k dilation of the radar's occupied pixels
+            radar = (mu[:, : self.in_channels] > 0).float().amax(dim=1, keepdim=True)
+            base = F.max_pool2d(radar, kernel_size=k, stride=1, padding=k // 2)
+            out = torch.cat([out[:, :-1], out[:, -1:] + self.base_gain * base], dim=1)
+        return out
 
 
 class RadarHDUNet(nn.Module):
@@ -372,7 +385,10 @@ def build_network(model_cfg: ModelConfig) -> nn.Module:
     extra = len(model_cfg.input_channels)
     if model_cfg.kind == "diffusion":
         return ConditionalUNet(
-            **kwargs, occupancy_head=model_cfg.occupancy_head, extra_channels=extra
+            **kwargs,
+            occupancy_head=model_cfg.occupancy_head,
+            extra_channels=extra,
+            occupancy_base=model_cfg.occupancy_base,
         )
     if model_cfg.kind == "radarhd":
         return RadarHDUNet(**kwargs, in_channels=1 + extra)

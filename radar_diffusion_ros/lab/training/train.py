@@ -179,12 +179,18 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
     grows = added_channels(saved.model, cfg.model)
     drops = bool(saved.model.attention) and not cfg.model.attention
     names = cfg.model.input_channels
-    rest = replace(saved.model, input_channels=names, attention=cfg.model.attention)
+    # The occupancy base has no weights: a checkpoint trained without it starts a run with it.
+    rest = replace(
+        saved.model,
+        input_channels=names,
+        attention=cfg.model.attention,
+        occupancy_base=cfg.model.occupancy_base,
+    )
     if rest != cfg.model or grows is None:
         raise TrainingError(
             f"train.init_from: {path} has another model section ({saved.model}); the network "
-            "must be the same (or take extra input channels after its own, or drop its "
-            "attention) to start from it"
+            "must be the same (or take extra input channels after its own, drop its "
+            "attention, or add an occupancy base) to start from it"
         )
     if not grows and not drops:
         ema.load_state_dict(state["ema"])
