@@ -117,12 +117,26 @@ class TrainConfig:
     # number of input frames); its model section must equal this config's. Optimiser and step
     # start fresh.
     init_from: str | None = None
+    # Distillation: an exported model (.ts) whose occupancy probability, not the LiDAR's,
+    # is the occupancy target of the pairs of the ``teacher_data`` sources (entries of
+    # ``data``, written the same way). A smaller network then learns what a larger one does
+    # where the LiDAR is too sparse to teach it directly (single real frames).
+    teacher: str | None = None
+    teacher_data: tuple[str, ...] = ()
 
     def validate(self, path: str = "train") -> None:
         _check(self.batch_size >= 1, f"{path}.batch_size must be >= 1")
         _check(self.lr > 0, f"{path}.lr must be positive")
         _check(self.iterations >= 1, f"{path}.iterations must be >= 1")
         _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
+        _check(0 <= self.rollout <= 1, f"{path}.rollout must be in [0, 1]")
+        _check(
+            bool(self.teacher) == bool(self.teacher_data),
+            f"{path}.teacher and {path}.teacher_data go together (a model and the sources it "
+            "teaches)",
+        )
+        unknown = [d for d in self.teacher_data if d not in self.data]
+        _check(not unknown, f"{path}.teacher_data names sources not in {path}.data: {unknown}")
         _check(self.crop is None or self.crop >= 16, f"{path}.crop must be >= 16 or null")
         for name in ("log_every", "ckpt_every", "val_every"):
             _check(getattr(self, name) >= 1, f"{path}.{name} must be >= 1")

@@ -66,3 +66,11 @@ def test_retired_keys_of_older_model_files():
     d["inference"]["ensemble"] = 2
     with pytest.raises(ConfigError, match=r"inference\.ensemble: 2 is no longer supported"):
         Config.from_dict(d)
+
+
+def test_rollout_share_is_checked() -> None:
+    from radar_diffusion_ros.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="rollout"):
+        Config.from_dict({"train": {"rollout": 1.5}})
+    assert Config.from_dict({"train": {"rollout": 0.3}}).train.rollout == 0.3

@@ -213,3 +213,34 @@ def test_rollout_states_are_the_samplers_second_step() -> None:
     assert torch.equal(x_t, torch.full_like(mu, 7.0))  # the caller's tensors are untouched
     none_x, none_t = rollout_states(net, sde, cfg, mu, x_t, t, 0.0, gen)
     assert none_x is x_t and none_t is t
+
+
+def test_teacher_occupancy_is_the_teachers_and_becomes_the_target(tmp_path):
+    """``train.teacher``: the teacher's one-step occupancy of each pair (as the Enhancer
+    decodes it) replaces that pair's target; a teacher source outside train.data is refused."""
+    from radar_diffusion_ros.errors import ConfigError
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.distill import teacher_occupancy
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+
+    cfg = small_config(str(tmp_path / "teacher"), iterations=20, ckpt_every=20)
+    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, occupancy_head=True))
+    pairs = synthetic_pairs(4)
+    result = fit(cfg, pairs, progress=False)
+    path, _ = export_checkpoint(result.last_checkpoint, tmp_path / "teacher.ts")
+    maps = teacher_occupancy(str(path), cfg, pairs.mu, pairs.radar_height, pairs.frames, False)
+    assert maps.shape == pairs.mu.shape and maps.dtype == np.float32
+    enh = Enhancer.from_file(path, backend="torchscript", self_check=False)
+    one = enh.with_settings(steps=1)  # the teacher's target is its one-step occupancy
+    _, occ = enh._generate(pairs.mu[2], one, float(pairs.radar_height[2]), int(pairs.frames[2]))
+    assert np.allclose(maps[2], occ, atol=1e-5)
+    student = dataclasses.replace(cfg.train, out_dir=str(tmp_path / "student"))
+    out = fit(
+        dataclasses.replace(cfg, train=student),
+        pairs,
+        progress=False,
+        teacher_rows=(np.array([0, 2]), maps[[0, 2]]),
+    )
+    assert np.isfinite(_losses(out.log_path)).all()
+    with pytest.raises(ConfigError, match="teacher_data"):
+        dataclasses.replace(cfg.train, teacher="t.ts", teacher_data=("elsewhere",)).validate()

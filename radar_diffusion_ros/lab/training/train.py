@@ -282,9 +282,41 @@ def train(
     """
     if not cfg.train.data:
         raise TrainingError("train.data is empty: give at least one VoD-layout folder")
-    pairs = _load_pairs(cfg.train.data, cfg, split=None)
+    parts = [load_or_build_pairs(r, cfg, cfg.train.cache_dir, None) for r in cfg.train.data]
+    pairs = BEVPairs.concat(parts)
     val_pairs = _load_pairs(cfg.train.val_data, cfg, split=None) if cfg.train.val_data else None
-    return fit(cfg, pairs, val_pairs, resume=resume, progress=progress, stop_after=stop_after)
+    teacher = _teacher_rows(cfg, parts, progress) if cfg.train.teacher else None
+    return fit(
+        cfg,
+        pairs,
+        val_pairs,
+        resume=resume,
+        progress=progress,
+        stop_after=stop_after,
+        teacher_rows=teacher,
+    )
+
+
+def _teacher_rows(
+    cfg: Config, parts: list[BEVPairs], progress: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """(row indices, occupancy maps) of ``train.teacher`` for the pairs of every
+    ``train.teacher_data`` entry of ``train.data`` (each distinct source computed once)."""
+    from radar_diffusion_ros.lab.training.distill import teacher_occupancy
+
+    tc = cfg.train
+    done: dict[str, np.ndarray] = {}
+    rows, maps, start = [], [], 0
+    for source, part in zip(tc.data, parts, strict=True):
+        if source in tc.teacher_data:
+            if source not in done:
+                done[source] = teacher_occupancy(
+                    str(tc.teacher), cfg, part.mu, part.radar_height, part.frames, progress
+                )
+            rows.append(np.arange(start, start + len(part)))
+            maps.append(done[source])
+        start += len(part)
+    return np.concatenate(rows), np.concatenate(maps)
 
 
 def fit(
@@ -294,8 +326,10 @@ def fit(
     resume: bool = False,
     progress: bool = True,
     stop_after: int | None = None,
+    teacher_rows: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TrainResult:
-    """Train (or resume) on BEV pairs into ``cfg.train.out_dir``."""
+    """Train (or resume) on BEV pairs into ``cfg.train.out_dir``; ``teacher_rows`` (row
+    indices, occupancy maps) replace those pairs' occupancy targets (distillation)."""
     from lion_pytorch import Lion
     from torch.nn.parallel import DistributedDataParallel
     from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
@@ -329,6 +363,13 @@ def fit(
         from radar_diffusion_ros.lab.training.objectives import dilated_occupancy
 
         soft = dilated_occupancy(pairs.x0, cfg.loss.dilation_at(pairs.radar_height))
+    if teacher_rows is not None and cfg.model.occupancy_head:
+        from radar_diffusion_ros.lab.training.objectives import dilated_occupancy
+
+        if soft is None:
+            soft = dilated_occupancy(pairs.x0, cfg.loss.dilation_at(pairs.radar_height))
+        soft = soft.astype(np.float32, copy=False)
+        soft[teacher_rows[0]] = teacher_rows[1]
     extra = None
     if cfg.model.input_channels:
         from radar_diffusion_ros.core.bev import extra_channels
