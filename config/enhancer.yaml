@@ -4,7 +4,7 @@
 #   /diagnostics (out).
 /**:
   ros__parameters:
-    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_sharp.ts
+    # Model. Empty model_path: the shipped share/radar_diffusion_ros/models/radar_diffusion_astyx_fast.ts
     # (trained on real Astyx HiRes2019 radar and simulated clips, with the radar's mount and
     # the number of aggregated frames as inputs: CC BY-NC-SA 4.0, see models/README.md);
     # models/radar_diffusion_tiny.ts is the simulator-only model (no licence restriction),

@@ -1,5 +1,5 @@
-# The default model, models/radar_diffusion_astyx_sharp.ts (models/README.md): the previous
-# default fine-tuned with the occupancy target's tolerance per rig: the LiDAR pixels
+# The previous default, models/radar_diffusion_astyx_sharp.ts (models/README.md): the model
+# before it fine-tuned with the occupancy target's tolerance per rig: the LiDAR pixels
 # themselves for the low-mount pairs (64-beam LiDAR, simulated), their 3 x 3 dilation for the
 # high-mount Astyx pairs (16-beam VLP-16).
 #   radar-diffusion train --config config/train_history_mixed.yaml [--resume]

@@ -40,7 +40,7 @@ __all__ = [
 # The default: trained on real radar (Astyx HiRes2019, CC BY-NC-SA 4.0, models/README.md)
 # beside low-mount simulated clips, with the radar's mount and the number of aggregated
 # frames as inputs (models/README.md).
-DEFAULT_MODEL_NAME = "radar_diffusion_astyx_sharp.ts"
+DEFAULT_MODEL_NAME = "radar_diffusion_astyx_fast.ts"
 SIM_MODEL_NAME = "radar_diffusion_tiny.ts"  # the simulator-only model
 BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
 
