@@ -100,7 +100,16 @@ def drive(tmp_path_factory) -> Record:
             node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, reliable)
             executor = SingleThreadedExecutor()
             executor.add_node(node)
-            spinner = threading.Thread(target=executor.spin, daemon=True)
+            stop = threading.Event()
+
+            def spin() -> None:
+                # spin_once with a stop flag, not executor.spin: the thread is out of the
+                # executor before it is shut down and the node destroyed (shutting down an
+                # executor that another thread is spinning once hung the suite).
+                while not stop.is_set():
+                    executor.spin_once(timeout_sec=0.05)
+
+            spinner = threading.Thread(target=spin, daemon=True)
             spinner.start()
             try:
                 driver = Driver(node, stamp0=1000.0)
@@ -138,6 +147,8 @@ def drive(tmp_path_factory) -> Record:
                 rec.sent = len(driver.sent) + int(3 * 13.0)
                 time.sleep(2 * DIAG_PERIOD + 0.2)
             finally:
+                stop.set()
+                spinner.join(timeout=5.0)
                 executor.shutdown(timeout_sec=5.0)
                 node.destroy_node()
     finally:
