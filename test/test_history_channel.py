@@ -68,12 +68,12 @@ def test_a_history_model_trains_exports_and_follows_the_frame_count(tmp_path):
     assert enh.config.model.input_channels == CHANNELS  # the file describes itself
     enh.occupancy_threshold = 0.01
     mu = pairs.mu[0]
-    one = enh._generate(mu, frames=1)[1]
-    full = enh._generate(mu, frames=5)[1]
+    one = enh.predict(mu, frames=1)[1]
+    full = enh.predict(mu, frames=5)[1]
     assert one is not None and full is not None and not np.allclose(one, full)
-    np.testing.assert_array_equal(enh._generate(mu)[1], full)  # default: a full buffer
+    np.testing.assert_array_equal(enh.predict(mu)[1], full)  # default: a full buffer
     np.testing.assert_array_equal(
-        enh.enhance_bev(mu, frames=1), enh.compose(enh._generate(mu, frames=1)[0], one)
+        enh.enhance_bev(mu, frames=1), enh.compose(enh.predict(mu, frames=1)[0], one)
     )
     # enhance() tells the network how many of its clouds it aggregated (at most num_frames)
     rng = np.random.default_rng(0)

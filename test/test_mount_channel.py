@@ -85,12 +85,12 @@ def test_a_mount_model_trains_exports_and_follows_the_mount(tmp_path):
     enh = Enhancer.from_file(path)
     enh.occupancy_threshold = 0.01  # an untrained head: keep some pixels
     mu = pairs.mu[0]
-    lo = enh._generate(mu, radar_height=0.47)[1]
-    hi = enh._generate(mu, radar_height=1.55)[1]
+    lo = enh.predict(mu, radar_height=0.47)[1]
+    hi = enh.predict(mu, radar_height=1.55)[1]
     assert lo is not None and hi is not None and not np.allclose(lo, hi)
-    np.testing.assert_array_equal(enh._generate(mu)[1], lo)  # default: the model's mount
+    np.testing.assert_array_equal(enh.predict(mu)[1], lo)  # default: the model's mount
     np.testing.assert_array_equal(enh.enhance_bev(mu, radar_height=1.55), enh.compose(
-        enh._generate(mu, radar_height=1.55)[0], hi))  # fmt: skip
+        enh.predict(mu, radar_height=1.55)[0], hi))  # fmt: skip
 
 
 def test_init_from_a_model_without_the_channel_starts_where_it_was(tmp_path):
@@ -160,7 +160,7 @@ def test_occupancy_threshold_per_mount(tmp_path):
     fixed = enh.with_settings(occupancy_threshold=0.2)
     assert enh.occupancy_threshold_for(1.55, fixed) == 0.2
     mu = mounted_pairs(1).mu[0]
-    height, occ = enh._generate(mu, radar_height=1.55)
+    height, occ = enh.predict(mu, radar_height=1.55)
     np.testing.assert_array_equal(
         enh.enhance_bev(mu, radar_height=1.55), enh.compose(height, occ, 0.3)
     )

@@ -73,7 +73,7 @@ def test_trains_exports_and_decodes_at_any_threshold(tmp_path):
     enh = Enhancer.from_file(path)
     assert enh.config.model.occupancy_head and enh.max_steps == enh.config.sde.T
     mu = synthetic_pairs(1, seed=3).mu[0]
-    height, occ = enh._generate(mu)
+    height, occ = enh.predict(mu)
     assert occ is not None and occ.shape == mu.shape and 0 <= occ.min() <= occ.max() <= 1
     counts = [(enh.compose(height, occ, p) > 0).sum() for p in (0.1, 0.3, 0.6, 0.9)]
     assert counts == sorted(counts, reverse=True) and counts[0] > counts[-1]
@@ -239,6 +239,6 @@ def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
         assert p == pytest.approx(cfg.inference.occupancy_threshold_at(0.47, frames, 5))
         want = enh.enhance_bev(mu, frames=frames)
         np.testing.assert_allclose(got, want, atol=1e-6)
-        height, occ = enh._generate(mu, frames=frames)
+        height, occ = enh.predict(mu, frames=frames)
         np.testing.assert_allclose(compose_bev(height, occ, p), want, atol=1e-6)
     assert (want > 0).sum() != (enh.compose(height, occ, 0.9) > 0).sum()  # not the scalar

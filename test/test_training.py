@@ -232,7 +232,7 @@ def test_teacher_occupancy_is_the_teachers_and_becomes_the_target(tmp_path):
     assert maps.shape == pairs.mu.shape and maps.dtype == np.float32
     enh = Enhancer.from_file(path, backend="torchscript", self_check=False)
     one = enh.with_settings(steps=1)  # the teacher's target is its one-step occupancy
-    _, occ = enh._generate(pairs.mu[2], one, float(pairs.radar_height[2]), int(pairs.frames[2]))
+    _, occ = enh.predict(pairs.mu[2], one, float(pairs.radar_height[2]), int(pairs.frames[2]))
     assert np.allclose(maps[2], occ, atol=1e-5)
     student = dataclasses.replace(cfg.train, out_dir=str(tmp_path / "student"))
     out = fit(

@@ -276,13 +276,17 @@ class Enhancer:
         for _ in range(max(runs, 0)):
             self.enhance([cloud], [np.eye(4)])
 
-    def _generate(
+    def predict(
         self,
         mu: np.ndarray,
         settings: SamplingSettings | None = None,
         radar_height: float | None = None,
         frames: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(H, W) uint8 radar BEV -> ``(height, occupancy)`` (H, W) float32 maps before the
+        occupancy cut (occupancy None for models without one), blank outside the FOV, with
+        this call's ``settings`` (default: ``self.settings``); ``radar_height`` and
+        ``frames`` as for :meth:`enhance_bev`."""
         s = settings or self._settings
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         gen = torch.Generator(device=self.device).manual_seed(s.seed)
@@ -322,7 +326,7 @@ class Enhancer:
         the mount, for models with a ``mount`` channel; None: the model's default;
         ``frames``: the radar frames the BEV aggregates; None: a full buffer)."""
         s = settings or self._settings
-        height, occupancy = self._generate(mu, s, radar_height, frames)
+        height, occupancy = self.predict(mu, s, radar_height, frames)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
         return self.compose(height, occupancy, thr)
 
@@ -372,7 +376,7 @@ class Enhancer:
         mu = rasterise(pts, bev_cfg)
         t2 = time.perf_counter()
         frames = min(len(clouds), self.num_frames)
-        height, occupancy = self._generate(mu, s, radar_height, frames)
+        height, occupancy = self.predict(mu, s, radar_height, frames)
         out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s, frames))
         t3 = time.perf_counter()
         points, confidence = self.decode_with_confidence(out, occupancy, bev_cfg, s.threshold)

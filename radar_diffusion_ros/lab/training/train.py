@@ -214,7 +214,8 @@ def rollout_states(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``(x_t, t)`` with a ``share`` of the samples replaced by the few-step sampler's state
     after its first step: ``x_T = mu + lambda z``, the network's x0 estimate there (the
-    expected BEV, as :func:`core.generate.generate` re-noises it), then the OU-bridge
+    expected BEV of its heights clamped to [0, 1], as :func:`core.generate.generate` re-noises
+    it, which does not clamp), then the OU-bridge
     posterior ``x_s | x_T, x0_hat`` at a random ``s`` in 1..T-1 (exposure-bias training)."""
     from radar_diffusion_ros.core.generate import expected_bev
 
@@ -354,22 +355,17 @@ def fit(
 
     torch.manual_seed(tc.seed + rank)
     soft = None
-    if cfg.model.occupancy_head and cfg.loss.occupancy_softness > 0:
-        from radar_diffusion_ros.lab.training.objectives import soft_occupancy
+    if cfg.model.occupancy_head:
+        from radar_diffusion_ros.lab.training.objectives import dilated_occupancy, soft_occupancy
 
         # From the full BEVs, so that LiDAR just outside a crop still counts.
-        soft = soft_occupancy(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_softness)
-    elif cfg.model.occupancy_head and cfg.loss.occupancy_dilation_by_mount:
-        from radar_diffusion_ros.lab.training.objectives import dilated_occupancy
-
-        soft = dilated_occupancy(pairs.x0, cfg.loss.dilation_at(pairs.radar_height))
-    if teacher_rows is not None and cfg.model.occupancy_head:
-        from radar_diffusion_ros.lab.training.objectives import dilated_occupancy
-
-        if soft is None:
+        if cfg.loss.occupancy_softness > 0:
+            soft = soft_occupancy(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_softness)
+        elif cfg.loss.occupancy_dilation_by_mount or teacher_rows is not None:
             soft = dilated_occupancy(pairs.x0, cfg.loss.dilation_at(pairs.radar_height))
-        soft = soft.astype(np.float32, copy=False)
-        soft[teacher_rows[0]] = teacher_rows[1]
+        if teacher_rows is not None:
+            soft = soft.astype(np.float32, copy=False)
+            soft[teacher_rows[0]] = teacher_rows[1]
     extra = None
     if cfg.model.input_channels:
         from radar_diffusion_ros.core.bev import extra_channels
