@@ -45,6 +45,14 @@
     # with it; 0: the mount the model was made for (its bev.radar_height).
     radar_height: 0.0
 
+    # Radar attributes, for models with rcs / doppler input channels: the first field of each
+    # list that a cloud has is read (common driver names); a cloud without them still works,
+    # and /diagnostics says which were missing. A Doppler field without "compensated" in its
+    # name is ego-motion-compensated with the velocity fitted from the scan's static points.
+    rcs_fields: [RCS, rcs, intensity, power, snr]
+    doppler_fields: [v_r_compensated, v, velocity, doppler, radial_speed, v_r]
+    doppler_ambiguity: 0.0  # m/s, the unambiguous interval of a radar whose Doppler wraps; 0: none
+
     # QoS: sensor_data | best_effort | reliable (a best-effort subscriber matches any publisher).
     radar_qos: sensor_data
     radar_qos_depth: 5

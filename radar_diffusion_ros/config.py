@@ -222,7 +222,9 @@ class ModelConfig:
     # ``history``: the number of radar frames aggregated into the BEV / bev.num_frames,
     # constant over the image: a snapshot and a full buffer of the same scene differ in
     # density and ghost rate, and the node starts every drive (and every pose gap) with one.
-    input_channels: tuple[Literal["range", "mount", "history"], ...] = ()
+    # ``rcs``, ``doppler``: the radar points' RCS rank and speed over the ground, per pixel
+    # (core.attributes): ghosts are weak and movers smear across a pose-aligned buffer.
+    input_channels: tuple[Literal["range", "mount", "history", "rcs", "doppler"], ...] = ()
     # Diffusion models: a second output channel, the logit of "LiDAR occupies this pixel"
     # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches
     # inference.occupancy_threshold and takes their height from the sampled BEV.

@@ -112,6 +112,10 @@ class TrainConfig:
     # draw: what the network sees at the second and later reverse steps, which plain training
     # never shows it (so extra steps drift). 0: plain training.
     rollout: float = 0.0
+    # Models with ``rcs``/``doppler`` input channels: the chance that a sample's RCS (and,
+    # independently, its Doppler) image is blanked, so the model also works for a radar
+    # driver that publishes neither field.
+    attribute_dropout: float = 0.0
     threads: int | None = None
     # A checkpoint whose EMA weights start this run (fine-tuning with another loss weight or
     # number of input frames); its model section must equal this config's. Optimiser and step
@@ -130,6 +134,7 @@ class TrainConfig:
         _check(self.iterations >= 1, f"{path}.iterations must be >= 1")
         _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
         _check(0 <= self.rollout <= 1, f"{path}.rollout must be in [0, 1]")
+        _check(0 <= self.attribute_dropout < 1, f"{path}.attribute_dropout must be in [0, 1)")
         _check(
             bool(self.teacher) == bool(self.teacher_data),
             f"{path}.teacher and {path}.teacher_data go together (a model and the sources it "

@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "CLOUD_TYPE",
     "DIAGNOSTICS_TOPIC",
+    "DOPPLER_FIELD_NAMES",
     "ENHANCED_BEV_TOPIC",
     "ENHANCED_FIELDS",
     "ENHANCED_TOPIC",
@@ -18,6 +19,7 @@ __all__ = [
     "ODOM_TYPE",
     "RADAR_FIELDS",
     "RADAR_TOPIC",
+    "RCS_FIELD_NAMES",
     "TF_STATIC_TOPIC",
     "TF_TYPE",
     "XYZ",
@@ -39,6 +41,11 @@ TF_TYPE = "tf2_msgs/msg/TFMessage"
 XYZ = ("x", "y", "z")  # the fields every cloud must have
 RADAR_FIELDS = (*XYZ, "RCS", "v_r", "v_r_compensated", "time")  # VoD radar
 LIDAR_FIELDS = (*XYZ, "reflectance")
+# Radar fields read as RCS and as Doppler (the first present; common driver names): the
+# defaults of the node's rcs_fields / doppler_fields. "compensated" in a name: ego-motion-
+# compensated already.
+RCS_FIELD_NAMES = ("RCS", "rcs", "intensity", "power", "snr")
+DOPPLER_FIELD_NAMES = ("v_r_compensated", "v", "velocity", "doppler", "radial_speed", "v_r")
 # float32, what the node publishes: value is grey / 255 (the height code), confidence the
 # calibrated occupancy probability of the point's pixel (1.0 for models without occupancy).
 ENHANCED_FIELDS = (*XYZ, "value", "confidence")

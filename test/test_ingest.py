@@ -56,7 +56,7 @@ def test_radar_checks_count_reasons_and_drop_nonfinite_points():
     assert ing.radar(cloud(1.0), 0.0).accepted
     pts = np.array([[5, 1, 0], [np.nan, 0, 0], [6, np.inf, 0]], np.float32)
     assert ing.radar(cloud(1.1, pts), 0.1).accepted and ing.nonfinite_points == 2
-    assert ing.buffer.frames[-1].points.shape == (1, 3)
+    assert ing.buffer.frames[-1].points.shape == (1, 6)  # x, y, z, RCS, v_r, v_r_compensated
     r = ing.radar(cloud(1.2, np.full((2, 3), np.nan, np.float32)), 0.2)
     assert (r.accepted, r.reason) == (False, "empty") and "no finite points" in r.message
     r = ing.radar(cloud(1.1), 0.3)

@@ -338,7 +338,16 @@ def test_dense_clouds_in_the_radar_frame(harness):
         "latency_ms_median",
         "frames_dropped",
         "frames_skipped",
+        "rcs_field",
+        "doppler_field",
+        "inputs_missing",
     } <= keys
+    # x, y, z clouds: no attribute fields found, none missing for a model that reads none
+    assert (snap["rcs_field"], snap["doppler_field"], snap["inputs_missing"]) == (
+        "missing",
+        "missing",
+        "",
+    )
 
 
 def test_occupancy_model_publishes_its_calibrated_confidence(ros, tmp_path):

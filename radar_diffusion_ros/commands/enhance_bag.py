@@ -8,7 +8,12 @@ from typing import Any
 
 from radar_diffusion_ros.commands._bag_args import add_strict_argument, input_bag
 from radar_diffusion_ros.commands._model_args import add_model_arguments, enhancer_from_args
-from radar_diffusion_ros.topics import ODOM_TOPIC, RADAR_TOPIC
+from radar_diffusion_ros.topics import (
+    DOPPLER_FIELD_NAMES,
+    ODOM_TOPIC,
+    RADAR_TOPIC,
+    RCS_FIELD_NAMES,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -43,6 +48,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=0.0,
         help="radar height above the ground in m, as the node's radar_height (0: the model's)",
+    )
+    p.add_argument(
+        "--rcs-fields",
+        nargs="*",
+        default=list(RCS_FIELD_NAMES),
+        help="radar fields read as RCS, the first present, as the node's rcs_fields "
+        "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--doppler-fields",
+        nargs="*",
+        default=list(DOPPLER_FIELD_NAMES),
+        help="radar fields read as radial velocity, as the node's doppler_fields "
+        "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--doppler-ambiguity",
+        type=float,
+        default=0.0,
+        help="unambiguous radial-velocity interval in m/s of a radar whose Doppler wraps (0: none)",
     )
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="default mcap")
     add_strict_argument(p)
@@ -89,6 +114,9 @@ def _enhance(enh: Any, bag: Any, args: argparse.Namespace) -> Any:
             num_frames=enh.num_frames,
             use_odometry=bool(args.odom_topic),
             radar_height=args.radar_height,
+            rcs_fields=tuple(args.rcs_fields),
+            doppler_fields=tuple(args.doppler_fields),
+            doppler_ambiguity=args.doppler_ambiguity,
         ),
         storage=args.storage,
         progress=not args.quiet,

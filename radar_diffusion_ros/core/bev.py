@@ -17,6 +17,7 @@ from radar_diffusion_ros.core.geometry import relative, transform_points
 from radar_diffusion_ros.errors import InputError
 
 __all__ = [
+    "ATTRIBUTE_CHANNELS",
     "aggregate",
     "decode",
     "extra_channels",
@@ -63,6 +64,9 @@ def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
 
 
 MOUNT_SCALE = 2.0  # m: the ``mount`` channel is the radar height over this
+# Channels made from the radar points' own attributes, per frame (core.attributes); here
+# they are placeholders (zeros: unknown) that the caller fills with the frame's images.
+ATTRIBUTE_CHANNELS = ("rcs", "doppler")
 
 
 def history_value(frames: int | np.ndarray, num_frames: int) -> np.ndarray:
@@ -83,6 +87,8 @@ def extra_channels(
     :data:`MOUNT_SCALE`, the same value everywhere.
     ``history``: ``frames`` radar frames in the BEV (default: a full buffer) over
     ``cfg.num_frames``, the same value everywhere.
+    ``rcs``, ``doppler`` (:data:`ATTRIBUTE_CHANNELS`): zeros, "unknown", until the frame's
+    attribute images replace them (``core.generate.with_extra_channels``).
     """
     x, y = _pixel_centres(cfg)
     far = np.hypot(max(abs(v) for v in cfg.x_range), max(abs(v) for v in cfg.y_range))
@@ -100,6 +106,8 @@ def extra_channels(
             if not 1 <= n <= cfg.num_frames:
                 raise InputError(f"radar frame count must be 1..{cfg.num_frames}, got {n}")
             out.append(np.full(x.shape, history_value(n, cfg.num_frames)))
+        elif name in ATTRIBUTE_CHANNELS:
+            out.append(np.zeros(x.shape))
         else:
             raise InputError(f"unknown input channel {name!r}")
     return np.stack(out).astype(np.float32) if out else np.zeros((0, *x.shape), np.float32)

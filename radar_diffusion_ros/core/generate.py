@@ -14,7 +14,7 @@ import torch
 from torch import Tensor
 
 from radar_diffusion_ros.config import Config
-from radar_diffusion_ros.core.bev import extra_channels
+from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, extra_channels
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.machine import native_bf16
@@ -29,17 +29,29 @@ __all__ = [
 
 
 def with_extra_channels(
-    mu: Tensor, cfg: Config, radar_height: float | None = None, frames: int | None = None
+    mu: Tensor,
+    cfg: Config,
+    radar_height: float | None = None,
+    frames: int | None = None,
+    attributes: Tensor | None = None,
 ) -> Tensor:
     """``mu`` (B, 1, H, W) of the whole BEV with the model's extra input channels appended
     (``radar_height``: the mount of every BEV in the batch; None: the model's default;
-    ``frames``: the radar frames each aggregates; None: a full ``bev.num_frames`` buffer)."""
+    ``frames``: the radar frames each aggregates; None: a full ``bev.num_frames`` buffer;
+    ``attributes``: (B, 2, H, W) RCS and Doppler images in [0, 1] of the points in ``mu``
+    (``runtime.pipeline.radar_inputs`` / 255), for the ``rcs``/``doppler`` channels;
+    None: unknown, zeros)."""
     names = cfg.model.input_channels
     if not names:
         return mu
     extra = extra_channels(names, cfg.bev, radar_height, frames)
-    extra = torch.from_numpy(extra).to(mu.device, mu.dtype)
-    return torch.cat([mu, extra[None].expand(mu.shape[0], -1, -1, -1)], dim=1)
+    extra = torch.from_numpy(extra).to(mu.device, mu.dtype)[None].expand(mu.shape[0], -1, -1, -1)
+    if attributes is not None and any(n in ATTRIBUTE_CHANNELS for n in names):
+        extra = extra.clone()
+        for k, name in enumerate(names):
+            if name in ATTRIBUTE_CHANNELS:
+                extra[:, k] = attributes[:, ATTRIBUTE_CHANNELS.index(name)].to(extra)
+    return torch.cat([mu, extra], dim=1)
 
 
 def expected_bev(height: Tensor, occupancy: Tensor) -> Tensor:
@@ -59,6 +71,7 @@ def generate(
     bf16: bool | None = None,
     radar_height: float | None = None,
     frames: int | None = None,
+    attributes: Tensor | None = None,
 ) -> tuple[Tensor, Tensor | None]:
     """``(height, occupancy)``: the generated BEV in [0, 1] (B, 1, H, W), and for models with
     an occupancy output its probability (same shape), else None; both blank outside ``fov``.
@@ -66,11 +79,12 @@ def generate(
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
     evaluations (the occupancy is the last evaluation's); the RadarHD baseline is one pass.
     ``radar_height``: the radar's mount, for models with a ``mount`` input channel;
-    ``frames``: the radar frames in ``mu``, for models with a ``history`` channel.
+    ``frames``: the radar frames in ``mu``, for models with a ``history`` channel;
+    ``attributes``: the RCS/Doppler images of ``mu``'s points (:func:`with_extra_channels`).
     """
     if bf16 is None:  # the model's wish, where the device does bf16 natively
         bf16 = bool(cfg.inference.bf16) and native_bf16(mu.device)
-    cond = with_extra_channels(mu, cfg, radar_height, frames)
+    cond = with_extra_channels(mu, cfg, radar_height, frames, attributes)
     amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=bf16)
     occupancy: Tensor | None = None
     with torch.inference_mode(), amp:

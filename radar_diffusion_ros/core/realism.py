@@ -8,7 +8,13 @@ same box), all in the radar frame and in 2D (x, y) like the paper's 2D tables:
 - ``lidar_in_1``: share of LiDAR points within 1 m of a radar point;
 - ``n_radar``, ``n_lidar``: points in the box;
 - ``range_median``: median horizontal range sqrt(x^2 + y^2) of the radar points (m);
-- ``height_median``: median height of the radar points above the ground (z + radar height).
+- ``height_median``: median height of the radar points above the ground (z + radar height);
+- ``moving_share``: share of radar points moving over the ground (compensated ``|v_r|`` >
+  0.5 m/s), NaN without Doppler;
+- ``rcs_rank_gap``: mean RCS rank (within the frame, 0..1) of the radar points more than 2 m
+  from any LiDAR point (ghosts, clutter) minus that of the points within 0.5 m: negative when
+  ghosts are weaker than real surfaces, unit-free so dBsm and magnitudes compare; NaN without
+  RCS.
 
 :func:`aggregate_stats` averages the per-frame scalars over the frames (distances and shares
 over the frames where both clouds are non-empty, counts over all) and pools the radar ranges
@@ -49,6 +55,8 @@ STAT_KEYS: tuple[str, ...] = (
     "n_lidar",
     "range_median",
     "height_median",
+    "moving_share",
+    "rcs_rank_gap",
 )
 STAT_LABELS: dict[str, str] = {
     "cd": "CD 2D (m)",
@@ -61,6 +69,8 @@ STAT_LABELS: dict[str, str] = {
     "n_lidar": "LiDAR ref. points / frame in box",
     "range_median": "radar range, median (m)",
     "height_median": "radar height above ground, median (m)",
+    "moving_share": "radar points moving (|v_r comp.| > 0.5 m/s)",
+    "rcs_rank_gap": "RCS rank, far-from-LiDAR minus near points",
 }
 # Scalars that need both clouds; the counts are defined for every frame.
 _PAIR_KEYS = ("cd", "mhd", "ucd", "radar_in_0.5", "radar_in_2", "lidar_in_1")
@@ -75,10 +85,14 @@ def _xyz(points: np.ndarray) -> np.ndarray:
 
 
 def frame_stats(
-    radar: np.ndarray, lidar: np.ndarray, radar_height: float = 0.0
+    radar: np.ndarray,
+    lidar: np.ndarray,
+    radar_height: float = 0.0,
+    attributes: np.ndarray | None = None,
 ) -> dict[str, float | np.ndarray]:
     """Statistics of one frame: ``radar`` and ``lidar`` (N, >=3) in the radar frame, both
-    already cropped to the box; ``radar_height`` (m above ground) turns z into a height.
+    already cropped to the box; ``radar_height`` (m above ground) turns z into a height;
+    ``attributes`` (N, 2) RCS and compensated v_r of the radar points (NaN: unknown).
 
     Scalars as in :data:`STAT_KEYS` (NaN where a cloud is empty), plus the arrays
     ``ranges`` and ``heights`` of the radar points (for the histograms).
@@ -102,6 +116,16 @@ def frame_stats(
     out["height_median"] = float(np.median(heights)) if len(r) else math.nan
     out["ranges"] = ranges
     out["heights"] = heights
+    out["moving_share"] = out["rcs_rank_gap"] = math.nan
+    if attributes is not None and len(r):
+        rcs, v = np.asarray(attributes, np.float64)[:, 0], np.asarray(attributes)[:, 1]
+        if np.isfinite(v).any():
+            out["moving_share"] = float(np.mean(np.abs(v[np.isfinite(v)]) > 0.5))
+        if np.isfinite(rcs).all() and len(li):
+            rank = (np.argsort(np.argsort(rcs, kind="stable")) + 1) / len(rcs)
+            far, near = d_r > 2.0, d_r <= 0.5
+            if far.any() and near.any():
+                out["rcs_rank_gap"] = float(rank[far].mean() - rank[near].mean())
     return out
 
 
@@ -135,6 +159,9 @@ def aggregate_stats(
         values[k] = float(np.mean([r[k] for r in scored])) if scored else math.nan
     for k in ("n_radar", "n_lidar"):
         values[k] = float(np.mean([r[k] for r in rows])) if rows else math.nan
+    for k in ("moving_share", "rcs_rank_gap"):  # over the frames that have the attribute
+        known = [float(r[k]) for r in rows if math.isfinite(float(r.get(k, math.nan)))]
+        values[k] = float(np.mean(known)) if known else math.nan
     ranges = np.concatenate([np.asarray(r["ranges"]) for r in rows]) if rows else np.zeros(0)
     heights = np.concatenate([np.asarray(r["heights"]) for r in rows]) if rows else np.zeros(0)
     values["range_median"] = float(np.median(ranges)) if len(ranges) else math.nan

@@ -15,8 +15,10 @@ ground (the LiDAR's near ground returns lie that far below the radar: test/test_
 it on frame 0).
 
 Radar columns follow the VoD convention of :class:`Frame`: x, y, z, RCS (here the target's
-magnitude ``Mag``), v_r, v_r_compensated (NaN: without odometry the ego-motion is unknown), time
-(0).
+magnitude ``Mag``), v_r, v_r_compensated, time (0). Without odometry the ego-motion is fitted
+from each scan's Doppler (``core.attributes``): the 6455's radial velocity wraps around its
+unambiguous interval ``ASTYX_DOPPLER_AMBIGUITY`` (128 bins of 0.0812 m/s, read off the
+data), and a scan whose static points do not agree leaves ``v_r_compensated`` NaN.
 """
 
 from __future__ import annotations
@@ -27,10 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
+from radar_diffusion_ros.core.attributes import compensate_doppler, ego_velocity_from_doppler
 from radar_diffusion_ros.datasets.base import IndexedFrames
 from radar_diffusion_ros.errors import DatasetError
 
 __all__ = [
+    "ASTYX_DOPPLER_AMBIGUITY",
     "ASTYX_RADAR_HEIGHT",
     "AstyxDataset",
     "is_astyx_root",
@@ -39,6 +43,7 @@ __all__ = [
 ]
 
 ASTYX_RADAR_HEIGHT = 1.55
+ASTYX_DOPPLER_AMBIGUITY = 128 * 0.0812  # m/s: V_r is folded into [-5.2, 5.2)
 RADAR_DIR, LIDAR_DIR, CALIB_DIR = "radar_6455", "lidar_vlp16", "calibration"
 LIDAR_UID = "lidar_vlp16"
 
@@ -76,7 +81,10 @@ def load_astyx_radar(path: str | Path) -> np.ndarray:
     out[:, :3] = data[:, :3]
     out[:, 3] = data[:, 4]  # Mag
     out[:, 4] = data[:, 3]  # V_r
-    out[:, 5] = np.nan  # no ego-motion compensation without odometry
+    out[:, 5] = np.nan
+    ego = ego_velocity_from_doppler(out[:, :3], out[:, 4], ASTYX_DOPPLER_AMBIGUITY)
+    if ego is not None:
+        out[:, 5] = compensate_doppler(out[:, :3], out[:, 4], ego, ASTYX_DOPPLER_AMBIGUITY)
     return out
 
 

@@ -81,6 +81,7 @@ def dataset_stats(
     """
     from tqdm import tqdm
 
+    from radar_diffusion_ros.core.attributes import radar_attributes
     from radar_diffusion_ros.datasets import open_dataset, split_source
     from radar_diffusion_ros.runtime.pipeline import in_bev_box, lidar_reference
 
@@ -97,9 +98,12 @@ def dataset_stats(
         height = frame.radar_height if frame.radar_height is not None else bev.radar_height
         b = bev.in_radar_frame(height)
         ref = lidar_reference(frame.lidar, frame.T_radar_lidar, b, ground)
-        radar = np.asarray(frame.radar, dtype=np.float32)[:, :3]
-        radar = radar[in_bev_box(radar, b)]
-        rows.append(frame_stats(radar, ref, height if bev.z_reference == "ground" else 0.0))
+        cloud = np.asarray(frame.radar, dtype=np.float32)
+        inside = in_bev_box(cloud[:, :3], b)
+        radar, attrs = cloud[inside, :3], radar_attributes(cloud)[inside]
+        rows.append(
+            frame_stats(radar, ref, height if bev.z_reference == "ground" else 0.0, attrs)
+        )
         heights.append(height)
     h = np.asarray(heights, dtype=float)
     out = [aggregate_stats(label, rows, float(h.mean()) if len(h) else math.nan)]

@@ -211,6 +211,13 @@ class EnhancerNode(Node):
         wall, t0 = time.time(), time.monotonic()
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         result = self._ingest.radar(msg, t0)
+        missing = self._inputs_missing(self._ingest) if result.accepted else ""
+        if missing:
+            self.get_logger().warning(
+                f"radar cloud has no {missing} field (looked for rcs_fields / doppler_fields): "
+                "the model runs without it, at lower quality",
+                throttle_duration_sec=30.0,
+            )
         with self._stats.lock:
             self._stats.stages.add({"receive": wall - stamp, "ingest": time.monotonic() - t0})
         self._report(result, "radar", msg.header.stamp)
@@ -343,6 +350,10 @@ class EnhancerNode(Node):
                 "latency_budget_ms": 1e3 * self._governor.budget,
                 "effective_sampling_steps": self._governor.steps_for(int(self._enh.steps)),
                 "steps_lowered": self._governor.lowered,
+                "rcs_field": ing.rcs_field or "missing",
+                "doppler_field": ing.doppler_field or "missing",
+                "inputs_missing": self._inputs_missing(ing),
+                "doppler_fit_failed": ing.doppler_fit_failed,
                 "backend": str(getattr(self._enh, "backend_name", "injected")),
                 "backend_why": str(getattr(self._enh, "backend_why", "")),
                 "cpu": cpu_capabilities().describe(),
@@ -352,6 +363,13 @@ class EnhancerNode(Node):
             snap.update({f"odom_skipped.{k}": v for k, v in sorted(ing.odom_skipped.items())})
             snap.update({f"stage_ms.{k}": 1e3 * v for k, v in sorted(s.timings.items())})
         return snap
+
+    def _inputs_missing(self, ing: Any) -> str:
+        """The radar attributes the model reads that the newest cloud lacked ("" if none)."""
+        names = getattr(getattr(self._enh, "config", None), "model", None)
+        wanted = getattr(names, "input_channels", ())
+        found = {"rcs": ing.rcs_field, "doppler": ing.doppler_field}
+        return ", ".join(n for n in ("rcs", "doppler") if n in wanted and not found[n])
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()

@@ -98,6 +98,24 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
         True,
         {},
     ),
+    "rcs_fields": (
+        list(NodeConfig().rcs_fields),
+        "radar cloud fields read as RCS, the first one present; none: the model runs without",
+        True,
+        {},
+    ),
+    "doppler_fields": (
+        list(NodeConfig().doppler_fields),
+        "radar cloud fields read as radial velocity, the first one present ('compensated' in "
+        "the name: already ego-motion-compensated; else compensated with the ego velocity "
+        "fitted from the scan); none: the model runs without",
+        True,
+        {},
+    ),
+    "doppler_ambiguity": _input(
+        "doppler_ambiguity",
+        "unambiguous radial-velocity interval [m/s] of a radar whose Doppler wraps; 0: none",
+    ),
     "use_odometry": _input(
         "use_odometry", "align frames with odometry; false: assume a static radar"
     ),

@@ -19,7 +19,8 @@ import numpy as np
 import torch
 
 from radar_diffusion_ros.config import BEVConfig, Config, check_steps
-from radar_diffusion_ros.core.bev import decode, fov_image_mask, rasterise
+from radar_diffusion_ros.core.attributes import attribute_images
+from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, decode, fov_image_mask, rasterise
 from radar_diffusion_ros.core.confidence import calibrate
 from radar_diffusion_ros.core.generate import compose_bev, generate
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
@@ -266,6 +267,12 @@ class Enhancer:
     def num_frames(self) -> int:
         return self.config.bev.num_frames
 
+    @property
+    def uses_attributes(self) -> bool:
+        """Whether the network takes the radar points' RCS/Doppler (``rcs``/``doppler``
+        input channels): only then are their images made."""
+        return any(n in ATTRIBUTE_CHANNELS for n in self.config.model.input_channels)
+
     def warm_up(self, runs: int = 2) -> None:
         """A few inferences on a dummy cloud: TorchScript optimises its graph during the first
         calls, which would otherwise show up as seconds of latency on the first real frames.
@@ -282,13 +289,18 @@ class Enhancer:
         settings: SamplingSettings | None = None,
         radar_height: float | None = None,
         frames: int | None = None,
+        attributes: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """(H, W) uint8 radar BEV -> ``(height, occupancy)`` (H, W) float32 maps before the
         occupancy cut (occupancy None for models without one), blank outside the FOV, with
-        this call's ``settings`` (default: ``self.settings``); ``radar_height`` and
-        ``frames`` as for :meth:`enhance_bev`."""
+        this call's ``settings`` (default: ``self.settings``); ``radar_height``,
+        ``frames`` and ``attributes`` as for :meth:`enhance_bev`."""
         s = settings or self._settings
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
+        attrs = None
+        if attributes is not None and self.uses_attributes:
+            attrs = torch.from_numpy(np.ascontiguousarray(attributes)).float().div_(255.0)[None]
+            attrs = attrs.to(self.device)
         gen = torch.Generator(device=self.device).manual_seed(s.seed)
         height, occ = generate(
             self.net,
@@ -301,6 +313,7 @@ class Enhancer:
             self._fov,
             radar_height=radar_height,
             frames=frames,
+            attributes=attrs,
             # The outer autocast only matters for the TorchScript module; other backends set
             # their own precision (chosen from the CPU, backends.choose_backend).
             bf16=self.backend_name == "torchscript-bf16",
@@ -321,12 +334,15 @@ class Enhancer:
         settings: SamplingSettings | None = None,
         radar_height: float | None = None,
         frames: int | None = None,
+        attributes: np.ndarray | None = None,
     ) -> np.ndarray:
         """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1] (``radar_height``:
         the mount, for models with a ``mount`` channel; None: the model's default;
-        ``frames``: the radar frames the BEV aggregates; None: a full buffer)."""
+        ``frames``: the radar frames the BEV aggregates; None: a full buffer;
+        ``attributes``: (2, H, W) uint8 RCS/Doppler images of its points,
+        ``runtime.pipeline.radar_inputs``; None: unknown)."""
         s = settings or self._settings
-        height, occupancy = self.predict(mu, s, radar_height, frames)
+        height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
         return self.compose(height, occupancy, thr)
 
@@ -356,8 +372,10 @@ class Enhancer:
         radar_height: float | None = None,
         settings: SamplingSettings | None = None,
     ) -> EnhancedFrame:
-        """Enhance the newest frame of ``clouds`` (each (N, >=3) in its own radar frame, oldest
-        first) given their world poses; only the last ``num_frames`` are used.
+        """Enhance the newest frame of ``clouds`` (each in its own radar frame, oldest first)
+        given their world poses; only the last ``num_frames`` are used. A cloud is (N, 3)
+        x, y, z, or (N, >= 6) in the View-of-Delft layout x, y, z, RCS, v_r, v_r_compensated
+        (NaN: unknown), whose RCS and Doppler models with those input channels read.
         ``radar_height``: the radar's height above the ground, for ground-referenced models.
         ``settings``: this call's sampling settings (default: ``self.settings``, read once)."""
         s = settings or self._settings
@@ -374,9 +392,12 @@ class Enhancer:
         pts = radar_input_points(clouds, poses, bev_cfg)
         t1 = time.perf_counter()
         mu = rasterise(pts, bev_cfg)
+        attrs = None
+        if self.uses_attributes:
+            attrs = np.rint(attribute_images(pts, bev_cfg) * 255.0).astype(np.uint8)
         t2 = time.perf_counter()
         frames = min(len(clouds), self.num_frames)
-        height, occupancy = self.predict(mu, s, radar_height, frames)
+        height, occupancy = self.predict(mu, s, radar_height, frames, attrs)
         out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s, frames))
         t3 = time.perf_counter()
         points, confidence = self.decode_with_confidence(out, occupancy, bev_cfg, s.threshold)

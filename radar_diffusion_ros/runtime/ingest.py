@@ -6,6 +6,10 @@
 
 - a radar PointCloud2 is parsed (at most ``max_points``), points with a NaN/Inf coordinate
   are dropped and counted, an empty cloud or a repeated stamp is skipped with a reason;
+  its RCS and Doppler are read from the first of ``rcs_fields`` / ``doppler_fields`` it has
+  (a raw radial velocity is ego-motion-compensated here, once per scan, with the velocity
+  fitted from its static points), so each buffered cloud is in the View-of-Delft layout
+  x, y, z, RCS, v_r, v_r_compensated (NaN: unknown);
 - an odometry message is checked against ``odom_frame``/``base_frame``, its pose converted
   (zero quaternions and NaNs skipped with a reason) and composed with the radar extrinsic
   ``radar_to_base``, giving T_odom_radar;
@@ -28,15 +32,17 @@ from typing import Any
 
 import numpy as np
 
+from radar_diffusion_ros.core.attributes import compensate_doppler, ego_velocity_from_doppler
 from radar_diffusion_ros.core.frame_buffer import FrameBuffer
 from radar_diffusion_ros.core.geometry import pose_from_xyzrpy
 from radar_diffusion_ros.errors import ConfigError, InputError
 from radar_diffusion_ros.runtime.message_fields import (
     MessageError,
     pose_to_matrix,
-    read_points,
+    read_radar_points,
     stamp_to_sec,
 )
+from radar_diffusion_ros.topics import DOPPLER_FIELD_NAMES, RCS_FIELD_NAMES
 
 __all__ = ["Ingest", "IngestResult", "NodeConfig"]
 
@@ -58,6 +64,13 @@ class NodeConfig:
     # The radar's height above the ground (m), for models with a ground-referenced BEV
     # window (bev.z_reference: ground); 0: the mount the model was made for (bev.radar_height).
     radar_height: float = 0.0
+    # PointCloud2 fields read as RCS and as Doppler, the first one present (common driver
+    # names); a name with "compensated" in it is taken as already ego-motion-compensated.
+    rcs_fields: tuple[str, ...] = RCS_FIELD_NAMES
+    doppler_fields: tuple[str, ...] = DOPPLER_FIELD_NAMES
+    # The radar's unambiguous radial-velocity interval (m/s) when its Doppler wraps around
+    # (e.g. 10.39 for the Astyx 6455); 0: it does not.
+    doppler_ambiguity: float = 0.0
 
     def __post_init__(self) -> None:
         for key in ("odom_tolerance", "max_frame_age"):
@@ -70,6 +83,16 @@ class NodeConfig:
             raise ConfigError(f"parameter max_points must be >= 1, got {self.max_points}")
         if self.num_frames < 1:
             raise ConfigError(f"parameter num_frames must be >= 1, got {self.num_frames}")
+        if not (math.isfinite(self.doppler_ambiguity) and self.doppler_ambiguity >= 0):
+            raise ConfigError(
+                f"parameter doppler_ambiguity must be a finite number >= 0 (m/s), "
+                f"got {self.doppler_ambiguity}"
+            )
+        for key in ("rcs_fields", "doppler_fields"):
+            names = tuple(str(n) for n in getattr(self, key))
+            if not all(names):
+                raise ConfigError(f"parameter {key} has an empty field name: {list(names)}")
+            object.__setattr__(self, key, names)
         if not (math.isfinite(self.radar_height) and self.radar_height >= 0):
             raise ConfigError(
                 f"parameter radar_height must be a finite number >= 0 (m), got {self.radar_height}"
@@ -136,6 +159,9 @@ class Ingest:
         self.skipped: Counter[str] = Counter()  # radar messages, by reason
         self.odom_skipped: Counter[str] = Counter()
         self.nonfinite_points = 0
+        self.rcs_field = ""  # the fields the newest cloud's attributes came from ("": none)
+        self.doppler_field = ""
+        self.doppler_fit_failed = 0  # raw-Doppler scans whose ego velocity could not be fitted
 
     def _skip(self, counter: Counter[str], reason: str, message: str) -> IngestResult:
         with self.lock:
@@ -147,20 +173,26 @@ class Ingest:
         ``token`` is handed back with the frame in its Batch (default: the header)."""
         with self.lock:
             self.radar_in += 1
+        c = self.config
         try:
-            pts = read_points(msg, drop_invalid=False, max_points=self.config.max_points)
+            raw, rcs_name, doppler_name = read_radar_points(
+                msg, c.rcs_fields, c.doppler_fields, max_points=c.max_points
+            )
         except MessageError as exc:
             return self._skip(self.skipped, exc.reason, f"radar cloud: {exc}")
         except Exception as exc:  # never let a malformed message stop the caller
             return self._skip(self.skipped, "unreadable", f"radar cloud: {exc!r}")
-        finite = np.isfinite(pts).all(axis=1)
+        finite = np.isfinite(raw[:, :3]).all(axis=1)
         dropped = int((~finite).sum())
         if dropped:
-            pts = pts[finite]
+            raw = raw[finite]
+        pts, fit_failed = self._vod_layout(raw, doppler_name)
         stamp = stamp_to_sec(msg.header.stamp)
         frame_id = self.config.radar_frame or msg.header.frame_id
         with self.lock:
             self.nonfinite_points += dropped
+            self.rcs_field, self.doppler_field = rcs_name, doppler_name
+            self.doppler_fit_failed += fit_failed
             if pts.shape[0] == 0:
                 self.skipped["empty"] += 1
                 return IngestResult(False, "empty", "radar cloud has no finite points")
@@ -173,6 +205,24 @@ class Ingest:
                 return IngestResult(False, "repeated_stamp", f"radar cloud: {exc}")
             self.accepted += 1
         return IngestResult(True, reset=bool(reset))
+
+    def _vod_layout(self, raw: np.ndarray, doppler_name: str) -> tuple[np.ndarray, int]:
+        """(N, 5) x, y, z, RCS, v -> (N, 6) x, y, z, RCS, v_r, v_r_compensated, and 1 when a
+        raw Doppler's ego velocity could not be fitted (its compensated column stays NaN)."""
+        pts = np.full((len(raw), 6), np.nan, np.float32)
+        pts[:, :4] = raw[:, :4]
+        if not doppler_name or len(raw) == 0:
+            return pts, 0
+        if "compensated" in doppler_name:
+            pts[:, 5] = raw[:, 4]
+            return pts, 0
+        pts[:, 4] = raw[:, 4]
+        amb = self.config.doppler_ambiguity
+        ego = ego_velocity_from_doppler(raw[:, :3], raw[:, 4], amb)
+        if ego is None:
+            return pts, 1
+        pts[:, 5] = compensate_doppler(raw[:, :3], raw[:, 4], ego, amb)
+        return pts, 0
 
     def odometry(self, msg: Any, arrival: float | None = None) -> IngestResult:
         """A nav_msgs/Odometry of the base frame received at ``arrival`` (the caller's clock,

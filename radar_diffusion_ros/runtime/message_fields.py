@@ -30,6 +30,7 @@ __all__ = [
     "cloud_dtype",
     "pose_to_matrix",
     "read_points",
+    "read_radar_points",
     "stamp_to_sec",
     "structured_view",
 ]
@@ -194,3 +195,27 @@ def read_points(
     if drop_invalid and out.size:
         out = out[np.isfinite(out).all(axis=1)]
     return out
+
+
+def read_radar_points(
+    msg: Any,
+    rcs_fields: Sequence[str],
+    doppler_fields: Sequence[str],
+    max_points: int | None = None,
+) -> tuple[np.ndarray, str, str]:
+    """``(points, rcs_name, doppler_name)``: (N, 5) float32 x, y, z, RCS and radial velocity
+    of a radar cloud, reading the first field of ``rcs_fields`` / ``doppler_fields`` the
+    message has (its name returned, "" and a NaN column where it has none). Points are not
+    filtered; a NaN attribute is "unknown", not a bad point."""
+    view = structured_view(msg)
+    xyz = read_points(msg, XYZ, drop_invalid=False, max_points=max_points)
+    names = view.dtype.names or ()
+    out = np.full((len(xyz), 5), np.nan, np.float32)
+    out[:, :3] = xyz
+    found = []
+    for k, candidates in ((3, rcs_fields), (4, doppler_fields)):
+        name = next((n for n in candidates if n in names and view[n].ndim == 1), "")
+        if name:
+            out[:, k] = view[name]
+        found.append(name)
+    return out, found[0], found[1]

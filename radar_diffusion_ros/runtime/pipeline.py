@@ -11,10 +11,22 @@ from collections.abc import Sequence
 import numpy as np
 
 from radar_diffusion_ros.config import BEVConfig, GroundConfig
+from radar_diffusion_ros.core.attributes import (
+    ATTRIBUTE_CHANNELS,
+    attribute_images,
+    radar_attributes,
+)
 from radar_diffusion_ros.core.bev import aggregate, fov_mask, pixel_indices, rasterise
 from radar_diffusion_ros.core.geometry import transform_points
 
-__all__ = ["in_bev_box", "lidar_bev", "lidar_reference", "radar_bev", "radar_input_points"]
+__all__ = [
+    "in_bev_box",
+    "lidar_bev",
+    "lidar_reference",
+    "radar_bev",
+    "radar_input_points",
+    "radar_inputs",
+]
 
 
 def in_bev_box(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
@@ -26,10 +38,15 @@ def in_bev_box(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
 def radar_input_points(
     clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray], cfg: BEVConfig
 ) -> np.ndarray:
-    """The last ``cfg.num_frames`` radar clouds moved into the newest frame, FOV-cropped."""
+    """(N, 5) float32 x, y, z, RCS, compensated v_r: the last ``cfg.num_frames`` radar clouds
+    moved into the newest frame, FOV-cropped. Each cloud is (N, 3) x, y, z (attributes
+    unknown: NaN) or in the View-of-Delft layout (``core.attributes.radar_attributes``);
+    Doppler is compensated per scan, before its frame is moved."""
     clouds, poses = list(clouds)[-cfg.num_frames :], list(poses)[-cfg.num_frames :]
-    xyz = [np.asarray(c, dtype=np.float32)[:, :3] for c in clouds]
-    pts = aggregate(xyz, poses)
+    parts = [
+        np.column_stack([np.asarray(c, np.float32)[:, :3], radar_attributes(c)]) for c in clouds
+    ]
+    pts = aggregate(parts, poses)
     return pts[fov_mask(pts, cfg)]
 
 
@@ -38,6 +55,16 @@ def radar_bev(
 ) -> np.ndarray:
     """Network input mu: the multi-frame radar BEV (uint8)."""
     return rasterise(radar_input_points(clouds, poses, cfg), cfg)
+
+
+def radar_inputs(
+    clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray], cfg: BEVConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(mu, attributes)``: the radar BEV (H, W) uint8 and the images of its points' RCS and
+    Doppler (2, H, W) uint8 (``core.attributes.attribute_images`` x 255; 0 blank/unknown)."""
+    pts = radar_input_points(clouds, poses, cfg)
+    attrs = attribute_images(pts, cfg, ATTRIBUTE_CHANNELS)
+    return rasterise(pts, cfg), np.rint(attrs * 255.0).astype(np.uint8)
 
 
 def lidar_reference(

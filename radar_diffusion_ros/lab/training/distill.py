@@ -25,9 +25,11 @@ def teacher_occupancy(
     radar_height: np.ndarray,
     frames: np.ndarray,
     progress: bool = True,
+    attrs: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, H, W) float32: the teacher's occupancy probability for each uint8 radar BEV of
-    ``mu`` at its mount and frame count. The teacher must rasterise the same BEV window."""
+    ``mu`` at its mount and frame count (and ``attrs``, its RCS/Doppler images, for a teacher
+    that reads them). The teacher must rasterise the same BEV window."""
     from tqdm import tqdm
 
     from radar_diffusion_ros.runtime.enhancer import Enhancer
@@ -42,7 +44,8 @@ def teacher_occupancy(
     out = np.empty(mu.shape, np.float32)
     for i in tqdm(range(len(mu)), desc="teacher", unit="pair", disable=not progress):
         n = int(min(frames[i], teacher.num_frames))
-        _, occ = teacher.predict(mu[i], radar_height=float(radar_height[i]), frames=n)
+        a = None if attrs is None else attrs[i]
+        _, occ = teacher.predict(mu[i], radar_height=float(radar_height[i]), frames=n, attributes=a)
         assert occ is not None
         out[i] = occ
     return out

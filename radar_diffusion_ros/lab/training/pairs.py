@@ -18,7 +18,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import DatasetError, InputError
 from radar_diffusion_ros.io_utils import atomic_path
-from radar_diffusion_ros.runtime.pipeline import lidar_bev, radar_bev
+from radar_diffusion_ros.runtime.pipeline import lidar_bev, radar_inputs
 
 __all__ = ["BEVPairs", "build_pairs", "load_or_build_pairs"]
 
@@ -27,7 +27,9 @@ class BEVPairs:
     """Stacked uint8 pairs: ``mu`` (N, H, W) radar BEVs and ``x0`` (N, H, W) LiDAR BEVs,
     ``radar_height`` (N,) the mount (m above the ground) each pair was rasterised for, and
     ``frames`` (N,) how many radar frames each ``mu`` aggregates (fewer than the buffer at the
-    start of a clip, 1 for single-frame datasets; default 1)."""
+    start of a clip, 1 for single-frame datasets; default 1), ``attrs`` (N, 2, H, W) uint8 the
+    RCS and Doppler images of each ``mu``'s points (``runtime.pipeline.radar_inputs``;
+    default zeros, unknown)."""
 
     def __init__(
         self,
@@ -36,6 +38,7 @@ class BEVPairs:
         frame_ids: list[str],
         radar_height: np.ndarray | None = None,
         frames: np.ndarray | None = None,
+        attrs: np.ndarray | None = None,
     ) -> None:
         if mu.shape != x0.shape or mu.ndim != 3 or len(frame_ids) != len(mu):
             raise DatasetError(f"inconsistent BEV pairs: mu {mu.shape}, x0 {x0.shape}")
@@ -45,7 +48,11 @@ class BEVPairs:
         counts = np.ones(len(mu)) if frames is None else np.asarray(frames)
         if counts.shape != (len(mu),) or (counts < 1).any():
             raise DatasetError(f"inconsistent BEV pairs: frame counts {counts} for {len(mu)}")
-        self.mu, self.x0, self.frame_ids = mu, x0, frame_ids
+        if attrs is None:
+            attrs = np.zeros((len(mu), 2, *mu.shape[1:]), np.uint8)
+        if attrs.shape != (len(mu), 2, *mu.shape[1:]):
+            raise DatasetError(f"inconsistent BEV pairs: attributes {attrs.shape}, mu {mu.shape}")
+        self.mu, self.x0, self.frame_ids, self.attrs = mu, x0, frame_ids, attrs
         self.radar_height = heights.astype(np.float32)
         self.frames = counts.astype(np.int16)
 
@@ -60,6 +67,7 @@ class BEVPairs:
             [f for p in parts for f in p.frame_ids],
             np.concatenate([p.radar_height for p in parts]),
             np.concatenate([p.frames for p in parts]),
+            np.concatenate([p.attrs for p in parts]),
         )
 
 
@@ -67,7 +75,7 @@ def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPair
     """Rasterise every frame that has a LiDAR scan and a pose into a (mu, x0) pair."""
     from tqdm import tqdm
 
-    mus, x0s, ids, mounts, counts = [], [], [], [], []
+    mus, attrs, x0s, ids, mounts, counts = [], [], [], [], [], []
     for i in tqdm(range(len(dataset)), desc="BEV pairs", unit="frame", disable=not progress):
         hist = dataset.history(i, cfg.bev.num_frames)
         frame = dataset[i]
@@ -76,14 +84,18 @@ def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPair
         clouds = [dataset.radar(j) for j in hist[:-1]] + [frame.radar]
         poses = [dataset.pose(j) for j in hist[:-1]] + [frame.pose]
         bev = cfg.bev.in_radar_frame(frame.radar_height)
-        mus.append(radar_bev(clouds, poses, bev))
+        mu, attr = radar_inputs(clouds, poses, bev)
+        mus.append(mu)
+        attrs.append(attr)
         x0s.append(lidar_bev(frame.lidar, frame.T_radar_lidar, bev, cfg.ground))
         ids.append(frame.frame_id)
         mounts.append(cfg.bev.radar_height if frame.radar_height is None else frame.radar_height)
         counts.append(len(clouds))
     if not mus:
         raise DatasetError("no frame with both a LiDAR scan and a valid pose")
-    return BEVPairs(np.stack(mus), np.stack(x0s), ids, np.array(mounts), np.array(counts))
+    return BEVPairs(
+        np.stack(mus), np.stack(x0s), ids, np.array(mounts), np.array(counts), np.stack(attrs)
+    )
 
 
 def _cache_key(dataset: Dataset, source: str, cfg: Config) -> str:
@@ -137,9 +149,9 @@ def load_or_build_pairs(
     path_npz = cache_dir / f"{Path(path).resolve().name}-{tag}-{key}.npz"
     if path_npz.is_file():
         with np.load(path_npz) as z:
-            if "frames" in z:  # caches of earlier versions lack it: built again
+            if "attrs" in z:  # caches of earlier versions lack it: built again
                 ids = [str(s) for s in z["frame_ids"]]
-                return BEVPairs(z["mu"], z["x0"], ids, z["radar_height"], z["frames"])
+                return BEVPairs(z["mu"], z["x0"], ids, z["radar_height"], z["frames"], z["attrs"])
     pairs = build_pairs(dataset, cfg)
     with atomic_path(path_npz) as tmp:
         np.savez_compressed(
@@ -149,5 +161,6 @@ def load_or_build_pairs(
             frame_ids=np.array(pairs.frame_ids),
             radar_height=pairs.radar_height,
             frames=pairs.frames,
+            attrs=pairs.attrs,
         )
     return pairs

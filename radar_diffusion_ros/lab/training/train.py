@@ -21,7 +21,7 @@ import torch
 import torch.distributed as dist
 
 from radar_diffusion_ros.config import Config
-from radar_diffusion_ros.core.bev import MOUNT_SCALE, history_value
+from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, MOUNT_SCALE, history_value
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
 from radar_diffusion_ros.lab.training.checkpoint import adapted_state, added_channels
@@ -53,7 +53,9 @@ class PairBatcher:
     images in [0, 1] (a soft occupancy target made from the full BEVs) are cropped and flipped
     with the pairs and returned as a third tensor. ``extra`` (C, H, W): the model's extra input
     channels, appended to mu; channel ``mount_channel`` (if given) takes each pair's own mount
-    (``pairs.radar_height / MOUNT_SCALE``), and ``history_channel`` its own frame count.
+    (``pairs.radar_height / MOUNT_SCALE``), ``history_channel`` its own frame count, and
+    ``attribute_channels`` (extra channel -> row of ``pairs.attrs``) its RCS/Doppler images,
+    each blanked with probability ``attribute_dropout`` (a driver without the field).
     """
 
     def __init__(
@@ -68,10 +70,14 @@ class PairBatcher:
         mount_channel: int | None = None,
         history_channel: int | None = None,
         num_frames: int = 1,
+        attribute_channels: dict[int, int] | None = None,
+        attribute_dropout: float = 0.0,
     ):
         self.pairs, self.batch_size, self.crop, self.flip = pairs, batch_size, crop, flip
         self.target, self.extra, self.mount_channel = target, extra, mount_channel
         self.history_channel, self.num_frames = history_channel, num_frames
+        self.attribute_channels = attribute_channels or {}
+        self.attribute_dropout = attribute_dropout
         self.rng = np.random.default_rng(seed)
 
     def __call__(self) -> tuple[torch.Tensor, ...]:
@@ -110,6 +116,11 @@ class PairBatcher:
             if self.history_channel is not None:
                 value = history_value(self.pairs.frames[idx], self.num_frames)
                 ex[:, self.history_channel] = value[:, None, None]
+            for ch, row in self.attribute_channels.items():
+                keep = self.rng.random(self.batch_size) >= self.attribute_dropout
+                for k, (i, y, x, f) in enumerate(zip(idx, ys, xs, flips, strict=True)):
+                    a = self.pairs.attrs[i, row, y : y + c, x : x + c]
+                    ex[k, ch] = (a[:, ::-1] if f else a) / 255.0 if keep[k] else 0.0
             mu_t = torch.cat([mu_t, torch.from_numpy(np.ascontiguousarray(ex))], dim=1)
         if soft is None:
             return mu_t, to(x0)
@@ -312,7 +323,13 @@ def _teacher_rows(
         if source in tc.teacher_data:
             if source not in done:
                 done[source] = teacher_occupancy(
-                    str(tc.teacher), cfg, part.mu, part.radar_height, part.frames, progress
+                    str(tc.teacher),
+                    cfg,
+                    part.mu,
+                    part.radar_height,
+                    part.frames,
+                    progress,
+                    part.attrs,
                 )
             rows.append(np.arange(start, start + len(part)))
             maps.append(done[source])
@@ -383,6 +400,10 @@ def fit(
         mount_channel=names.index("mount") if "mount" in names else None,
         history_channel=names.index("history") if "history" in names else None,
         num_frames=cfg.bev.num_frames,
+        attribute_channels={
+            k: ATTRIBUTE_CHANNELS.index(n) for k, n in enumerate(names) if n in ATTRIBUTE_CHANNELS
+        },
+        attribute_dropout=tc.attribute_dropout,
     )
 
     net = build_network(cfg.model).to(device)

@@ -39,7 +39,10 @@ def validate(
     for i in idx:
         mu = torch.from_numpy(pairs.mu[i]).float().div(255.0).to(device)[None, None]
         mount, n = float(pairs.radar_height[i]), int(pairs.frames[i])
-        out = generate_bev(net, sde, cfg, mu, steps, gen, fov=fov, radar_height=mount, frames=n)
+        attrs = torch.from_numpy(pairs.attrs[i]).float().div(255.0).to(device)[None]
+        out = generate_bev(
+            net, sde, cfg, mu, steps, gen, fov=fov, radar_height=mount, frames=n, attributes=attrs
+        )
         out = out[0, 0].cpu().numpy()
         ref = decode(pairs.x0[i], bev)
         pred = decode(out, bev, threshold=cfg.inference.threshold)

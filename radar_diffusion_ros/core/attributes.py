@@ -1,0 +1,157 @@
+"""Radar point attributes as network inputs: RCS and ego-motion-compensated Doppler.
+
+Multipath ghosts and clutter are weaker than the surfaces they mirror (RCS), and a moving
+object's older frames land in the wrong place once the buffer is pose-aligned (Doppler), so
+both tell the network which radar pixels to trust. Sensors disagree on units (View-of-Delft
+RCS in dBsm, Astyx a magnitude) and on whether Doppler is compensated or even unambiguous, so:
+
+- RCS enters as its rank within the aggregated cloud (sensor-agnostic, monotone);
+- Doppler enters as the speed over the ground, ``|v_r_compensated|``; where a sensor gives
+  only the raw radial velocity, the ego velocity is fitted from the static majority of its
+  points (``v_r = -u . v_ego``, Kellner et al. 2013), optionally modulo the sensor's
+  unambiguous velocity interval (Astyx wraps at +-5.2 m/s).
+
+Per pixel the images hold the largest value of the points in it, mapped to [0.1, 1]; 0 is a
+blank pixel or an unknown attribute, so a cloud without the field still runs (the network is
+trained with attributes dropped, ``train.attribute_dropout``).
+
+Pure numpy: no ROS, no file formats.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from radar_diffusion_ros.config import BEVConfig
+from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, pixel_indices
+from radar_diffusion_ros.errors import InputError
+
+__all__ = [
+    "ATTRIBUTE_CHANNELS",
+    "MOVING_SPEED",
+    "attribute_images",
+    "compensate_doppler",
+    "ego_velocity_from_doppler",
+    "radar_attributes",
+]
+
+MOVING_SPEED = 2.0  # m/s: the doppler channel saturates here (a walking pedestrian is ~1.4)
+_FLOOR = 0.1  # smallest value of a known attribute: 0 stays "blank or unknown"
+
+
+def _wrap(v: np.ndarray, ambiguity: float) -> np.ndarray:
+    """``v`` folded into [-ambiguity / 2, ambiguity / 2) (no folding for ambiguity <= 0)."""
+    if ambiguity <= 0:
+        return v
+    return (v + ambiguity / 2) % ambiguity - ambiguity / 2
+
+
+def ego_velocity_from_doppler(
+    xyz: np.ndarray,
+    v_r: np.ndarray,
+    ambiguity: float = 0.0,
+    max_speed: float = 30.0,
+    inlier: float = 0.25,
+    min_inliers: int = 8,
+) -> np.ndarray | None:
+    """The sensor's planar velocity (vx, vy, 0) in its own frame from one scan's radial
+    velocities, assuming most detections are static: a coarse grid search over
+    ``|v| <= max_speed`` scoring points within ``inlier`` m/s (residuals folded by the
+    ``ambiguity`` interval, m/s, 0: none), refined by least squares on its inliers.
+    None when too few points agree (a crowd of movers, or too few points)."""
+    xyz, v_r = np.asarray(xyz, np.float64), np.asarray(v_r, np.float64)
+    r = np.linalg.norm(xyz, axis=1)
+    ok = np.isfinite(v_r) & np.isfinite(r) & (r > 0.5)
+    if ok.sum() < min_inliers:
+        return None
+    u, v = xyz[ok, :2] / r[ok, None], v_r[ok]
+    # subsample for the search only: 160 points decide a grid cell as well as 5,000 do
+    pick = np.linspace(0, len(v) - 1, min(len(v), 160)).astype(int)
+    coarse = 0.5
+    gx = np.arange(-max_speed, max_speed + 1e-9, coarse)
+    gy = np.arange(-max_speed / 4, max_speed / 4 + 1e-9, coarse)
+    hyp = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
+    res = _wrap(v[pick][None, :] + hyp @ u[pick].T, ambiguity)  # v_r + u . v_ego per hypothesis
+    best = hyp[np.argmax((np.abs(res) < coarse).sum(axis=1))]
+    for tol in (coarse, inlier, inlier):  # refine: LSQ on the inliers, unwrapped around best
+        res = _wrap(v + u @ best, ambiguity)
+        keep = np.abs(res) < tol
+        if keep.sum() < min_inliers:
+            return None
+        target = u[keep] @ best - res[keep]  # -(v_r unwrapped near the model) = u . v_ego
+        best, *_ = np.linalg.lstsq(u[keep], target, rcond=None)
+    share = float((np.abs(_wrap(v + u @ best, ambiguity)) < inlier).mean())
+    if share < 0.3:
+        return None
+    return np.array([best[0], best[1], 0.0])
+
+
+def compensate_doppler(
+    xyz: np.ndarray, v_r: np.ndarray, ego_velocity: np.ndarray, ambiguity: float = 0.0
+) -> np.ndarray:
+    """Radial velocity over the ground: ``v_r + u . v_ego``, folded by ``ambiguity``."""
+    xyz = np.asarray(xyz, np.float64)
+    r = np.maximum(np.linalg.norm(xyz, axis=1), 1e-6)
+    out = np.asarray(v_r, np.float64) + (xyz / r[:, None]) @ np.asarray(ego_velocity, np.float64)
+    return _wrap(out, ambiguity).astype(np.float32)
+
+
+def radar_attributes(cloud: np.ndarray, ambiguity: float = 0.0) -> np.ndarray:
+    """(N, 2) float32 RCS and compensated radial velocity of a radar cloud, NaN where
+    unknown. ``cloud``: (N, 3) x, y, z (nothing known) or the View-of-Delft layout of
+    :class:`datasets.base.Frame`, x, y, z, RCS, v_r, v_r_compensated[, time]; where
+    ``v_r_compensated`` is NaN and ``v_r`` is not, it is compensated here with the ego
+    velocity fitted from the scan (:func:`ego_velocity_from_doppler`)."""
+    cloud = np.asarray(cloud, np.float32)
+    out = np.full((len(cloud), 2), np.nan, np.float32)
+    if cloud.shape[1] < 6:
+        return out
+    out[:, 0] = cloud[:, 3]
+    out[:, 1] = cloud[:, 5]
+    raw = np.isnan(out[:, 1]) & np.isfinite(cloud[:, 4])
+    if raw.any():
+        ego = ego_velocity_from_doppler(cloud[raw, :3], cloud[raw, 4], ambiguity)
+        if ego is not None:
+            out[raw, 1] = compensate_doppler(cloud[raw, :3], cloud[raw, 4], ego, ambiguity)
+    return out
+
+
+def _rank(values: np.ndarray) -> np.ndarray:
+    """Rank of each finite value among the finite ones, in (0, 1]; NaN stays NaN."""
+    out = np.full(values.shape, np.nan, np.float64)
+    ok = np.isfinite(values)
+    n = int(ok.sum())
+    if n:
+        order = np.argsort(values[ok], kind="stable")
+        ranks = np.empty(n)
+        ranks[order] = np.arange(1, n + 1)
+        out[ok] = ranks / n
+    return out
+
+
+def attribute_images(
+    points: np.ndarray, cfg: BEVConfig, names: tuple[str, ...] = ATTRIBUTE_CHANNELS
+) -> np.ndarray:
+    """(len(names), H, W) float32 images of ``points`` (N, 5) x, y, z, RCS, compensated
+    v_r (:func:`radar_attributes` after aggregation): ``rcs`` the RCS rank in the cloud,
+    ``doppler`` ``|v| / MOVING_SPEED`` clipped, each mapped to [0.1, 1] and the largest of a
+    pixel's points kept; 0 where a pixel is blank or its points' attribute is unknown."""
+    out = np.zeros((len(names), cfg.height, cfg.width), np.float32)
+    points = np.asarray(points)
+    if len(points) == 0 or not names:
+        return out
+    if points.ndim != 2 or points.shape[1] < 5:
+        raise InputError(f"attribute_images: expected (N, 5) points, got shape {points.shape}")
+    rows, cols, keep = pixel_indices(points, cfg)
+    flat = rows[keep] * cfg.width + cols[keep]
+    for k, name in enumerate(names):
+        if name == "rcs":
+            value = _rank(points[:, 3].astype(np.float64))
+        elif name == "doppler":
+            value = np.clip(np.abs(points[:, 4].astype(np.float64)) / MOVING_SPEED, 0.0, 1.0)
+        else:
+            raise InputError(f"unknown attribute channel {name!r}")
+        value = _FLOOR + (1.0 - _FLOOR) * value[keep]
+        known = np.isfinite(value)
+        np.maximum.at(out[k].reshape(-1), flat[known], value[known].astype(np.float32))
+    return out
