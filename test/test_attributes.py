@@ -246,3 +246,25 @@ def test_node_diagnostics_name_the_attributes_an_attribute_model_misses():
     assert missing(node, NS(rcs_field="power", doppler_field="v")) == ""
     plain = NS(_enh=NS(config=NS(model=NS(input_channels=("range",)))))
     assert missing(plain, NS(rcs_field="", doppler_field="")) == ""
+
+
+def test_evaluate_can_feed_xyz_only_as_a_driver_without_the_fields(tmp_path):
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.datasets import open_dataset
+    from radar_diffusion_ros.lab.evaluation import evaluate_dataset
+
+    sim = tmp_path / "sim"
+    assert main(["simulate", "--out", str(sim), "--frames", "2", "--seed", "1", "--quiet"]) == 0
+    ds = open_dataset(sim)
+    seen: list[int] = []
+
+    def method(sample):
+        seen.extend(c.shape[1] for c in sample.clouds)
+        return sample.radar
+
+    cfg = Config.from_dict({})
+    evaluate_dataset(ds, cfg, {"m": method}, progress=False)
+    assert set(seen) == {7}  # the dataset's View-of-Delft layout, RCS and Doppler included
+    seen.clear()
+    evaluate_dataset(ds, cfg, {"m": method}, progress=False, attributes=False)
+    assert set(seen) == {3}

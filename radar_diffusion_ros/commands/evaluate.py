@@ -79,6 +79,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="radar frames per sample with --dataset, 1 to the model's num_frames (default: "
         "num_frames): 1 scores single snapshots, as a node sees them at start-up",
     )
+    p.add_argument(
+        "--without-attributes",
+        action="store_true",
+        help="with --dataset: feed x, y, z only, as a radar driver without RCS and Doppler "
+        "fields would (for models with rcs / doppler inputs)",
+    )
     p.add_argument("--limit", type=int, default=None, help="at most N frames")
     p.add_argument("--every", type=int, default=1, help="use every k-th frame")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
@@ -146,9 +152,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.suite:
         return _run_suite(args)
-    if args.bag and (args.enhanced or args.split or args.frames or args.history):
+    if args.bag and (
+        args.enhanced or args.split or args.frames or args.history or args.without_attributes
+    ):
         raise InputError(
-            "--enhanced, --split, --frames and --history are for --dataset; a bag uses "
+            "--enhanced, --split, --frames, --history and --without-attributes are for "
+            "--dataset; a bag uses "
             "--enhanced-topic and the node's frame buffer"
         )
     if args.threads:
@@ -214,10 +223,18 @@ def run(args: argparse.Namespace) -> int:
             args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
         )
         rows = evaluate_dataset(
-            ds, cfg, methods, limit=args.limit, every=args.every, observe=recorder
+            ds,
+            cfg,
+            methods,
+            limit=args.limit,
+            every=args.every,
+            observe=recorder,
+            attributes=not args.without_attributes,
         )
         source = args.dataset + (f" frames {args.frames}" if args.frames else "")
         source += f", {cfg.bev.num_frames}-frame radar history"
+        if args.without_attributes:
+            source += ", x, y, z only (no RCS or Doppler)"
     out = Path(args.out)
     write_csv(rows, out / "per_frame.csv")
     table = summary_table(rows)

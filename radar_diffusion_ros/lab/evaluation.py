@@ -160,13 +160,15 @@ def evaluate_dataset(
     every: int = 1,
     progress: bool = True,
     observe: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None,
+    attributes: bool = True,
 ) -> list[dict[str, Any]]:
     """Per-frame rows: for every method and dims 2/3, the four metrics and the latency.
 
     The window of every frame is ``cfg.bev`` at the frame's radar height (ground-referenced
     configs), so every row of a frame is scored against the same reference. ``observe``, if
     given, sees every (frame id, method, points, reference) scored (e.g. a
-    :class:`ConfidenceRecorder`).
+    :class:`ConfidenceRecorder`). ``attributes`` False feeds the methods x, y, z only, as a
+    radar driver without RCS and Doppler fields would.
     """
     from tqdm import tqdm
 
@@ -179,6 +181,8 @@ def evaluate_dataset(
         bev = cfg.bev.in_radar_frame(frame.radar_height)
         hist = dataset.history(i, cfg.bev.num_frames)
         clouds, poses = [dataset.radar(j) for j in hist], [dataset.pose(j) for j in hist]
+        if not attributes:
+            clouds = [np.asarray(c)[:, :3] for c in clouds]
         ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
         raw = radar_input_points(clouds, poses, bev)
         raw = raw[in_bev_box(raw, bev)]

@@ -101,9 +101,7 @@ def dataset_stats(
         cloud = np.asarray(frame.radar, dtype=np.float32)
         inside = in_bev_box(cloud[:, :3], b)
         radar, attrs = cloud[inside, :3], radar_attributes(cloud)[inside]
-        rows.append(
-            frame_stats(radar, ref, height if bev.z_reference == "ground" else 0.0, attrs)
-        )
+        rows.append(frame_stats(radar, ref, height if bev.z_reference == "ground" else 0.0, attrs))
         heights.append(height)
     h = np.asarray(heights, dtype=float)
     out = [aggregate_stats(label, rows, float(h.mean()) if len(h) else math.nan)]
