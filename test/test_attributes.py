@@ -268,3 +268,19 @@ def test_evaluate_can_feed_xyz_only_as_a_driver_without_the_fields(tmp_path):
     seen.clear()
     evaluate_dataset(ds, cfg, {"m": method}, progress=False, attributes=False)
     assert set(seen) == {3}
+
+
+def test_realism_statistics_of_the_attributes():
+    from radar_diffusion_ros.core.realism import aggregate_stats, frame_stats
+
+    lidar = np.array([[5.0, 0.0, 0.0], [6.0, 0.0, 0.0]])
+    radar = np.array([[5.1, 0.0, 0.0], [6.1, 0.0, 0.0], [5.0, 9.0, 0.0], [6.0, -9.0, 0.0]])
+    # near points strong (ranks 3/4, 4/4), far ghosts weak (1/4, 2/4); one of four moving
+    attrs = np.array([[10.0, 0.0], [20.0, 0.1], [-5.0, 2.0], [0.0, -0.2]])
+    s = frame_stats(radar, lidar, 0.0, attrs)
+    assert s["moving_share"] == pytest.approx(0.25)
+    assert s["rcs_rank_gap"] == pytest.approx((1 / 4 + 2 / 4) / 2 - (3 / 4 + 4 / 4) / 2)
+    unknown = frame_stats(radar, lidar, 0.0, np.full((4, 2), np.nan))
+    assert np.isnan(unknown["moving_share"]) and np.isnan(unknown["rcs_rank_gap"])
+    agg = aggregate_stats("x", [s, unknown, frame_stats(radar, lidar)])
+    assert agg.values["moving_share"] == pytest.approx(0.25)  # over the frames that know it
