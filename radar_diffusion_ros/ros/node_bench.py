@@ -24,10 +24,18 @@ import numpy as np
 __all__ = ["format_node_table", "run_node_benchmark", "write_node_report"]
 
 
+SPEED = 5.0  # m/s along x: the odometry the benchmark publishes
+CLOUD_FIELDS = ("x", "y", "z", "RCS", "v_r")  # a raw Doppler: the node fits the ego motion
+
+
 def _cloud(rng: np.random.Generator, n: int = 250) -> np.ndarray:
+    """A static scene seen from a radar driving at SPEED: x, y, z, RCS, raw radial velocity."""
     r = rng.uniform(2.0, 28.0, n)
     a = np.radians(rng.uniform(-55.0, 55.0, n))
-    return np.stack([r * np.cos(a), r * np.sin(a), rng.uniform(-0.5, 1.5, n)], 1).astype(np.float32)
+    z = rng.uniform(-0.5, 1.5, n)
+    v_r = -SPEED * np.cos(a) * r / np.sqrt(r**2 + z**2) + rng.normal(0.0, 0.05, n)
+    rcs = rng.normal(-12.0, 8.0, n)
+    return np.stack([r * np.cos(a), r * np.sin(a), z, rcs, v_r], 1).astype(np.float32)
 
 
 def _percentile(values: Sequence[float], q: float) -> float:
@@ -75,10 +83,10 @@ def _run_rate(
         for dt in (-0.01, 0.01):
             odom = Odometry()
             odom.header.stamp = _time(stamp + dt)
-            odom.pose.pose.position.x = 5.0 * (stamp + dt) % 1000
+            odom.pose.pose.position.x = SPEED * (stamp + dt) % 1000
             odom.pose.pose.orientation.w = 1.0
             odom_pub.publish(odom)
-        msg = make_cloud(_cloud(rng), "radar", _time(stamp), ("x", "y", "z"))
+        msg = make_cloud(_cloud(rng), "radar", _time(stamp), CLOUD_FIELDS)
         sent[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.monotonic()
         radar_pub.publish(msg)
         k += 1
