@@ -348,6 +348,11 @@ class InferenceConfig:
     # point). Models without an occupancy output publish confidence 1.0.
     confidence_calibration: tuple[tuple[float, float], ...] = ()
     confidence_radius: float = 0.25  # m: the hit radius the calibration means
+    # Models with an occupancy output sampled with several steps: the occupancy is the
+    # newest evaluation's (``last``), or the mean of every step's probability (``mean``: an
+    # ensemble over the reverse trajectory, whose first member is the one-step answer, so a
+    # step that drifts is outvoted instead of taken as it is).
+    occupancy_steps: Literal["last", "mean"] = "last"
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")

@@ -209,6 +209,35 @@ def test_multi_step_sampling_renoises_the_expected_bev_not_the_bare_heights(sde)
     assert torch.equal(height, torch.ones_like(mu)) and occ is not None and occ.max() < 1e-6
 
 
+@pytest.mark.parametrize("steps", [1, 2, 4])
+def test_occupancy_steps_mean_averages_every_evaluations_probability(sde, steps):
+    """``inference.occupancy_steps mean``: the occupancy is the mean over the reverse
+    trajectory's evaluations (one step: the one-step answer itself); ``last``: the newest."""
+    from radar_diffusion_ros.core.generate import generate
+
+    logits: list[torch.Tensor] = []
+
+    def drifting(x_t, cond, t):  # each evaluation says a different occupancy
+        logit = torch.full_like(x_t, -2.0 + len(logits))
+        logits.append(logit)
+        return torch.cat([torch.ones_like(x_t), logit], dim=1)
+
+    mu = torch.rand(1, 1, 8, 8, generator=torch.Generator().manual_seed(1))
+    base = occupancy_config("unused")
+    for mode in ("last", "mean"):
+        cfg = dataclasses.replace(
+            base, inference=dataclasses.replace(base.inference, occupancy_steps=mode)
+        )
+        logits.clear()
+        _, occ = generate(drifting, sde, cfg, mu, steps, torch.Generator().manual_seed(0))
+        assert occ is not None and len(logits) == steps
+        probs = torch.stack([torch.sigmoid(v) for v in logits])
+        want = probs[-1] if mode == "last" else probs.mean(0)
+        torch.testing.assert_close(occ, want)
+    with pytest.raises(ConfigError, match="occupancy_steps"):
+        Config.from_dict({"inference": {"occupancy_steps": "median"}})
+
+
 def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
     """generate_bev (training validation, backend_bench) and the Enhancer decode with one
     rule: the model's threshold for the mount and the number of frames, not a scalar that

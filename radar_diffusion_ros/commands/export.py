@@ -44,6 +44,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.add_argument(
+        "--occupancy-steps",
+        choices=("last", "mean"),
+        default=None,
+        help="with several sampling steps, the occupancy of the last step or the mean of "
+        "every step's (inference.occupancy_steps; default last)",
+    )
+    p.add_argument(
         "--confidence-calibration",
         default=None,
         metavar="FILE.json",
@@ -107,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
             ("threshold", args.threshold),
             ("occupancy_threshold", args.occupancy_threshold),
             ("sampler", args.sampler),
+            ("occupancy_steps", args.occupancy_steps),
         )
         if v is not None
     }

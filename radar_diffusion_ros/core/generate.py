@@ -77,7 +77,8 @@ def generate(
     an occupancy output its probability (same shape), else None; both blank outside ``fov``.
 
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
-    evaluations (the occupancy is the last evaluation's); the RadarHD baseline is one pass.
+    evaluations (the occupancy is the last evaluation's, or with ``inference.occupancy_steps``
+    mean the mean of all of theirs); the RadarHD baseline is one pass.
     ``radar_height``: the radar's mount, for models with a ``mount`` input channel;
     ``frames``: the radar frames in ``mu``, for models with a ``history`` channel;
     ``attributes``: the RCS/Doppler images of ``mu``'s points (:func:`with_extra_channels`).
@@ -95,12 +96,15 @@ def generate(
         else:
             assert sde is not None, "a diffusion model needs its SDE"
             last: list[Tensor] = []
+            probs: list[Tensor] = []  # every evaluation's occupancy (occupancy_steps mean)
 
             def fp32_net(x_t: Tensor, m: Tensor, t: Tensor) -> Tensor:
                 out = net(x_t, cond, t).float()  # m is mu: the sampler passes it back
                 if not cfg.model.occupancy_head:
                     return out
                 last[:] = [out[:, -1:]]  # the newest evaluation's occupancy logit
+                if cfg.inference.occupancy_steps == "mean":
+                    probs.append(torch.sigmoid(last[0]))
                 return out[:, :-1]
 
             height_of = make_denoiser(fp32_net, sde, cfg.model.prediction)
@@ -122,6 +126,8 @@ def generate(
             x0 = run(denoiser, sde, mu, steps, generator=generator)
             if last:  # the newest evaluation's height and occupancy, to compose at any p
                 x0, occupancy = heights[0], torch.sigmoid(last[0])
+                if probs:
+                    occupancy = torch.stack(probs).mean(0)
         x0 = x0.float().clamp(0.0, 1.0)
         if fov is not None:
             x0 = x0 * fov
