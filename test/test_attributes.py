@@ -284,3 +284,23 @@ def test_realism_statistics_of_the_attributes():
     assert np.isnan(unknown["moving_share"]) and np.isnan(unknown["rcs_rank_gap"])
     agg = aggregate_stats("x", [s, unknown, frame_stats(radar, lidar)])
     assert agg.values["moving_share"] == pytest.approx(0.25)  # over the frames that know it
+
+
+def test_no_ego_motion_fit_for_a_model_that_does_not_read_doppler():
+    pytest.importorskip("sensor_msgs")
+    from builtin_interfaces.msg import Time
+
+    from radar_diffusion_ros.ros.pointcloud2 import make_cloud
+    from radar_diffusion_ros.runtime.ingest import Ingest
+    from radar_diffusion_ros.runtime.pipeline import radar_input_points
+
+    xyz, v_r, _ = static_scan(100, np.array([6.0, 0.0, 0.0]), movers=0.1)
+    msg = make_cloud(np.c_[xyz, v_r], "radar", Time(sec=1), ("x", "y", "z", "v_r"))
+    lazy = Ingest(compensate=False)
+    assert lazy.radar(msg, 0.0).accepted and lazy.doppler_field == "v_r"
+    pts = lazy.buffer.frames[-1].points
+    np.testing.assert_array_equal(pts[:, 4], v_r)
+    assert np.isnan(pts[:, 5]).all()
+    cfg = Config.from_dict({}).bev
+    assert np.isnan(radar_input_points([pts], [np.eye(4)], cfg, attributes=False)[:, 3:]).all()
+    assert np.isfinite(radar_input_points([pts], [np.eye(4)], cfg)[:, 4]).all()  # fitted here

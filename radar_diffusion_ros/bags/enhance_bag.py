@@ -112,7 +112,7 @@ def enhance_bag(
             raise DatasetError(f"{bag}: already has {enhanced_topic}; enhance the original bag")
         radar_ids = {c.id for c in radar_conns}
         odom_ids = {c.id for c in odom_conns}
-        replay = RadarReplay(options)
+        replay = RadarReplay(options, compensate=bool(getattr(enhancer, "uses_attributes", True)))
         enhancer.warm_up(warmup_runs)
 
         with target as writer:

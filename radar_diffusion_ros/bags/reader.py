@@ -172,10 +172,11 @@ class RadarReplay:
     Call ``advance(t)`` before every message (any topic) at receive time ``t``, then
     ``radar``/``odometry`` for the ones of those topics, and ``finish()`` at the end; each
     returns the ``(ready time ns, Batch)`` pairs that became ready, oldest first.
+    ``compensate`` as for :class:`Ingest` (False: no ego-motion fit of a raw Doppler).
     """
 
-    def __init__(self, options: NodeConfig | None = None) -> None:
-        self.ingest = Ingest(options)
+    def __init__(self, options: NodeConfig | None = None, compensate: bool = True) -> None:
+        self.ingest = Ingest(options, compensate=compensate)
         self.options = self.ingest.config
         self.buffer = self.ingest.buffer
         self.skipped = self.ingest.skipped  # radar messages, by the node's reasons

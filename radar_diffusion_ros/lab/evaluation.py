@@ -184,7 +184,7 @@ def evaluate_dataset(
         if not attributes:
             clouds = [np.asarray(c)[:, :3] for c in clouds]
         ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
-        raw = radar_input_points(clouds, poses, bev)
+        raw = radar_input_points(clouds, poses, bev, attributes=False)
         raw = raw[in_bev_box(raw, bev)]
         sample = Sample(frame.frame_id, clouds, poses, frame.radar_height, bev, raw)
         outputs = {"radar": (raw, 0.0)}

@@ -104,7 +104,7 @@ class _FrameCache:
         clouds, poses = [ds.radar(j) for j in hist], [ds.pose(j) for j in hist]
         bev = cfg.bev.in_radar_frame(frame.radar_height)
         ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
-        raw = radar_input_points(clouds, poses, bev)
+        raw = radar_input_points(clouds, poses, bev, attributes=False)
         raw = raw[in_bev_box(raw, bev)]
         entry: dict[str, Any] = {
             "clouds": clouds,

@@ -97,7 +97,9 @@ class EnhancerNode(Node):
         except InputError as exc:
             raise ConfigError(f"parameter latency_budget: {exc}") from None
         self._cond = threading.Condition()
-        self._ingest = Ingest(node_cfg, lock=self._cond)
+        # The ego-motion fit of a raw Doppler only for a model that reads it.
+        wants = bool(getattr(self._enh, "uses_attributes", True))
+        self._ingest = Ingest(node_cfg, lock=self._cond, compensate=wants)
         self._buffer = self._ingest.buffer
         self._stats = NodeStats()
         self._stop = threading.Event()

@@ -389,7 +389,7 @@ class Enhancer:
         except ConfigError as exc:
             raise InputError(f"enhance: {exc}") from None
         t0 = time.perf_counter()
-        pts = radar_input_points(clouds, poses, bev_cfg)
+        pts = radar_input_points(clouds, poses, bev_cfg, attributes=self.uses_attributes)
         t1 = time.perf_counter()
         mu = rasterise(pts, bev_cfg)
         attrs = None

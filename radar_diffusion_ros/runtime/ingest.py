@@ -140,11 +140,15 @@ class Ingest:
     """Parse, check and buffer radar and odometry messages (see the module docstring).
 
     ``lock`` (any context manager, e.g. the node's ``threading.Condition``) is held while the
-    buffer and the counters change, never while a cloud is parsed.
+    buffer and the counters change, never while a cloud is parsed. ``compensate`` False
+    leaves a raw Doppler uncompensated (no ego-motion fit): for models that do not read it.
     """
 
-    def __init__(self, config: NodeConfig | None = None, lock: Any = None) -> None:
+    def __init__(
+        self, config: NodeConfig | None = None, lock: Any = None, compensate: bool = True
+    ) -> None:
         self.config = c = config or NodeConfig()
+        self.compensate = compensate
         self.T_base_radar = c.T_base_radar
         self.buffer = FrameBuffer(
             num_frames=c.num_frames,
@@ -217,6 +221,8 @@ class Ingest:
             pts[:, 5] = raw[:, 4]
             return pts, 0
         pts[:, 4] = raw[:, 4]
+        if not self.compensate:
+            return pts, 0
         amb = self.config.doppler_ambiguity
         ego = ego_velocity_from_doppler(raw[:, :3], raw[:, 4], amb)
         if ego is None:

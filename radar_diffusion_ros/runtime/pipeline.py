@@ -36,15 +36,25 @@ def in_bev_box(points: np.ndarray, cfg: BEVConfig) -> np.ndarray:
 
 
 def radar_input_points(
-    clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray], cfg: BEVConfig
+    clouds: Sequence[np.ndarray],
+    poses: Sequence[np.ndarray],
+    cfg: BEVConfig,
+    attributes: bool = True,
 ) -> np.ndarray:
     """(N, 5) float32 x, y, z, RCS, compensated v_r: the last ``cfg.num_frames`` radar clouds
     moved into the newest frame, FOV-cropped. Each cloud is (N, 3) x, y, z (attributes
     unknown: NaN) or in the View-of-Delft layout (``core.attributes.radar_attributes``);
-    Doppler is compensated per scan, before its frame is moved."""
+    Doppler is compensated per scan, before its frame is moved. ``attributes`` False: the
+    attribute columns are NaN (no ego-motion fit), for callers that need x, y, z only."""
     clouds, poses = list(clouds)[-cfg.num_frames :], list(poses)[-cfg.num_frames :]
     parts = [
-        np.column_stack([np.asarray(c, np.float32)[:, :3], radar_attributes(c)]) for c in clouds
+        np.column_stack(
+            [
+                np.asarray(c, np.float32)[:, :3],
+                radar_attributes(c) if attributes else np.full((len(c), 2), np.nan, np.float32),
+            ]
+        )
+        for c in clouds
     ]
     pts = aggregate(parts, poses)
     return pts[fov_mask(pts, cfg)]
@@ -54,7 +64,7 @@ def radar_bev(
     clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray], cfg: BEVConfig
 ) -> np.ndarray:
     """Network input mu: the multi-frame radar BEV (uint8)."""
-    return rasterise(radar_input_points(clouds, poses, cfg), cfg)
+    return rasterise(radar_input_points(clouds, poses, cfg, attributes=False), cfg)
 
 
 def radar_inputs(
