@@ -51,7 +51,13 @@ def test_bag_dataset_has_the_folder_history(data: dict[str, Path]) -> None:
         assert [ds.sequence(i) for i in range(10)] == vod.sequences.tolist()
         for i in (0, 7):
             frame = ds[i]
-            np.testing.assert_array_equal(frame.radar, vod.radar(i)[:, :3])
+            # the node's input layout: x, y, z, RCS, v_r, v_r_compensated from the bag's fields
+            # (the converted bag has VoD's compensated Doppler, so the raw column stays NaN)
+            want = vod.radar(i)
+            assert frame.radar.shape == (len(want), 6)
+            np.testing.assert_array_equal(frame.radar[:, :4], want[:, :4])
+            np.testing.assert_array_equal(frame.radar[:, 5], want[:, 5])
+            assert np.isnan(frame.radar[:, 4]).all()
             np.testing.assert_array_equal(frame.lidar, vod.lidar(i))
             np.testing.assert_allclose(frame.pose, vod.pose(i), atol=1e-9)
             np.testing.assert_allclose(frame.T_radar_lidar, vod.T_radar_lidar(i), atol=1e-9)
