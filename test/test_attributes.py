@@ -146,10 +146,12 @@ def test_ingest_reads_attributes_by_field_name_and_compensates_raw_doppler():
     assert np.isnan(ing.buffer.frames[-1].points[:, 3:]).all()
     assert (ing.rcs_field, ing.doppler_field) == ("", "")
     # a NaN attribute is unknown, not a bad point; a NaN coordinate is
-    bad = np.c_[xyz[:3], [np.nan, 1, 2], [0, np.nan, 0]].astype(np.float32)
+    bad = np.c_[xyz[:3], [np.nan, np.inf, 2], [0, np.nan, 0]].astype(np.float32)
     bad[2, 0] = np.nan
     assert ing.radar(make_cloud(bad, "radar", Time(sec=4), names), 0.3).accepted
-    assert len(ing.buffer.frames[-1].points) == 2 and ing.nonfinite_points == 1
+    kept = ing.buffer.frames[-1].points
+    assert len(kept) == 2 and ing.nonfinite_points == 1
+    assert np.isnan(kept[:, 3]).all() and kept[0, 5] == 0 and np.isnan(kept[1, 5])  # Inf: unknown
     # the field lists are configurable (only the first present is read) and checked
     only = Ingest(NodeConfig(rcs_fields=("snr",), doppler_fields=()))
     assert only.radar(msg, 0.0).accepted and (only.rcs_field, only.doppler_field) == ("", "")

@@ -213,6 +213,7 @@ class Ingest:
     def _vod_layout(self, raw: np.ndarray, doppler_name: str) -> tuple[np.ndarray, int]:
         """(N, 5) x, y, z, RCS, v -> (N, 6) x, y, z, RCS, v_r, v_r_compensated, and 1 when a
         raw Doppler's ego velocity could not be fitted (its compensated column stays NaN)."""
+        raw[:, 3:][~np.isfinite(raw[:, 3:])] = np.nan  # an Inf attribute is unknown too
         pts = np.full((len(raw), 6), np.nan, np.float32)
         pts[:, :4] = raw[:, :4]
         if not doppler_name or len(raw) == 0:
