@@ -382,3 +382,14 @@ def test_real_inception_features_when_available():
     feats = fid.inception_features(bevs, batch_size=2)
     assert feats.shape == (3, 2048) and np.all(np.isfinite(feats)) and feats.min() >= 0
     assert fid.compute_fid(bevs, bevs) == pytest.approx(0.0, abs=1e-3)
+
+
+def test_metrics_from_distances_is_cloud_metrics_of_the_same_queries():
+    from radar_diffusion_ros.core.metrics import cloud_metrics, metrics_from_distances, nn_distances
+
+    rng = np.random.default_rng(3)
+    pred, ref = rng.uniform(0, 10, (40, 3)), rng.uniform(0, 10, (70, 3))
+    got = metrics_from_distances(nn_distances(pred, ref, 2), nn_distances(ref, pred, 2))
+    assert got == cloud_metrics(pred, ref, dims=2)
+    empty = metrics_from_distances(np.zeros(0), nn_distances(ref, pred[:0], 2))
+    assert np.isnan(empty["cd"]) and empty["n_pred"] == 0 and empty["n_ref"] == 70

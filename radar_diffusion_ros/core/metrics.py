@@ -37,6 +37,7 @@ __all__ = [
     "aggregate_metrics",
     "chamfer_distance",
     "cloud_metrics",
+    "metrics_from_distances",
     "modified_hausdorff_distance",
     "nn_distances",
     "unidirectional_chamfer_distance",
@@ -138,15 +139,22 @@ def cloud_metrics(
     ``"n_pred"`` and ``"n_ref"`` (point counts), which ``aggregate_metrics`` uses.
     """
     P, R = _coords(pred, dims, "pred"), _coords(ref, dims, "ref")
-    d_pr = _nn(P, R, workers)
-    d_rp = _nn(R, P, workers)
+    return metrics_from_distances(_nn(P, R, workers), _nn(R, P, workers))
+
+
+def metrics_from_distances(
+    d_pred_ref: np.ndarray, d_ref_pred: np.ndarray
+) -> dict[str, float | int]:
+    """:func:`cloud_metrics` from the two nearest-neighbour distance arrays
+    (:func:`nn_distances` pred -> ref and ref -> pred), for callers that use them again."""
+    d_pr, d_rp = np.asarray(d_pred_ref, np.float64), np.asarray(d_ref_pred, np.float64)
     return {
         "cd": _cd(d_pr, d_rp),
         "mhd": _mhd(d_pr, d_rp),
-        "ucd": _one_way(d_rp, len(P), np.mean),
-        "umhd": _one_way(d_rp, len(P), np.median),
-        "n_pred": len(P),
-        "n_ref": len(R),
+        "ucd": _one_way(d_rp, len(d_pr), np.mean),
+        "umhd": _one_way(d_rp, len(d_pr), np.median),
+        "n_pred": len(d_pr),
+        "n_ref": len(d_rp),
     }
 
 

@@ -39,7 +39,7 @@ def evaluate_bag(
     radar_height: float | None = None,
     limit: int | None = None,
     every: int = 1,
-    observe: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None,
+    observe: Callable[[str, str, np.ndarray, np.ndarray, np.ndarray], None] | None = None,
 ) -> tuple[list[dict[str, Any]], list[str]]:
     """Per-frame rows (as ``evaluate_dataset``) and notes for the user.
 

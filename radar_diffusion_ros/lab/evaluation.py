@@ -19,7 +19,7 @@ import numpy as np
 
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.classical import dilate, outlier_filter_dilate
-from radar_diffusion_ros.core.metrics import cloud_metrics
+from radar_diffusion_ros.core.metrics import cloud_metrics, metrics_from_distances, nn_distances
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
 from radar_diffusion_ros.runtime.pipeline import in_bev_box, lidar_reference, radar_input_points
@@ -159,16 +159,16 @@ def evaluate_dataset(
     limit: int | None = None,
     every: int = 1,
     progress: bool = True,
-    observe: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None,
+    observe: Callable[[str, str, np.ndarray, np.ndarray, np.ndarray], None] | None = None,
     attributes: bool = True,
 ) -> list[dict[str, Any]]:
     """Per-frame rows: for every method and dims 2/3, the four metrics and the latency.
 
     The window of every frame is ``cfg.bev`` at the frame's radar height (ground-referenced
     configs), so every row of a frame is scored against the same reference. ``observe``, if
-    given, sees every (frame id, method, points, reference) scored (e.g. a
-    :class:`ConfidenceRecorder`). ``attributes`` False feeds the methods x, y, z only, as a
-    radar driver without RCS and Doppler fields would.
+    given, sees every (frame id, method, points, reference, 2D distance of each point to the
+    reference) scored (e.g. a :class:`ConfidenceRecorder`). ``attributes`` False feeds the
+    methods x, y, z only, as a radar driver without RCS and Doppler fields would.
     """
     from tqdm import tqdm
 
@@ -196,14 +196,17 @@ def evaluate_dataset(
                 pts, seconds = pts
             outputs[name] = (pts, seconds)
         for name, (pts, seconds) in outputs.items():
-            if observe is not None:
-                observe(frame.frame_id, name, pts, ref)
             row: dict[str, Any] = {"frame": frame.frame_id, "method": name, "points": len(pts)}
             row["latency_ms"] = seconds * 1000.0
             row["ref_points"] = len(ref)
-            for dims in (2, 3):
-                m = cloud_metrics(pts[:, :3], ref[:, :3], dims=dims)
-                row.update({f"{k}_{dims}d": m[k] for k in METRICS})
+            # 2D: the two nearest-neighbour queries once, for the metrics and the observer
+            d_pr = nn_distances(pts[:, :3], ref[:, :3], dims=2)
+            m = metrics_from_distances(d_pr, nn_distances(ref[:, :3], pts[:, :3], dims=2))
+            row.update({f"{k}_2d": m[k] for k in METRICS})
+            m = cloud_metrics(pts[:, :3], ref[:, :3], dims=3)
+            row.update({f"{k}_3d": m[k] for k in METRICS})
+            if observe is not None:
+                observe(frame.frame_id, name, pts, ref, d_pr)
             rows.append(row)
     return rows
 
@@ -272,26 +275,30 @@ class ConfidenceRecorder:
     their raw occupancy probability in a fifth column, :func:`model_methods`) to the model's
     inference config (its ``confidence_radius`` and its current ``confidence_calibration``).
     For each frame and such method it keeps each predicted point's raw probability and
-    whether a reference LiDAR point lies within ``confidence_radius`` m of it in 2D: one
-    KD-tree query per frame and method on the reference the metrics already use.
+    whether a reference LiDAR point lies within ``confidence_radius`` m of it in 2D, from
+    the nearest-neighbour distances the 2D metrics already computed.
     """
 
     def __init__(self, methods: dict[str, Any]) -> None:
         self.methods = dict(methods)
         self._data: dict[str, list[tuple[str, np.ndarray, np.ndarray]]] = {m: [] for m in methods}
 
-    def __call__(self, frame_id: str, method: str, points: np.ndarray, ref: np.ndarray) -> None:
+    def __call__(
+        self,
+        frame_id: str,
+        method: str,
+        points: np.ndarray,
+        ref: np.ndarray,
+        d_pred_ref: np.ndarray | None = None,
+    ) -> None:
+        """Record one scored cloud; ``d_pred_ref``: each point's 2D distance to the nearest
+        reference point, if the caller has it already (as ``evaluate_dataset`` does)."""
         inference = self.methods.get(method)
         if inference is None or points.ndim != 2 or points.shape[1] < 5:
             return
-        from scipy.spatial import cKDTree
-
-        hit = np.zeros(len(points), bool)
-        if len(points) and len(ref):
-            dist, _ = cKDTree(ref[:, :2]).query(
-                points[:, :2], distance_upper_bound=inference.confidence_radius
-            )
-            hit = np.isfinite(dist)
+        if d_pred_ref is None:
+            d_pred_ref = nn_distances(points[:, :3], ref[:, :3], dims=2)
+        hit = np.asarray(d_pred_ref) < inference.confidence_radius  # inf (no LiDAR): no hit
         self._data[method].append((frame_id, points[:, 4].astype(np.float64), hit))
 
     def samples(
