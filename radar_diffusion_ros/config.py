@@ -453,6 +453,10 @@ class Config:
             "mount" not in self.model.input_channels or self.bev.z_reference == "ground",
             "model.input_channels 'mount' needs bev.z_reference 'ground' (a known mount)",
         )
+        _check(
+            self.loss.occupancy_precision_weight == 0 or self.model.has_occupancy,
+            "loss.occupancy_precision_weight needs an occupancy output (model.occupancy_head)",
+        )
         rows = self.inference.occupancy_threshold_by_mount
         _check(
             not rows or len(rows[0]) <= 1 + max(2, self.bev.num_frames),

@@ -57,6 +57,13 @@ class LossConfig:
     # wide teaches the head to paint every thin structure thick. Empty: occupancy_dilation
     # for every pair.
     occupancy_dilation_by_mount: tuple[tuple[float, ...], ...] = ()
+    # > 0: plus this weight times a soft Chamfer precision term, the occupancy-weighted mean
+    # distance (m) of each crop's pixels to their nearest LiDAR pixel (capped at
+    # occupancy_precision_cap): sum(p * d) / sum(p), CD's prediction-to-LiDAR half. The BCE
+    # charges a false blob the same wherever it lies; CD charges it by its distance, and
+    # this term does too, so far ghosts are pruned first.
+    occupancy_precision_weight: float = 0.0
+    occupancy_precision_cap: float = 2.0
 
     def dilation_at(self, radar_height: np.ndarray) -> np.ndarray:
         """The occupancy-target dilation of pairs from radars ``radar_height`` m high (N,)."""
@@ -78,6 +85,14 @@ class LossConfig:
         _check(self.occupancy_dilation >= 0, f"{path}.occupancy_dilation must be >= 0")
         _check(self.occupancy_pos_weight > 0, f"{path}.occupancy_pos_weight must be positive")
         _check(self.occupancy_softness >= 0, f"{path}.occupancy_softness must be >= 0 (m)")
+        _check(
+            self.occupancy_precision_weight >= 0,
+            f"{path}.occupancy_precision_weight must be >= 0",
+        )
+        _check(
+            self.occupancy_precision_cap > 0,
+            f"{path}.occupancy_precision_cap must be > 0 (m)",
+        )
 
 
 @dataclass(frozen=True)

@@ -150,6 +150,64 @@ def test_training_with_the_soft_target_crops_it_with_the_pairs(tmp_path):
     assert result.step == 30
 
 
+def test_lidar_distance_is_metres_to_the_nearest_lidar_pixel_capped():
+    from radar_diffusion_ros.lab.training.objectives import lidar_distance
+
+    x0 = np.zeros((2, 9, 9), np.uint8)
+    x0[0, 4, 4] = 50
+    d = lidar_distance(x0, resolution=0.1, cap=0.35)
+    assert d.dtype == np.float16 and d.shape == x0.shape
+    np.testing.assert_allclose(d[0, 4, 2:7], [0.2, 0.1, 0.0, 0.1, 0.2], atol=1e-3)
+    assert d[0, 0, 0] == pytest.approx(0.35, abs=1e-3)  # 0.57 m away: capped
+    assert (d[1] == np.float16(0.35)).all()  # no LiDAR: the cap everywhere
+
+
+def test_precision_loss_is_the_occupancy_weighted_mean_distance_and_prunes_far_pixels():
+    from radar_diffusion_ros.lab.training.objectives import precision_loss
+
+    logits = torch.zeros(1, 1, 1, 3, requires_grad=True)  # p = 0.5 everywhere
+    distance = torch.tensor([[[[0.0, 1.0, 2.0]]]])
+    loss = precision_loss(logits, distance)
+    assert loss.item() == pytest.approx(1.0)  # (0.5 * 0 + 0.5 * 1 + 0.5 * 2) / 1.5
+    loss.backward()
+    g = logits.grad.flatten()
+    # descent raises the pixel on the LiDAR, leaves the one at the mean, lowers the far one
+    assert g[0] < 0 and g[1] == pytest.approx(0.0, abs=1e-7) and g[2] > 0
+
+
+def test_training_with_the_precision_term_crops_the_distance_with_the_pairs(tmp_path):
+    from radar_diffusion_ros.lab.training.objectives import lidar_distance, soft_occupancy
+    from radar_diffusion_ros.lab.training.train import PairBatcher
+
+    pairs = synthetic_pairs(4)
+    soft = soft_occupancy(pairs.x0, 0.1, 0.3)
+    dist = lidar_distance(pairs.x0, 0.1, 2.0)
+    mu, x0, target, d = PairBatcher(pairs, 3, 32, True, seed=1, target=soft, distance=dist)()
+    assert d.shape == mu.shape
+    assert torch.equal(d == 0, x0 > 0) and torch.equal(target == 1, x0 > 0)
+    (_, _, d_only) = PairBatcher(pairs, 3, 32, True, seed=1, distance=dist)()
+    assert torch.equal(d_only, d)  # the same draws without the soft target
+    cfg = occupancy_config(str(tmp_path / "prec"), iterations=20, log_every=10)
+    loss = dataclasses.replace(cfg.loss, occupancy_softness=0.3, occupancy_precision_weight=1.0)
+    result = fit(dataclasses.replace(cfg, loss=loss), pairs, progress=False)
+    assert result.step == 20
+    with open(result.log_path) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 and all(np.isfinite(float(r["loss"])) for r in rows)
+
+
+def test_precision_term_needs_an_occupancy_head():
+    cfg = small_config("unused").to_dict()
+    cfg["loss"]["occupancy_precision_weight"] = 1.0
+    with pytest.raises(ConfigError, match="occupancy_precision_weight needs an occupancy"):
+        Config.from_dict(cfg)
+    cfg["model"]["occupancy_head"] = True
+    cfg["model"]["prediction"] = "x0"
+    cfg["loss"]["occupancy_precision_weight"] = -1.0
+    with pytest.raises(ConfigError, match="occupancy_precision_weight must be >= 0"):
+        Config.from_dict(cfg)
+
+
 def test_range_channel_tells_a_crop_where_it_is(tmp_path):
     """model.input_channels = [range]: the network gets each pixel's range, cropped with the
     pair in training and whole at inference, so it can learn range-dependent behaviour."""

@@ -11,8 +11,10 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 
 __all__ = [
+    "lidar_distance",
     "occupancy_loss",
     "occupancy_target",
+    "precision_loss",
     "radarhd_loss",
     "soft_occupancy",
     "training_loss",
@@ -35,6 +37,29 @@ def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.nda
             d = distance_transform_edt(bev == 0) * resolution
             out[i] = np.exp(-d / softness)
     return out
+
+
+def lidar_distance(x0: np.ndarray, resolution: float, cap: float) -> np.ndarray:
+    """(N, H, W) float16 distance (m) from each pixel centre to the nearest occupied LiDAR
+    pixel of its BEV, capped at ``cap`` (``cap`` everywhere in a BEV without LiDAR)."""
+    from scipy.ndimage import distance_transform_edt
+
+    out = np.full(x0.shape, cap, dtype=np.float16)
+    for i, bev in enumerate(x0):
+        if bev.any():
+            d = distance_transform_edt(bev == 0) * resolution
+            out[i] = np.minimum(d, cap)
+    return out
+
+
+def precision_loss(logits: Tensor, distance: Tensor) -> Tensor:
+    """Soft Chamfer precision: per image, the occupancy-weighted mean distance to the LiDAR,
+    ``sum(p * d) / sum(p)`` (CD's prediction-to-reference half with soft membership),
+    averaged over the batch. Its gradient on a pixel is ``(d - mean) / sum(p)``: pixels
+    farther than the image's mean are pushed down, nearer ones up; the BCE sets the count."""
+    p = torch.sigmoid(logits).flatten(1)
+    d = distance.to(p).flatten(1)
+    return ((p * d).sum(1) / p.sum(1).clamp_min(1.0)).mean()
 
 
 def dilated_occupancy(x0: np.ndarray, dilations: np.ndarray) -> np.ndarray:
@@ -95,9 +120,12 @@ def training_loss(
     t: Tensor,
     noise: Tensor,
     soft_target: Tensor | None = None,
+    distance: Tensor | None = None,
 ) -> tuple[Tensor, dict[str, float]]:
     """Loss and logged statistics (j_target, j_blank, occupancy_ratio) of one batch;
-    ``soft_target`` is the occupancy head's distance-aware target when the config uses one."""
+    ``soft_target`` is the occupancy head's distance-aware target when the config uses one,
+    ``distance`` the (B, 1, H, W) :func:`lidar_distance` of the batch for
+    ``loss.occupancy_precision_weight``."""
     if cfg.model.kind == "radarhd":
         return radarhd_loss(output, x0)
     from radar_diffusion_ros.core.losses import masked_objective, occupancy_ratio
@@ -113,6 +141,12 @@ def training_loss(
     if logits is not None:
         bce, ratio = occupancy_loss(logits, x0, cfg, soft_target)
         loss = loss + cfg.loss.occupancy_weight * bce
+        if cfg.loss.occupancy_precision_weight > 0:
+            if distance is None:
+                raise ValueError("loss.occupancy_precision_weight needs the batch's distance")
+            precision = precision_loss(logits, distance)
+            loss = loss + cfg.loss.occupancy_precision_weight * precision
+            stats["precision_m"] = float(precision.detach())
         stats["loss"] = float(loss.detach())
         stats["j_blank"] = float(bce.detach())  # logged in the blank column: BCE decides blank
         stats["occupancy_ratio"] = ratio

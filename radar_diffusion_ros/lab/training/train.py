@@ -51,8 +51,10 @@ class PairBatcher:
     Its only state is a numpy Generator, saved in checkpoints so a resumed run draws the
     same batches it would have drawn without the interruption. ``target`` (N, H, W) float
     images in [0, 1] (a soft occupancy target made from the full BEVs) are cropped and flipped
-    with the pairs and returned as a third tensor. ``extra`` (C, H, W): the model's extra input
-    channels, appended to mu; channel ``mount_channel`` (if given) takes each pair's own mount
+    with the pairs and returned as a third tensor; ``distance`` (N, H, W) float images (the
+    LiDAR distance of ``loss.occupancy_precision_weight``) likewise, as the next one.
+    ``extra`` (C, H, W): the model's extra input channels, appended to mu; channel
+    ``mount_channel`` (if given) takes each pair's own mount
     (``pairs.radar_height / MOUNT_SCALE``), ``history_channel`` its own frame count, and
     ``attribute_channels`` (extra channel -> row of ``pairs.attrs``) its RCS/Doppler images,
     each blanked with probability ``attribute_dropout`` (a driver without the field).
@@ -72,8 +74,10 @@ class PairBatcher:
         num_frames: int = 1,
         attribute_channels: dict[int, int] | None = None,
         attribute_dropout: float = 0.0,
+        distance: np.ndarray | None = None,
     ):
         self.pairs, self.batch_size, self.crop, self.flip = pairs, batch_size, crop, flip
+        self.distance = distance
         self.target, self.extra, self.mount_channel = target, extra, mount_channel
         self.history_channel, self.num_frames = history_channel, num_frames
         self.attribute_channels = attribute_channels or {}
@@ -90,6 +94,7 @@ class PairBatcher:
         mu = np.empty((self.batch_size, 1, c, min(c, w)), dtype=np.uint8)
         x0 = np.empty_like(mu)
         soft = None if self.target is None else np.empty(mu.shape, np.float32)
+        dmap = None if self.distance is None else np.empty(mu.shape, np.float32)
         for k, (i, y, x, f) in enumerate(zip(idx, ys, xs, flips, strict=True)):
             a = self.pairs.mu[i, y : y + c, x : x + c]
             b = self.pairs.x0[i, y : y + c, x : x + c]
@@ -98,6 +103,9 @@ class PairBatcher:
             if soft is not None:
                 t = self.target[i, y : y + c, x : x + c]
                 soft[k, 0] = t[:, ::-1] if f else t
+            if dmap is not None:
+                t = self.distance[i, y : y + c, x : x + c]
+                dmap[k, 0] = t[:, ::-1] if f else t
         to = lambda a: torch.from_numpy(a).float().div_(255.0)  # noqa: E731
         mu_t = to(mu)
         if self.extra is not None:  # position channels: cropped (and mirrored) with the pair
@@ -122,9 +130,8 @@ class PairBatcher:
                     a = self.pairs.attrs[i, row, y : y + c, x : x + c]
                     ex[k, ch] = (a[:, ::-1] if f else a) / 255.0 if keep[k] else 0.0
             mu_t = torch.cat([mu_t, torch.from_numpy(np.ascontiguousarray(ex))], dim=1)
-        if soft is None:
-            return mu_t, to(x0)
-        return mu_t, to(x0), torch.from_numpy(soft)
+        out = (mu_t, to(x0))
+        return out + tuple(torch.from_numpy(a) for a in (soft, dmap) if a is not None)
 
 
 def training_precision(bf16: bool | str, device: torch.device) -> tuple[bool, str]:
@@ -383,6 +390,12 @@ def fit(
         if teacher_rows is not None:
             soft = soft.astype(np.float32, copy=False)
             soft[teacher_rows[0]] = teacher_rows[1]
+    distance = None
+    if cfg.loss.occupancy_precision_weight > 0:
+        from radar_diffusion_ros.lab.training.objectives import lidar_distance
+
+        # The LiDAR's own distances on every pair (distilled ones too): the term is CD's.
+        distance = lidar_distance(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_precision_cap)
     extra = None
     if cfg.model.input_channels:
         from radar_diffusion_ros.core.bev import extra_channels
@@ -404,6 +417,7 @@ def fit(
             k: ATTRIBUTE_CHANNELS.index(n) for k, n in enumerate(names) if n in ATTRIBUTE_CHANNELS
         },
         attribute_dropout=tc.attribute_dropout,
+        distance=distance,
     )
 
     net = build_network(cfg.model).to(device)
@@ -460,7 +474,9 @@ def fit(
     t_last = time.perf_counter()
     model.train()
     while step < end:
-        cond, x0, *target = (a.to(device, non_blocking=True) for a in batcher())
+        cond, x0, *rest = (a.to(device, non_blocking=True) for a in batcher())
+        target = rest.pop(0) if soft is not None else None
+        lidar_d = rest.pop(0) if distance is not None else None
         mu = cond[:, :1]  # the radar BEV; cond adds the model's extra input channels
         t = sde.sample_t(mu.shape[0], generator=gen).to(device)
         noise = torch.randn(mu.shape, generator=gen).to(device)
@@ -471,7 +487,7 @@ def fit(
         with amp:
             output = model(cond) if cfg.model.kind == "radarhd" else model(x_t, cond, t)
         loss, stats = training_loss(
-            cfg, sde, output.float(), x_t, x0, mu, t, noise, target[0] if target else None
+            cfg, sde, output.float(), x_t, x0, mu, t, noise, target, lidar_d
         )
         if not torch.isfinite(loss):
             raise TrainingError(
@@ -492,10 +508,13 @@ def fit(
         if step % tc.log_every == 0 or step == end:
             n = acc.pop("_n")
             row = {k: acc.get(k, math.nan) / n for k in LOG_FIELDS[1:5]}
+            shown = {"loss": f"{row['loss']:.4f}", "occ": f"{row['occupancy_ratio']:.2f}"}
+            if "precision_m" in acc:  # the soft Chamfer precision term, metres
+                shown["prec_m"] = f"{acc['precision_m'] / n:.3f}"
             now = time.perf_counter()
             row.update(step=step, lr=tc.lr, sec_per_it=(now - t_last) / n)
             t_last, acc = now, {}
-            bar.set_postfix(loss=f"{row['loss']:.4f}", occ=f"{row['occupancy_ratio']:.2f}")
+            bar.set_postfix(shown)
             if rank == 0:
                 with open(log_path, "a", newline="") as f:
                     csv.writer(f).writerow([row[k] for k in LOG_FIELDS])
