@@ -351,8 +351,15 @@ class InferenceConfig:
     # Models with an occupancy output sampled with several steps: the occupancy is the
     # newest evaluation's (``last``), or the mean of every step's probability (``mean``: an
     # ensemble over the reverse trajectory, whose first member is the one-step answer, so a
-    # step that drifts is outvoted instead of taken as it is).
-    occupancy_steps: Literal["last", "mean"] = "last"
+    # step that drifts is outvoted instead of taken as it is); ``mean_ranked``: the mean's
+    # ranking of the pixels with the first evaluation's values (each pixel gets the one-step
+    # probability of the same rank), so extra steps choose which pixels pass a threshold but
+    # not how many: thresholds fitted at one step keep their density at any step count.
+    occupancy_steps: Literal["last", "mean", "mean_ranked"] = "last"
+    # Test-time mirror: sample the left-right mirror of the input too and average both
+    # answers (height and occupancy), for twice the network evaluations. Needs a BEV window
+    # symmetric about the x axis (bev.y_range [-a, a]).
+    flip_average: bool = False
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
@@ -452,6 +459,10 @@ class Config:
         _check(
             "mount" not in self.model.input_channels or self.bev.z_reference == "ground",
             "model.input_channels 'mount' needs bev.z_reference 'ground' (a known mount)",
+        )
+        _check(
+            not self.inference.flip_average or self.bev.y_range[0] == -self.bev.y_range[1],
+            f"inference.flip_average needs bev.y_range symmetric about 0, got {self.bev.y_range}",
         )
         _check(
             self.loss.occupancy_precision_weight == 0 or self.model.has_occupancy,

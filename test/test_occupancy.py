@@ -296,6 +296,85 @@ def test_occupancy_steps_mean_averages_every_evaluations_probability(sde, steps)
         Config.from_dict({"inference": {"occupancy_steps": "median"}})
 
 
+def test_rank_matched_keeps_the_ordering_and_takes_the_reference_values():
+    from radar_diffusion_ros.core.generate import rank_matched
+
+    values = torch.tensor([[[[0.9, 0.1], [0.5, 0.3]]], [[[0.2, 0.4], [0.6, 0.8]]]])
+    reference = torch.tensor([[[[0.0, 0.2], [0.6, 0.7]]], [[[1.0, 0.0], [0.5, 0.5]]]])
+    out = rank_matched(values, reference)
+    torch.testing.assert_close(out[0, 0], torch.tensor([[0.7, 0.0], [0.6, 0.2]]))
+    torch.testing.assert_close(out[1, 0], torch.tensor([[0.0, 0.5], [0.5, 1.0]]))
+    for tau in (0.1, 0.55, 0.65):  # as many pixels pass any threshold as of the reference
+        assert torch.equal((out >= tau).sum((1, 2, 3)), (reference >= tau).sum((1, 2, 3)))
+
+
+@pytest.mark.parametrize("steps", [1, 3])
+def test_occupancy_steps_mean_ranked_ranks_by_the_mean_with_the_first_values(sde, steps):
+    """``mean_ranked``: the pixels ordered by the trajectory's mean, valued as the first
+    evaluation's (one step: the one-step answer), blank outside the FOV."""
+    from radar_diffusion_ros.core.generate import generate, rank_matched
+
+    logits: list[torch.Tensor] = []
+    g = torch.Generator().manual_seed(3)
+
+    def noisy(x_t, cond, t):  # every evaluation a different random occupancy
+        logit = torch.randn(x_t.shape, generator=g) * 2
+        logits.append(logit)
+        return torch.cat([torch.ones_like(x_t), logit], dim=1)
+
+    mu = torch.rand(1, 1, 8, 8, generator=torch.Generator().manual_seed(1))
+    fov = torch.ones(1, 1, 8, 8)
+    fov[..., :2] = 0
+    base = occupancy_config("unused")
+    cfg = dataclasses.replace(
+        base, inference=dataclasses.replace(base.inference, occupancy_steps="mean_ranked")
+    )
+    _, occ = generate(noisy, sde, cfg, mu, steps, torch.Generator().manual_seed(0), fov=fov)
+    probs = torch.stack([torch.sigmoid(v) for v in logits])
+    assert occ is not None and len(logits) == steps
+    want = rank_matched(probs.mean(0) * fov, probs[0] * fov)
+    torch.testing.assert_close(occ, want)
+    if steps == 1:
+        torch.testing.assert_close(occ, probs[0] * fov)
+    assert (occ[..., :2] == 0).all()
+    for tau in (0.2, 0.5, 0.8):
+        assert (occ >= tau).sum() == (probs[0] * fov >= tau).sum()
+
+
+def test_flip_average_averages_the_answer_and_the_mirrored_inputs_answer(sde):
+    """``inference.flip_average``: a second pass on the left-right mirror of the radar BEV
+    (the position channels as they are: the window is symmetric), flipped back and averaged
+    with the first, so a network that favours one side is evened out."""
+    from radar_diffusion_ros.core.generate import generate
+
+    seen: list[torch.Tensor] = []
+    cols = torch.arange(8.0).expand(1, 1, 8, 8)
+
+    def leftish(x_t, cond, t):  # height and occupancy logit rise to the right
+        seen.append(cond.clone())
+        return torch.cat([cols / 8, cols - 4], dim=1)
+
+    mu = torch.rand(1, 1, 8, 8, generator=torch.Generator().manual_seed(1))
+    base = occupancy_config("unused")
+    for flip in (False, True):
+        cfg = dataclasses.replace(
+            base, inference=dataclasses.replace(base.inference, flip_average=flip)
+        )
+        seen.clear()
+        height, occ = generate(leftish, sde, cfg, mu, 1, torch.Generator().manual_seed(0))
+        assert len(seen) == 1 + flip and torch.equal(seen[0][:, :1], mu)
+        if not flip:
+            torch.testing.assert_close(occ, torch.sigmoid(cols - 4))
+            continue
+        assert torch.equal(seen[1][:, :1], mu.flip(-1))
+        torch.testing.assert_close(seen[1][:, 1:], seen[0][:, 1:])  # positions as they are
+        want = 0.5 * (torch.sigmoid(cols - 4) + torch.sigmoid(cols - 4).flip(-1))
+        torch.testing.assert_close(occ, want)
+        torch.testing.assert_close(height, torch.full_like(mu, 7 / 16))
+    with pytest.raises(ConfigError, match="flip_average needs bev"):
+        Config.from_dict({"bev": {"y_range": [-10.0, 20.0]}, "inference": {"flip_average": True}})
+
+
 def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
     """generate_bev (training validation, backend_bench) and the Enhancer decode with one
     rule: the model's threshold for the mount and the number of frames, not a scalar that

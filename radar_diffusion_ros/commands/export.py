@@ -45,10 +45,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.add_argument(
         "--occupancy-steps",
-        choices=("last", "mean"),
+        choices=("last", "mean", "mean_ranked"),
         default=None,
-        help="with several sampling steps, the occupancy of the last step or the mean of "
-        "every step's (inference.occupancy_steps; default last)",
+        help="with several sampling steps, the occupancy of the last step, the mean of "
+        "every step's, or that mean's ranking with the first step's values, so a threshold "
+        "keeps as many pixels at any step count (inference.occupancy_steps; default last)",
+    )
+    p.add_argument(
+        "--flip-average",
+        choices=("on", "off"),
+        default=None,
+        help="test-time mirror: also sample the input's left-right mirror and average the "
+        "two answers, for twice the compute (inference.flip_average)",
     )
     p.add_argument(
         "--confidence-calibration",
@@ -118,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
         )
         if v is not None
     }
+    if args.flip_average is not None:
+        inference["flip_average"] = args.flip_average == "on"
     if args.occupancy_threshold_by_mount:
         by_mount = _mount_rows(args.occupancy_threshold_by_mount)
         inference["occupancy_threshold_by_mount"] = by_mount

@@ -24,6 +24,7 @@ __all__ = [
     "expected_bev",
     "generate",
     "generate_bev",
+    "rank_matched",
     "with_extra_channels",
 ]
 
@@ -78,11 +79,45 @@ def generate(
 
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
     evaluations (the occupancy is the last evaluation's, or with ``inference.occupancy_steps``
-    mean the mean of all of theirs); the RadarHD baseline is one pass.
+    mean the mean of all of theirs, mean_ranked that mean's ranking with the first
+    evaluation's values, :func:`rank_matched`); the RadarHD baseline is one pass.
     ``radar_height``: the radar's mount, for models with a ``mount`` input channel;
     ``frames``: the radar frames in ``mu``, for models with a ``history`` channel;
     ``attributes``: the RCS/Doppler images of ``mu``'s points (:func:`with_extra_channels`).
+    With ``inference.flip_average`` the same again on the left-right mirror of the input
+    (y -> -y, a valid scene: training mirrors too) and both answers averaged, for twice the
+    compute (the BEV window and the FOV are symmetric about the x axis, so the mirror of a
+    pixel is a pixel).
     """
+    args = (net, sde, cfg, mu, steps, generator, sampler, fov, bf16, radar_height, frames)
+    height, occupancy = _generate_once(*args, attributes)
+    if not cfg.inference.flip_average:
+        return height, occupancy
+    mirrored = (net, sde, cfg, mu.flip(-1), *args[4:])
+    height_m, occupancy_m = _generate_once(
+        *mirrored, None if attributes is None else attributes.flip(-1)
+    )
+    height = 0.5 * (height + height_m.flip(-1))
+    if occupancy is not None and occupancy_m is not None:
+        occupancy = 0.5 * (occupancy + occupancy_m.flip(-1))
+    return height, occupancy
+
+
+def _generate_once(
+    net: Callable[..., Tensor],
+    sde: MeanRevertingSDE | None,
+    cfg: Config,
+    mu: Tensor,
+    steps: int,
+    generator: torch.Generator | None,
+    sampler: str | None,
+    fov: Tensor | None,
+    bf16: bool | None,
+    radar_height: float | None,
+    frames: int | None,
+    attributes: Tensor | None,
+) -> tuple[Tensor, Tensor | None]:
+    """One :func:`generate` pass (no mirror)."""
     if bf16 is None:  # the model's wish, where the device does bf16 natively
         bf16 = bool(cfg.inference.bf16) and native_bf16(mu.device)
     cond = with_extra_channels(mu, cfg, radar_height, frames, attributes)
@@ -103,7 +138,7 @@ def generate(
                 if not cfg.model.occupancy_head:
                     return out
                 last[:] = [out[:, -1:]]  # the newest evaluation's occupancy logit
-                if cfg.inference.occupancy_steps == "mean":
+                if cfg.inference.occupancy_steps != "last":
                     probs.append(torch.sigmoid(last[0]))
                 return out[:, :-1]
 
@@ -128,11 +163,26 @@ def generate(
                 x0, occupancy = heights[0], torch.sigmoid(last[0])
                 if probs:
                     occupancy = torch.stack(probs).mean(0)
+                    if cfg.inference.occupancy_steps == "mean_ranked" and len(probs) > 1:
+                        # within the FOV: the pixels outside are blank in both (zeros rank
+                        # lowest and take the reference's zeros)
+                        inside = 1.0 if fov is None else fov
+                        occupancy = rank_matched(occupancy * inside, probs[0] * inside)
         x0 = x0.float().clamp(0.0, 1.0)
         if fov is not None:
             x0 = x0 * fov
             occupancy = None if occupancy is None else occupancy * fov
     return x0, occupancy
+
+
+def rank_matched(values: Tensor, reference: Tensor) -> Tensor:
+    """``values`` (B, C, H, W) with each image's values replaced by ``reference``'s of the
+    same rank: the ordering of ``values`` with the distribution of ``reference`` (histogram
+    matching by ranks), so any threshold keeps as many pixels as it keeps of ``reference``."""
+    flat, ref = values.flatten(1), reference.flatten(1)
+    out = torch.empty_like(ref)
+    out.scatter_(1, flat.argsort(dim=1, stable=True), ref.sort(dim=1).values)
+    return out.view_as(values)
 
 
 def compose_bev(height: Any, occupancy: Any | None, threshold: float) -> Any:
