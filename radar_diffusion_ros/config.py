@@ -360,6 +360,11 @@ class InferenceConfig:
     # answers (height and occupancy), for twice the network evaluations. Needs a BEV window
     # symmetric about the x axis (bev.y_range [-a, a]).
     flip_average: bool = False
+    # Models with an occupancy output: publish the radar's own occupied pixels too where the
+    # occupancy cut leaves them blank (at the radar's height), so the model adds to the
+    # radar's detections and never drops one. The network prunes isolated returns that
+    # often lie on real surfaces; keeping them costs little precision and much coverage.
+    keep_radar: bool = False
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
@@ -463,6 +468,10 @@ class Config:
         _check(
             not self.inference.flip_average or self.bev.y_range[0] == -self.bev.y_range[1],
             f"inference.flip_average needs bev.y_range symmetric about 0, got {self.bev.y_range}",
+        )
+        _check(
+            not self.inference.keep_radar or self.model.has_occupancy,
+            "inference.keep_radar needs an occupancy output (model.occupancy_head)",
         )
         _check(
             self.loss.occupancy_precision_weight == 0 or self.model.has_occupancy,

@@ -12,6 +12,7 @@ from radar_diffusion_ros.bags.enhance_bag import ENHANCED_TOPIC, enhance_bag
 from radar_diffusion_ros.bags.reader import RadarReplay, typestore
 from radar_diffusion_ros.bags.vod2bag import convert_vod_to_bag
 from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.core.bev import pixel_indices
 from radar_diffusion_ros.datasets.vod import VoDDataset
 from radar_diffusion_ros.runtime.enhancer import Enhancer
 from radar_diffusion_ros.runtime.ingest import NodeConfig
@@ -105,11 +106,15 @@ def test_copies_input_and_adds_the_node_output(bag: Path, cli_out: Path, enhance
         ref = res.with_confidence()
         got = _fields(msg, ENHANCED_FIELDS)
         assert got.shape == ref.shape and got.tobytes() == ref.tobytes(), k
-        # the default model has an occupancy head and no fitted table: the confidence is
-        # the occupancy probability of each point's pixel, at least the model's threshold
+        # the default model has an occupancy head: each point passed the occupancy cut, or
+        # (inference.keep_radar) is one of the radar's own pixels, kept where the cut was not
         conf = got[:, 4]
         assert len(conf) == 0 or (conf.min() >= 0 and conf.max() <= 1), k
-        assert (conf >= enhancer.occupancy_threshold_for(None, None, len(hist)) - 1e-6).all()
+        rows, cols, _ = pixel_indices(got[:, :3], enhancer.bev_geometry())
+        p = enhancer.occupancy_threshold_for(None, None, len(hist))
+        passed = res.occupancy[rows, cols] >= p - 1e-6
+        radar_px = res.radar_bev[rows, cols] > 0
+        assert (passed | (radar_px & enhancer.config.inference.keep_radar)).all(), k
         # what rclpy reads from the bag is the message the node would publish
         ros = deserialize_message(dst[ENHANCED_TOPIC][k][1], PointCloud2)
         assert ros == make_cloud(ref, header=ros.header)

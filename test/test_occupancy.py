@@ -375,6 +375,44 @@ def test_flip_average_averages_the_answer_and_the_mirrored_inputs_answer(sde):
         Config.from_dict({"bev": {"y_range": [-10.0, 20.0]}, "inference": {"flip_average": True}})
 
 
+def test_compose_with_the_radar_keeps_its_pixels_that_the_cut_left_blank():
+    height = np.array([[0.5, 0.5, 0.5]], np.float32)
+    occupancy = np.array([[0.9, 0.1, 0.1]], np.float32)
+    radar = np.array([[0.2, 0.3, 0.0]], np.float32)
+    out = compose_bev(height, occupancy, 0.5, radar)
+    np.testing.assert_allclose(out, [[0.5, 0.3, 0.0]])  # model's height, radar's, blank
+    np.testing.assert_allclose(compose_bev(height, occupancy, 0.5), [[0.5, 0.0, 0.0]])
+    t = compose_bev(*(torch.from_numpy(a) for a in (height, occupancy)), 0.5, torch.tensor(radar))
+    torch.testing.assert_close(t, torch.from_numpy(out))
+
+
+def test_keep_radar_publishes_every_radar_pixel_and_needs_an_occupancy_output(tmp_path):
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+
+    result = fit(
+        occupancy_config(str(tmp_path / "k"), iterations=4), synthetic_pairs(4), progress=False
+    )
+    cloud = np.stack([np.linspace(1, 7, 40), np.linspace(-2, 2, 40), np.zeros(40)], 1)
+    for keep in (False, True):
+        inference = {"keep_radar": keep, "occupancy_threshold": 0.999}
+        path, _ = export_checkpoint(
+            result.last_checkpoint, tmp_path / f"k{keep}.ts", inference=inference
+        )
+        res = Enhancer.from_file(path).enhance([cloud], [np.eye(4)])
+        radar_px = res.radar_bev > 0
+        assert radar_px.sum() > 10
+        if keep:  # every radar pixel published, at the radar's own grey level where added
+            assert (res.bev[radar_px] > 0).all()
+            added = radar_px & (res.occupancy < 0.999)
+            assert added.any() and (res.bev[added] == res.radar_bev[added]).all()
+            assert len(res.points) == int((res.bev > 0).sum())
+        else:
+            assert (res.bev[res.occupancy < 0.999] == 0).all()
+    with pytest.raises(ConfigError, match="keep_radar needs an occupancy output"):
+        Config.from_dict({"inference": {"keep_radar": True}})
+
+
 def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
     """generate_bev (training validation, backend_bench) and the Enhancer decode with one
     rule: the model's threshold for the mount and the number of frames, not a scalar that

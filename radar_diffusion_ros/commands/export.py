@@ -59,6 +59,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "two answers, for twice the compute (inference.flip_average)",
     )
     p.add_argument(
+        "--keep-radar",
+        choices=("on", "off"),
+        default=None,
+        help="also publish the radar's own occupied pixels that the occupancy cut leaves "
+        "blank (inference.keep_radar)",
+    )
+    p.add_argument(
         "--confidence-calibration",
         default=None,
         metavar="FILE.json",
@@ -126,6 +133,8 @@ def run(args: argparse.Namespace) -> int:
         )
         if v is not None
     }
+    if args.keep_radar is not None:
+        inference["keep_radar"] = args.keep_radar == "on"
     if args.flip_average is not None:
         inference["flip_average"] = args.flip_average == "on"
     if args.occupancy_threshold_by_mount:

@@ -185,17 +185,24 @@ def rank_matched(values: Tensor, reference: Tensor) -> Tensor:
     return out.view_as(values)
 
 
-def compose_bev(height: Any, occupancy: Any | None, threshold: float) -> Any:
+def compose_bev(
+    height: Any, occupancy: Any | None, threshold: float, radar: Any | None = None
+) -> Any:
     """The output BEV, the one decode of every caller (torch tensors or numpy arrays):
     ``height`` where the occupancy reaches ``threshold`` (at least one grey level, so the
-    pixel decodes), blank elsewhere; ``height`` as it is without occupancy."""
+    pixel decodes), blank elsewhere; ``height`` as it is without occupancy. ``radar`` (the
+    radar BEV in [0, 1], for ``inference.keep_radar``): its occupied pixels that the cut left
+    blank are published too, at the radar's own height: a measured detection is never
+    dropped, the model only adds."""
     if occupancy is None:
         return height
     if isinstance(height, Tensor):
         kept = height.clamp(1 / 255, 1.0)
-        return torch.where(occupancy >= threshold, kept, torch.zeros_like(height))
+        out = torch.where(occupancy >= threshold, kept, torch.zeros_like(height))
+        return out if radar is None else torch.where(out > 0, out, radar.to(out))
     kept = np.clip(height, 1 / 255, 1.0)
-    return np.where(occupancy >= threshold, kept, 0.0).astype(np.float32)
+    out = np.where(occupancy >= threshold, kept, 0.0).astype(np.float32)
+    return out if radar is None else np.where(out > 0, out, radar).astype(np.float32)
 
 
 def generate_bev(
@@ -210,9 +217,10 @@ def generate_bev(
     """Enhanced BEV in [0, 1], shape of ``mu`` (B, 1, H, W), blank (0) outside ``fov``: the
     :func:`generate` output (same arguments) composed at the model's own occupancy threshold
     for the mount and history given (``inference.occupancy_threshold_at``, as the Enhancer
-    decodes), so validation scores the operating point that ships."""
+    decodes, with the radar's own pixels under ``inference.keep_radar``), so validation
+    scores the operating point that ships."""
     height, occupancy = generate(net, sde, cfg, mu, steps, *args, **kwargs)
     mount = kwargs.get("radar_height")
     mount = cfg.bev.radar_height if mount is None else float(mount)
     p = cfg.inference.occupancy_threshold_at(mount, kwargs.get("frames"), cfg.bev.num_frames)
-    return compose_bev(height, occupancy, p)
+    return compose_bev(height, occupancy, p, mu if cfg.inference.keep_radar else None)

@@ -136,7 +136,7 @@ def model_methods(
                     _, res, seconds = last[n]
                     t0 = time.perf_counter()
                     if has_occ and othr is not None:
-                        out = enh.compose(res.height, res.occupancy, othr)
+                        out = enh.compose(res.height, res.occupancy, othr, res.radar_bev)
                     else:  # enhance() already decoded at the model's own threshold
                         out = res.bev_float
                     extra = res.occupancy if has_occ else None

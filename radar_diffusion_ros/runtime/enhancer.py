@@ -321,12 +321,21 @@ class Enhancer:
         return height[0, 0].cpu().numpy(), None if occ is None else occ[0, 0].cpu().numpy()
 
     def compose(
-        self, height: np.ndarray, occupancy: np.ndarray | None, threshold: float | None = None
+        self,
+        height: np.ndarray,
+        occupancy: np.ndarray | None,
+        threshold: float | None = None,
+        radar: np.ndarray | None = None,
     ) -> np.ndarray:
         """Output BEV in [0, 1]: ``height`` where the occupancy reaches ``threshold`` (default
-        ``occupancy_threshold``); ``height`` itself for models without occupancy."""
+        ``occupancy_threshold``); ``height`` itself for models without occupancy. With
+        ``inference.keep_radar``, ``radar`` (the (H, W) uint8 radar BEV the model saw) adds
+        its occupied pixels that the cut left blank (:func:`compose_bev`)."""
         thr = self.occupancy_threshold_for() if threshold is None else threshold
-        return compose_bev(height, occupancy, thr)
+        keep = None
+        if radar is not None and self.config.inference.keep_radar:
+            keep = np.asarray(radar, dtype=np.float32) / 255.0
+        return compose_bev(height, occupancy, thr, keep)
 
     def enhance_bev(
         self,
@@ -344,7 +353,7 @@ class Enhancer:
         s = settings or self._settings
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
-        return self.compose(height, occupancy, thr)
+        return self.compose(height, occupancy, thr, mu)
 
     def decode_with_confidence(
         self, out: np.ndarray, occupancy: np.ndarray | None, bev_cfg: BEVConfig, threshold: float
@@ -398,7 +407,8 @@ class Enhancer:
         t2 = time.perf_counter()
         frames = min(len(clouds), self.num_frames)
         height, occupancy = self.predict(mu, s, radar_height, frames, attrs)
-        out = self.compose(height, occupancy, self.occupancy_threshold_for(radar_height, s, frames))
+        thr = self.occupancy_threshold_for(radar_height, s, frames)
+        out = self.compose(height, occupancy, thr, mu)
         t3 = time.perf_counter()
         points, confidence = self.decode_with_confidence(out, occupancy, bev_cfg, s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)
