@@ -217,7 +217,7 @@ def test_occupancy_threshold_per_mount_and_history(tmp_path):
     assert n == 5
     seen = []
     compose = enh.compose
-    enh.compose = lambda h, o, thr=None: seen.append(thr) or compose(h, o, thr)
+    enh.compose = lambda h, o, thr=None, radar=None: seen.append(thr) or compose(h, o, thr, radar)
     rng = np.random.default_rng(0)
     clouds = [rng.uniform([1, -3, 0], [7, 3, 1], (50, 3)).astype(np.float32) for _ in range(7)]
     for k in (1, 3, 5, 7):
