@@ -5,8 +5,8 @@
 #   mkdir -p runs/stage4 && git show 9a4a7e5:checkpoints/radar_diffusion_astyx_fast_last.pt \
 #       > runs/stage4/last.pt
 #   radar-diffusion train --config config/train_fast_prec.yaml [--resume]
-# The arms of docs/tuning/precision_2026-12-18.md: --set loss.occupancy_precision_weight=W
-# --set train.out_dir=runs/prec_W (W 0: the control, stage 4 trained on as it was).
+# The arms of docs/tuning/precision_flip_steps_2026-12-18.md (section 1):
+# --set loss.occupancy_precision_weight=W --set train.out_dir=runs/prec_W (W 0: the control, stage 4 trained on as it was).
 bev:
   num_frames: 5
   z_reference: ground

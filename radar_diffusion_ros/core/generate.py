@@ -89,14 +89,12 @@ def generate(
     compute (the BEV window and the FOV are symmetric about the x axis, so the mirror of a
     pixel is a pixel).
     """
-    args = (net, sde, cfg, mu, steps, generator, sampler, fov, bf16, radar_height, frames)
-    height, occupancy = _generate_once(*args, attributes)
+    rest = (steps, generator, sampler, fov, bf16, radar_height, frames)
+    height, occupancy = _generate_once(net, sde, cfg, mu, *rest, attributes)
     if not cfg.inference.flip_average:
         return height, occupancy
-    mirrored = (net, sde, cfg, mu.flip(-1), *args[4:])
-    height_m, occupancy_m = _generate_once(
-        *mirrored, None if attributes is None else attributes.flip(-1)
-    )
+    attrs_m = None if attributes is None else attributes.flip(-1)
+    height_m, occupancy_m = _generate_once(net, sde, cfg, mu.flip(-1), *rest, attrs_m)
     height = 0.5 * (height + height_m.flip(-1))
     if occupancy is not None and occupancy_m is not None:
         occupancy = 0.5 * (occupancy + occupancy_m.flip(-1))

@@ -21,6 +21,16 @@ __all__ = [
 ]
 
 
+def _lidar_distances(x0: np.ndarray, resolution: float):
+    """``(i, d)`` for each BEV i of ``x0`` (N, H, W) with LiDAR: d (H, W) the distance (m)
+    from each pixel centre to its nearest occupied LiDAR pixel."""
+    from scipy.ndimage import distance_transform_edt
+
+    for i, bev in enumerate(x0):
+        if bev.any():
+            yield i, distance_transform_edt(bev == 0) * resolution
+
+
 def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.ndarray:
     """(N, H, W) float32 ``exp(-d / softness)``, d the distance (m) from each pixel centre to
     the nearest occupied LiDAR pixel of its BEV (1 on LiDAR, 0 where a BEV has none).
@@ -29,26 +39,18 @@ def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.nda
     pixel next to a LiDAR return is nearly as good as one on it; the BCE's calibrated output
     then ranks pixels by how close they are expected to be.
     """
-    from scipy.ndimage import distance_transform_edt
-
     out = np.zeros(x0.shape, dtype=np.float32)
-    for i, bev in enumerate(x0):
-        if bev.any():
-            d = distance_transform_edt(bev == 0) * resolution
-            out[i] = np.exp(-d / softness)
+    for i, d in _lidar_distances(x0, resolution):
+        out[i] = np.exp(-d / softness)
     return out
 
 
 def lidar_distance(x0: np.ndarray, resolution: float, cap: float) -> np.ndarray:
     """(N, H, W) float16 distance (m) from each pixel centre to the nearest occupied LiDAR
     pixel of its BEV, capped at ``cap`` (``cap`` everywhere in a BEV without LiDAR)."""
-    from scipy.ndimage import distance_transform_edt
-
     out = np.full(x0.shape, cap, dtype=np.float16)
-    for i, bev in enumerate(x0):
-        if bev.any():
-            d = distance_transform_edt(bev == 0) * resolution
-            out[i] = np.minimum(d, cap)
+    for i, d in _lidar_distances(x0, resolution):
+        out[i] = np.minimum(d, cap)
     return out
 
 

@@ -45,6 +45,13 @@ class TrainResult:
     val: dict[str, float]
 
 
+def _crop(image: np.ndarray, y: int, x: int, size: int, mirror: bool) -> np.ndarray:
+    """The ``size`` x ``size`` crop of ``image`` (..., H, W) at row ``y``, column ``x``,
+    left-right mirrored if ``mirror`` (the mirror of a scene is a valid scene: y -> -y)."""
+    a = image[..., y : y + size, x : x + size]
+    return a[..., ::-1] if mirror else a
+
+
 class PairBatcher:
     """Random batches of (mu, x0) float tensors in [0, 1], with random crops and flips.
 
@@ -96,26 +103,19 @@ class PairBatcher:
         soft = None if self.target is None else np.empty(mu.shape, np.float32)
         dmap = None if self.distance is None else np.empty(mu.shape, np.float32)
         for k, (i, y, x, f) in enumerate(zip(idx, ys, xs, flips, strict=True)):
-            a = self.pairs.mu[i, y : y + c, x : x + c]
-            b = self.pairs.x0[i, y : y + c, x : x + c]
-            # A left-right mirror of a scene is a valid scene (y -> -y).
-            mu[k, 0], x0[k, 0] = (a[:, ::-1], b[:, ::-1]) if f else (a, b)
+            mu[k, 0], x0[k, 0] = (
+                _crop(self.pairs.mu[i], y, x, c, f),
+                _crop(self.pairs.x0[i], y, x, c, f),
+            )
             if soft is not None:
-                t = self.target[i, y : y + c, x : x + c]
-                soft[k, 0] = t[:, ::-1] if f else t
+                soft[k, 0] = _crop(self.target[i], y, x, c, f)
             if dmap is not None:
-                t = self.distance[i, y : y + c, x : x + c]
-                dmap[k, 0] = t[:, ::-1] if f else t
+                dmap[k, 0] = _crop(self.distance[i], y, x, c, f)
         to = lambda a: torch.from_numpy(a).float().div_(255.0)  # noqa: E731
         mu_t = to(mu)
         if self.extra is not None:  # position channels: cropped (and mirrored) with the pair
             ex = np.stack(
-                [
-                    self.extra[:, y : y + c, x : x + c][:, :, ::-1]
-                    if f
-                    else self.extra[:, y : y + c, x : x + c]
-                    for y, x, f in zip(ys, xs, flips, strict=True)
-                ]
+                [_crop(self.extra, y, x, c, f) for y, x, f in zip(ys, xs, flips, strict=True)]
             )
             if self.mount_channel is not None:
                 ex[:, self.mount_channel] = (self.pairs.radar_height[idx] / MOUNT_SCALE)[
@@ -127,8 +127,8 @@ class PairBatcher:
             for ch, row in self.attribute_channels.items():
                 keep = self.rng.random(self.batch_size) >= self.attribute_dropout
                 for k, (i, y, x, f) in enumerate(zip(idx, ys, xs, flips, strict=True)):
-                    a = self.pairs.attrs[i, row, y : y + c, x : x + c]
-                    ex[k, ch] = (a[:, ::-1] if f else a) / 255.0 if keep[k] else 0.0
+                    a = _crop(self.pairs.attrs[i, row], y, x, c, f)
+                    ex[k, ch] = a / 255.0 if keep[k] else 0.0
             mu_t = torch.cat([mu_t, torch.from_numpy(np.ascontiguousarray(ex))], dim=1)
         out = (mu_t, to(x0))
         return out + tuple(torch.from_numpy(a) for a in (soft, dmap) if a is not None)
