@@ -365,6 +365,20 @@ class InferenceConfig:
     # radar's detections and never drops one. The network prunes isolated returns that
     # often lie on real surfaces; keeping them costs little precision and much coverage.
     keep_radar: bool = False
+    # Far from the radar the LiDAR that taught the model grows sparse (a 16-beam scan puts a
+    # beam in the evaluation window only now and then at 25 m), so the model's far occupancy
+    # is a smeared expectation and one threshold everywhere fills the far field with points
+    # no LiDAR return is near. The threshold is multiplied by 1 + (factor - 1) * t, t rising
+    # linearly from 0 at ``occupancy_far_range[0]`` to 1 at ``[1]`` m from the radar (2D,
+    # pixel centres) and held beyond; the factor per mount ([[height m, factor], ...],
+    # ascending, linear in between, held beyond the ends; empty: 1, no ramp). A setting's or
+    # a sweep's threshold is the near one and is ramped the same way.
+    occupancy_far_range: tuple[float, float] = (15.0, 30.0)
+    occupancy_far_factor_by_mount: tuple[tuple[float, ...], ...] = ()
+    # With keep_radar: a radar pixel at ramp position t is kept only where the model gives
+    # it an occupancy of at least keep_radar_far_min * t (0: every radar pixel). Near the
+    # radar every detection stays; far out, the isolated clutter the model doubts goes.
+    keep_radar_far_min: float = 0.0
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
@@ -381,6 +395,25 @@ class InferenceConfig:
         _check(all(math.isfinite(h) and h >= 0 for h in heights), f"{key}: heights >= 0 m")
         _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
         _check(all(0 < p < 1 for r in rows for p in r[1:]), f"{key}: thresholds must be in (0, 1)")
+        near, far = self.occupancy_far_range
+        _check(
+            0 <= near < far,
+            f"{path}.occupancy_far_range must be [start, end] m with 0 <= start < end, got "
+            f"{list(self.occupancy_far_range)}",
+        )
+        key = f"{path}.occupancy_far_factor_by_mount"
+        rows = self.occupancy_far_factor_by_mount
+        _check(all(len(r) == 2 for r in rows), f"{key} entries are [height m, factor]")
+        heights = [r[0] for r in rows]
+        _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
+        _check(
+            all(math.isfinite(h) and h >= 0 for h in heights) and all(r[1] >= 1 for r in rows),
+            f"{key}: heights >= 0 m and factors >= 1 (a factor only raises the far threshold)",
+        )
+        _check(
+            0 <= self.keep_radar_far_min < 1,
+            f"{path}.keep_radar_far_min must be in [0, 1), got {self.keep_radar_far_min}",
+        )
         key = f"{path}.confidence_calibration"
         table = self.confidence_calibration
         _check(
@@ -418,6 +451,12 @@ class InferenceConfig:
             return at_mount[-1]
         share = (min(max(frames, 1), num_frames) - 1) / (num_frames - 1)
         return float(np.interp(share * (len(at_mount) - 1), range(len(at_mount)), at_mount))
+
+    def far_factor_at(self, radar_height: float) -> float:
+        """The far-range threshold factor at a radar ``radar_height`` m above the ground
+        (``occupancy_far_factor_by_mount``; 1 without a table)."""
+        rows = self.occupancy_far_factor_by_mount
+        return float(by_mount(rows, radar_height)) if rows else 1.0
 
 
 # Keys older model files carry that no longer exist, with the one value that still means
@@ -472,6 +511,15 @@ class Config:
         _check(
             not self.inference.keep_radar or self.model.has_occupancy,
             "inference.keep_radar needs an occupancy output (model.occupancy_head)",
+        )
+        _check(
+            not self.inference.keep_radar_far_min or self.inference.keep_radar,
+            "inference.keep_radar_far_min needs inference.keep_radar",
+        )
+        _check(
+            not self.inference.occupancy_far_factor_by_mount or self.model.has_occupancy,
+            "inference.occupancy_far_factor_by_mount needs an occupancy output "
+            "(model.occupancy_head)",
         )
         _check(
             self.loss.occupancy_precision_weight == 0 or self.model.has_occupancy,

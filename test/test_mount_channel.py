@@ -217,7 +217,7 @@ def test_occupancy_threshold_per_mount_and_history(tmp_path):
     assert n == 5
     seen = []
     compose = enh.compose
-    enh.compose = lambda h, o, thr=None, radar=None: seen.append(thr) or compose(h, o, thr, radar)
+    enh.compose = lambda h, o, thr=None, *rest: seen.append(thr) or compose(h, o, thr, *rest)
     rng = np.random.default_rng(0)
     clouds = [rng.uniform([1, -3, 0], [7, 3, 1], (50, 3)).astype(np.float32) for _ in range(7)]
     for k in (1, 3, 5, 7):
@@ -281,3 +281,84 @@ def test_occupancy_target_tolerance_per_mount(tmp_path):
     assert result.step == 20
     _, saved, _ = load_checkpoint_network(result.last_checkpoint)
     assert saved.loss.occupancy_dilation_by_mount == ((0.47, 0), (1.55, 1))  # self-describing
+
+
+def test_far_range_threshold_and_radar_floor(tmp_path):
+    """inference.occupancy_far_*: the threshold rises with range by the mount's factor (a
+    setting's own threshold too), kept radar pixels need keep_radar_far_min * t; exported
+    by flags, decoded alike by the Enhancer, numpy and torch."""
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.config import BEVConfig, InferenceConfig
+    from radar_diffusion_ros.core.bev import _pixel_centres, far_ramp
+    from radar_diffusion_ros.core.generate import compose_bev, operating_point
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+    from radar_diffusion_ros.runtime.export import load_model
+
+    bev = BEVConfig(x_range=(0.0, 7.5), y_range=(-3.75, 3.75))
+    ramp = far_ramp(bev, 3.0, 6.0)
+    r = np.hypot(*_pixel_centres(bev))
+    assert (ramp[r <= 3.0] == 0).all() and (ramp[r >= 6.0] == 1).all()
+    mid = (r > 3.2) & (r < 5.8)
+    np.testing.assert_allclose(ramp[mid], (r[mid] - 3.0) / 3.0, rtol=1e-5)
+    inf = InferenceConfig(occupancy_far_factor_by_mount=((0.5, 1.0), (1.5, 3.0)))
+    assert [inf.far_factor_at(h) for h in (0.2, 1.0, 2.0)] == pytest.approx([1.0, 2.0, 3.0])
+    assert operating_point(InferenceConfig(), bev, 0.3, 1.55) == (0.3, 0.0)  # no ramp: as is
+    for bad in (
+        {"occupancy_far_factor_by_mount": [[1.5, 0.5]]},  # a factor below 1
+        {"occupancy_far_factor_by_mount": [[1.5, 2.0], [0.5, 2.0]]},  # not ascending
+        {"occupancy_far_range": [20.0, 10.0]},
+        {"keep_radar_far_min": 0.2},  # without keep_radar
+    ):
+        with pytest.raises(ConfigError, match="far"):
+            Config.from_dict({"inference": bad})
+    with pytest.raises(ConfigError, match="far_factor_by_mount needs an occupancy"):
+        Config.from_dict({"inference": {"occupancy_far_factor_by_mount": [[1.5, 2.0]]}})
+
+    cfg = mount_config(str(tmp_path / "m"), ("range", "mount"), iterations=2)
+    ckpt = fit(cfg, mounted_pairs(4), progress=False).last_checkpoint
+    out = tmp_path / "m.ts"
+    far = ["--occupancy-far-factor-by-mount", "1.55:3", "0.47:1", "--occupancy-far-range", "3", "6"]
+    argv = ["export", str(ckpt), str(out), *far, "--keep-radar", "on", "--keep-radar-far-min"]
+    assert main([*argv, "0.5"]) == 0
+    inf = load_model(out).config.inference
+    assert inf.occupancy_far_factor_by_mount == ((0.47, 1.0), (1.55, 3.0))
+    assert (inf.occupancy_far_range, inf.keep_radar_far_min) == ((3.0, 6.0), 0.5)
+    bad = tmp_path / "x.ts"
+    assert main(["export", str(ckpt), str(bad), "--occupancy-far-factor-by-mount", "1.55"]) == 2
+    assert main([*argv[:2], str(bad), *argv[3:], "1.5"]) == 2 and not bad.exists()
+
+    enh = Enhancer.from_file(out)
+    mu = mounted_pairs(1).mu[0]
+    height, occ = enh.predict(mu, radar_height=1.55)
+    p = float(np.median(occ[r >= 6.0]))  # half the far pixels pass a flat cut
+    fixed = enh.with_settings(occupancy_threshold=p)
+    radar = mu.astype(np.float32) / 255.0
+    flat = compose_bev(height, occ, p, radar)
+    for mount, factor in ((0.47, 1.0), (1.55, 3.0)):
+        height, occ = enh.predict(mu, radar_height=mount)
+        want = compose_bev(height, occ, p * (1 + (factor - 1) * ramp), radar, 0.5 * ramp)
+        got = enh.enhance_bev(mu, fixed, radar_height=mount)
+        np.testing.assert_allclose(got, want, atol=1e-6)
+        t = compose_bev(*map(torch.from_numpy, (height, occ)), p * (1 + (factor - 1) * ramp),
+                        torch.from_numpy(radar), torch.from_numpy(0.5 * ramp))  # fmt: skip
+        np.testing.assert_allclose(t.numpy(), want, atol=1e-6)
+    assert (got[r >= 6.0] > 0).sum() < (flat[r >= 6.0] > 0).sum()  # the far field thinned
+    near = r <= 3.0
+    np.testing.assert_array_equal(got[near], compose_bev(height, occ, p, radar)[near])
+
+    # evaluate's sweep decodes one sampling at other far factors / floors / ramps; at the
+    # model's own values it is the model's own cloud
+    from radar_diffusion_ros.lab.evaluation import Sample, model_methods
+
+    methods = model_methods(enh, "m", None, None, None, [1, 3], [0.5], [(3.0, 6.0)])
+    assert [k[k.index("far") :] for k in methods] == [
+        "far 1 floor 0.5 ramp 3-6 m",
+        "far 3 floor 0.5 ramp 3-6 m",
+    ]
+    enh.occupancy_threshold = p  # the untrained net's own 0.5 would publish radar alone
+    cloud = np.stack([np.linspace(1, 7, 200), np.linspace(-3, 3, 200), np.zeros(200)], 1)
+    sample = Sample("0", [cloud], [np.eye(4)], 1.55, enh.bev_geometry(1.55), cloud)
+    own = enh.enhance([cloud], [np.eye(4)], 1.55).points
+    flat, ramped = (methods[k](sample)[0] for k in methods)
+    np.testing.assert_array_equal(ramped[:, :4], own)
+    assert len(flat) > len(ramped) > 0

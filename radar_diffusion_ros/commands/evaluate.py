@@ -54,6 +54,31 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="occupancy probabilities to evaluate, for models with an occupancy output "
         "(default: the model's); tune on validation data",
     )
+    p.add_argument(
+        "--far-factors",
+        type=float,
+        nargs="*",
+        default=None,
+        help="far-range threshold factors to evaluate, one at every mount "
+        "(inference.occupancy_far_factor_by_mount, models with an occupancy output; "
+        "default: the model's); tune on validation data",
+    )
+    p.add_argument(
+        "--keep-radar-far-mins",
+        type=float,
+        nargs="*",
+        default=None,
+        help="radar floors to evaluate (inference.keep_radar_far_min, for models with "
+        "keep_radar; default: the model's); tune on validation data",
+    )
+    p.add_argument(
+        "--far-ranges",
+        nargs="*",
+        default=None,
+        metavar="START:END",
+        help="far ramps to evaluate, metres from the radar (inference.occupancy_far_range; "
+        "default: the model's); tune on validation data",
+    )
     p.add_argument("--enhanced", default=None, help="folder of NNNNN.bin from `enhance`")
     p.add_argument("--no-model", action="store_true", help="only raw radar (and --enhanced)")
     p.add_argument("--seed", type=int, default=0)
@@ -181,6 +206,9 @@ def run(args: argparse.Namespace) -> int:
                 args.steps,
                 args.thresholds,
                 args.occupancy_thresholds,
+                args.far_factors,
+                args.keep_radar_far_mins,
+                _far_ranges(args.far_ranges),
             )
             methods.update(these)
             if enh.config.model.has_occupancy:
@@ -305,6 +333,24 @@ def _run_suite(args: argparse.Namespace) -> int:
         print(table + "\n")
     print(f"wrote {path} and {path.parent / 'frontier.png'}")
     return 0
+
+
+def _far_ranges(values: list[str] | None) -> list[tuple[float, float]] | None:
+    """``START:END`` values as (start, end) pairs (InputError on another form)."""
+    from radar_diffusion_ros.errors import InputError
+
+    if not values:
+        return None
+    out = []
+    for v in values:
+        try:
+            start, end = (float(x) for x in v.split(":"))
+        except ValueError:
+            raise InputError(f"--far-ranges: {v!r} is not START:END (metres)") from None
+        if not 0 <= start < end:
+            raise InputError(f"--far-ranges: {v!r} needs 0 <= START < END")
+        out.append((start, end))
+    return out
 
 
 def _shown(path: object) -> str:

@@ -66,6 +66,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         "blank (inference.keep_radar)",
     )
     p.add_argument(
+        "--occupancy-far-factor-by-mount",
+        nargs="+",
+        default=None,
+        metavar="HEIGHT:FACTOR",
+        help="raise the occupancy threshold with range: times 1 + (FACTOR - 1) * t, t from 0 "
+        "at the start of --occupancy-far-range to 1 at its end, per radar mount (m above the "
+        "ground, interpolated in between), e.g. 0.47:1 1.55:4 "
+        "(inference.occupancy_far_factor_by_mount; choose on validation)",
+    )
+    p.add_argument(
+        "--occupancy-far-range",
+        nargs=2,
+        type=float,
+        default=None,
+        metavar=("START", "END"),
+        help="metres from the radar over which the far factor ramps in "
+        "(inference.occupancy_far_range; default 15 30)",
+    )
+    p.add_argument(
+        "--keep-radar-far-min",
+        type=float,
+        default=None,
+        metavar="P",
+        help="with --keep-radar on: a radar pixel is kept only where its occupancy reaches "
+        "P * t, t the far ramp (inference.keep_radar_far_min; default 0: every one)",
+    )
+    p.add_argument(
         "--confidence-calibration",
         default=None,
         metavar="FILE.json",
@@ -76,9 +103,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _mount_rows(values: list[str]) -> list[list[float]]:
-    """``HEIGHT:P[:...:P_FULL]`` values as rows sorted by height (the config checks the rest:
-    one length for all, ranges, distinct heights, no more thresholds than frame counts)."""
+def _colon_rows(values: list[str], flag: str, form: str, width: int | None = None):
+    """``A:B[:...]`` values as float rows sorted by their first number (the config checks
+    the rest: lengths, ranges, distinct heights); ``width``: the exact length of a row,
+    else at least 2."""
     from radar_diffusion_ros.errors import InputError
 
     rows = []
@@ -87,8 +115,8 @@ def _mount_rows(values: list[str]) -> list[list[float]]:
             row = [float(x) for x in v.split(":")]
         except ValueError:
             row = []
-        if len(row) < 2:
-            raise InputError(f"--occupancy-threshold-by-mount: {v!r} is not HEIGHT:P[:...:P_FULL]")
+        if len(row) < 2 or (width is not None and len(row) != width):
+            raise InputError(f"{flag}: {v!r} is not {form}")
         rows.append(row)
     return sorted(rows)
 
@@ -138,8 +166,22 @@ def run(args: argparse.Namespace) -> int:
     if args.flip_average is not None:
         inference["flip_average"] = args.flip_average == "on"
     if args.occupancy_threshold_by_mount:
-        by_mount = _mount_rows(args.occupancy_threshold_by_mount)
-        inference["occupancy_threshold_by_mount"] = by_mount
+        inference["occupancy_threshold_by_mount"] = _colon_rows(
+            args.occupancy_threshold_by_mount,
+            "--occupancy-threshold-by-mount",
+            "HEIGHT:P[:...:P_FULL]",
+        )
+    if args.occupancy_far_factor_by_mount:
+        inference["occupancy_far_factor_by_mount"] = _colon_rows(
+            args.occupancy_far_factor_by_mount,
+            "--occupancy-far-factor-by-mount",
+            "HEIGHT:FACTOR",
+            2,
+        )
+    if args.occupancy_far_range is not None:
+        inference["occupancy_far_range"] = list(args.occupancy_far_range)
+    if args.keep_radar_far_min is not None:
+        inference["keep_radar_far_min"] = args.keep_radar_far_min
     if args.confidence_calibration:
         inference.update(_calibration(args.confidence_calibration))
     path, meta = export_checkpoint(

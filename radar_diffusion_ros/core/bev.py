@@ -21,6 +21,7 @@ __all__ = [
     "aggregate",
     "decode",
     "extra_channels",
+    "far_ramp",
     "fov_image_mask",
     "fov_mask",
     "grey_to_heights",
@@ -61,6 +62,17 @@ def fov_image_mask(cfg: BEVConfig) -> np.ndarray:
     """(H, W) bool: pixels whose centre lies inside the FOV (outside it nothing is observed)."""
     x, y = _pixel_centres(cfg)
     return np.abs(np.degrees(np.arctan2(y, x))) <= cfg.fov_deg
+
+
+@lru_cache(maxsize=8)
+def far_ramp(cfg: BEVConfig, start: float, end: float) -> np.ndarray:
+    """(H, W) float32 in [0, 1], read-only: 0 at pixel centres up to ``start`` m from the
+    radar (2D), 1 from ``end`` m on, linear in between (the far-range operating point,
+    ``inference.occupancy_far_range``)."""
+    x, y = _pixel_centres(cfg)
+    ramp = np.clip((np.hypot(x, y) - start) / (end - start), 0.0, 1.0).astype(np.float32)
+    ramp.setflags(write=False)
+    return ramp
 
 
 MOUNT_SCALE = 2.0  # m: the ``mount`` channel is the radar height over this

@@ -13,8 +13,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from radar_diffusion_ros.config import Config
-from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, extra_channels
+from radar_diffusion_ros.config import BEVConfig, Config, InferenceConfig
+from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, extra_channels, far_ramp
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.machine import native_bf16
@@ -24,6 +24,7 @@ __all__ = [
     "expected_bev",
     "generate",
     "generate_bev",
+    "operating_point",
     "rank_matched",
     "with_extra_channels",
 ]
@@ -183,24 +184,53 @@ def rank_matched(values: Tensor, reference: Tensor) -> Tensor:
     return out.view_as(values)
 
 
+def operating_point(
+    inference: InferenceConfig, bev: BEVConfig, threshold: float, radar_height: float
+) -> tuple[float | np.ndarray, float | np.ndarray]:
+    """``(threshold, radar floor)`` for :func:`compose_bev`: the near ``threshold`` raised
+    with range by the mount's far factor, and the occupancy a kept radar pixel needs
+    (``inference.occupancy_far_*``, ``keep_radar_far_min``); plain scalars where neither
+    applies. (H, W) float32 images otherwise, of the ``bev`` window's pixels."""
+    factor = inference.far_factor_at(radar_height)
+    floor = inference.keep_radar_far_min
+    if factor == 1.0 and floor == 0.0:
+        return threshold, 0.0
+    ramp = far_ramp(bev, *inference.occupancy_far_range)
+    thr = threshold * (1.0 + (factor - 1.0) * ramp) if factor != 1.0 else threshold
+    return thr, (floor * ramp if floor else 0.0)
+
+
 def compose_bev(
-    height: Any, occupancy: Any | None, threshold: float, radar: Any | None = None
+    height: Any,
+    occupancy: Any | None,
+    threshold: Any,
+    radar: Any | None = None,
+    radar_floor: Any = 0.0,
 ) -> Any:
     """The output BEV, the one decode of every caller (torch tensors or numpy arrays):
-    ``height`` where the occupancy reaches ``threshold`` (at least one grey level, so the
-    pixel decodes), blank elsewhere; ``height`` as it is without occupancy. ``radar`` (the
-    radar BEV in [0, 1], for ``inference.keep_radar``): its occupied pixels that the cut left
-    blank are published too, at the radar's own height: a measured detection is never
-    dropped, the model only adds."""
+    ``height`` where the occupancy reaches ``threshold`` (a scalar or a per-pixel image, at
+    least one grey level, so the pixel decodes), blank elsewhere; ``height`` as it is
+    without occupancy. ``radar`` (the radar BEV in [0, 1], for ``inference.keep_radar``):
+    its occupied pixels that the cut left blank are published too, at the radar's own
+    height, where their occupancy reaches ``radar_floor`` (scalar or image; 0: all of them):
+    a measured detection is dropped only where the model doubts it that much."""
     if occupancy is None:
         return height
     if isinstance(height, Tensor):
+        thr = torch.as_tensor(threshold, dtype=occupancy.dtype, device=occupancy.device)
         kept = height.clamp(1 / 255, 1.0)
-        out = torch.where(occupancy >= threshold, kept, torch.zeros_like(height))
-        return out if radar is None else torch.where(out > 0, out, radar.to(out))
+        out = torch.where(occupancy >= thr, kept, torch.zeros_like(height))
+        if radar is None:
+            return out
+        floor = torch.as_tensor(radar_floor, dtype=occupancy.dtype, device=occupancy.device)
+        radar = torch.where(occupancy >= floor, radar.to(out), torch.zeros_like(out))
+        return torch.where(out > 0, out, radar)
     kept = np.clip(height, 1 / 255, 1.0)
     out = np.where(occupancy >= threshold, kept, 0.0).astype(np.float32)
-    return out if radar is None else np.where(out > 0, out, radar).astype(np.float32)
+    if radar is None:
+        return out
+    radar = np.where(occupancy >= radar_floor, radar, 0.0)
+    return np.where(out > 0, out, radar).astype(np.float32)
 
 
 def generate_bev(
@@ -221,4 +251,5 @@ def generate_bev(
     mount = kwargs.get("radar_height")
     mount = cfg.bev.radar_height if mount is None else float(mount)
     p = cfg.inference.occupancy_threshold_at(mount, kwargs.get("frames"), cfg.bev.num_frames)
-    return compose_bev(height, occupancy, p, mu if cfg.inference.keep_radar else None)
+    p, floor = operating_point(cfg.inference, cfg.bev, p, mount)
+    return compose_bev(height, occupancy, p, mu if cfg.inference.keep_radar else None, floor)

@@ -8,6 +8,8 @@ judged on the region a BEV can represent.
 from __future__ import annotations
 
 import csv
+import dataclasses
+import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -109,47 +111,88 @@ def model_methods(
     steps: Sequence[int] | None = None,
     thresholds: Sequence[float] | None = None,
     occupancy_thresholds: Sequence[float] | None = None,
+    far_factors: Sequence[float] | None = None,
+    radar_floors: Sequence[float] | None = None,
+    far_ranges: Sequence[tuple[float, float]] | None = None,
 ) -> dict[str, Method]:
-    """One method per (steps, grey threshold, occupancy threshold) of one Enhancer
-    (defaults: its own). Sampling depends on neither threshold: each frame is sampled once
-    per step count and decoded at every threshold (evaluate_dataset calls
-    the methods in order); the settings go per call, the Enhancer is not changed. For models
-    with an occupancy output the points have a fifth column, the raw occupancy probability
-    of their pixel (what :class:`ConfidenceRecorder` fits the confidence calibration on)."""
+    """One method per (steps, grey threshold, occupancy threshold, far factor, radar floor)
+    of one Enhancer (defaults: its own). Sampling depends on none of the decode settings:
+    each frame is sampled once per step count and decoded at every combination
+    (evaluate_dataset calls the methods in order); the settings go per call, the Enhancer is
+    not changed. ``far_factors``: ``inference.occupancy_far_factor_by_mount`` as one factor
+    at every mount; ``radar_floors``: ``inference.keep_radar_far_min``; ``far_ranges``:
+    ``inference.occupancy_far_range`` (models with an occupancy output). For models with
+    an occupancy output the points have a fifth column, the raw occupancy probability of
+    their pixel (what :class:`ConfidenceRecorder` fits the confidence calibration on)."""
     from radar_diffusion_ros.core.bev import decode
 
     thresholds = list(thresholds or [enh.threshold])
     has_occ = enh.config.model.has_occupancy
     occ_thresholds = list(occupancy_thresholds or [enh.occupancy_threshold]) if has_occ else [0]
+    points = list(
+        itertools.product(far_factors or [None], radar_floors or [None], far_ranges or [None])
+    )
+    points = points if has_occ else [(None, None, None)]
     last: dict[int, tuple[str, Any, float]] = {}
     methods: dict[str, Method] = {}
-    for n in steps or [enh.steps]:
-        for thr in thresholds:
-            for othr in occ_thresholds:
+    for n, thr, othr, (far, floor, ramp) in itertools.product(
+        steps or [enh.steps], thresholds, occ_thresholds, points
+    ):
+        inference = _operating_point(enh.config.inference, far, floor, ramp)
 
-                def model(s: Sample, n: int = n, thr: float = thr, othr: float = othr) -> Any:
-                    if last.get(n, ("",))[0] != s.frame_id:
-                        settings = enh.with_settings(steps=n)
-                        t0 = time.perf_counter()
-                        res = enh.enhance(s.clouds, s.poses, s.radar_height, settings)
-                        last[n] = (s.frame_id, res, time.perf_counter() - t0)
-                    _, res, seconds = last[n]
-                    t0 = time.perf_counter()
-                    if has_occ and othr is not None:
-                        out = enh.compose(res.height, res.occupancy, othr, res.radar_bev)
-                    else:  # enhance() already decoded at the model's own threshold
-                        out = res.bev_float
-                    extra = res.occupancy if has_occ else None
-                    pts = decode(out, enh.bev_geometry(s.radar_height), thr, extra=extra)
-                    return pts, seconds + time.perf_counter() - t0
+        def model(
+            s: Sample,
+            n: int = n,
+            thr: float = thr,
+            othr: float = othr,
+            inf: Any = inference,
+        ) -> Any:
+            if last.get(n, ("",))[0] != s.frame_id:
+                settings = enh.with_settings(steps=n)
+                t0 = time.perf_counter()
+                res = enh.enhance(s.clouds, s.poses, s.radar_height, settings)
+                last[n] = (s.frame_id, res, time.perf_counter() - t0)
+            _, res, seconds = last[n]
+            t0 = time.perf_counter()
+            if has_occ and (othr is not None or inf is not None):
+                frames = min(len(s.clouds), enh.num_frames)
+                p = enh.occupancy_threshold_for(s.radar_height, None, frames)
+                p = p if othr is None else othr
+                out = enh.compose(res.height, res.occupancy, p, res.radar_bev, s.radar_height, inf)
+            else:  # enhance() already decoded at the model's own operating point
+                out = res.bev_float
+            extra = res.occupancy if has_occ else None
+            pts = decode(out, enh.bev_geometry(s.radar_height), thr, extra=extra)
+            return pts, seconds + time.perf_counter() - t0
 
-                label = name if enh.max_steps == 1 else f"{name} {n} steps"
-                if len(thresholds) > 1:
-                    label += f" thr {thr:g}"
-                if len(occ_thresholds) > 1:
-                    label += " p per mount" if othr is None else f" p {othr:g}"
-                methods[label] = model
+        label = name if enh.max_steps == 1 else f"{name} {n} steps"
+        if len(thresholds) > 1:
+            label += f" thr {thr:g}"
+        if len(occ_thresholds) > 1:
+            label += " p per mount" if othr is None else f" p {othr:g}"
+        if far_factors and has_occ:
+            label += f" far {far:g}"
+        if radar_floors and has_occ:
+            label += f" floor {floor:g}"
+        if far_ranges and has_occ:
+            label += f" ramp {ramp[0]:g}-{ramp[1]:g} m"
+        methods[label] = model
     return methods
+
+
+def _operating_point(
+    inference: Any, far: float | None, floor: float | None, ramp: tuple[float, float] | None
+) -> Any:
+    """``inference`` with one far factor at every mount, another radar floor and/or another
+    far range; None where none is given (the model's own)."""
+    changes: dict[str, Any] = {}
+    if ramp is not None:
+        changes["occupancy_far_range"] = (float(ramp[0]), float(ramp[1]))
+    if far is not None:
+        changes["occupancy_far_factor_by_mount"] = ((0.0, float(far)),)
+    if floor is not None:
+        changes["keep_radar_far_min"] = float(floor)
+    return dataclasses.replace(inference, **changes) if changes else None
 
 
 def evaluate_dataset(

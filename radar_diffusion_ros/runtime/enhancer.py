@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from radar_diffusion_ros.config import BEVConfig, Config, check_steps
+from radar_diffusion_ros.config import BEVConfig, Config, InferenceConfig, check_steps
 from radar_diffusion_ros.core.attributes import attribute_images
 from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, decode, fov_image_mask, rasterise
 from radar_diffusion_ros.core.confidence import calibrate
-from radar_diffusion_ros.core.generate import compose_bev, generate
+from radar_diffusion_ros.core.generate import compose_bev, generate, operating_point
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
 from radar_diffusion_ros.runtime.export import LoadedModel, load_model
@@ -326,16 +326,24 @@ class Enhancer:
         occupancy: np.ndarray | None,
         threshold: float | None = None,
         radar: np.ndarray | None = None,
+        radar_height: float | None = None,
+        inference: InferenceConfig | None = None,
     ) -> np.ndarray:
         """Output BEV in [0, 1]: ``height`` where the occupancy reaches ``threshold`` (default
-        ``occupancy_threshold``); ``height`` itself for models without occupancy. With
-        ``inference.keep_radar``, ``radar`` (the (H, W) uint8 radar BEV the model saw) adds
-        its occupied pixels that the cut left blank (:func:`compose_bev`)."""
-        thr = self.occupancy_threshold_for() if threshold is None else threshold
+        ``occupancy_threshold``; raised with range as ``inference.occupancy_far_*`` says for
+        the mount ``radar_height``, None: the model's default); ``height`` itself for models
+        without occupancy. With ``inference.keep_radar``, ``radar`` (the (H, W) uint8 radar
+        BEV the model saw) adds its occupied pixels that the cut left blank, far out only
+        those the model does not doubt (``keep_radar_far_min``, :func:`compose_bev`).
+        ``inference``: another operating point than the model's (evaluate's sweeps)."""
+        inf = self.config.inference if inference is None else inference
+        thr = self.occupancy_threshold_for(radar_height) if threshold is None else threshold
+        h = self.config.bev.radar_height if radar_height is None else float(radar_height)
+        thr, floor = operating_point(inf, self.config.bev, thr, h)
         keep = None
-        if radar is not None and self.config.inference.keep_radar:
+        if radar is not None and inf.keep_radar:
             keep = np.asarray(radar, dtype=np.float32) / 255.0
-        return compose_bev(height, occupancy, thr, keep)
+        return compose_bev(height, occupancy, thr, keep, floor)
 
     def enhance_bev(
         self,
@@ -353,7 +361,7 @@ class Enhancer:
         s = settings or self._settings
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
-        return self.compose(height, occupancy, thr, mu)
+        return self.compose(height, occupancy, thr, mu, radar_height)
 
     def decode_with_confidence(
         self, out: np.ndarray, occupancy: np.ndarray | None, bev_cfg: BEVConfig, threshold: float
@@ -408,7 +416,7 @@ class Enhancer:
         frames = min(len(clouds), self.num_frames)
         height, occupancy = self.predict(mu, s, radar_height, frames, attrs)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
-        out = self.compose(height, occupancy, thr, mu)
+        out = self.compose(height, occupancy, thr, mu, radar_height)
         t3 = time.perf_counter()
         points, confidence = self.decode_with_confidence(out, occupancy, bev_cfg, s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)
