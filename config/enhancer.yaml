@@ -23,7 +23,8 @@
     seed: 0
     threshold: 0.0          # output grey level (1..255) that becomes a point; 0: the model's
     occupancy_threshold: 0.0  # occupancy probability (0..1) that becomes a point; 0: the model's
-                              # own, per radar mount and number of frames in the buffer
+                              # own, per radar mount and number of frames in the buffer; far
+                              # out the model's far factor raises either (its card)
 
     # Multi-frame input (paper III-A: 5 frames moved into the newest radar frame).
     num_frames: 5

@@ -78,7 +78,8 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
         0.0,
         "occupancy probability (0..1) at or above which a pixel becomes a point, for models "
         "with an occupancy output; 0: the model's own (per radar mount and number of frames "
-        "in the buffer)",
+        "in the buffer); the near threshold: the model's far factor raises either with range "
+        "(inference.occupancy_far_factor_by_mount)",
         False,
         {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=1.0)]},
     ),
