@@ -348,6 +348,7 @@ def test_dense_clouds_in_the_radar_frame(harness):
         "missing",
         "",
     )
+    assert np.isnan(snap["occupancy_threshold"])  # no occupancy output: no threshold
 
 
 def test_occupancy_model_publishes_its_calibrated_confidence(ros, tmp_path):
@@ -360,6 +361,8 @@ def test_occupancy_model_publishes_its_calibrated_confidence(ros, tmp_path):
     h = Harness(model, namespace="confidence", radar_qos_depth=50)
     try:
         msg = h.wait_output(h.frame())
+        snap = h.snap()
+        near = h.node._enh.occupancy_threshold_for(None, None, snap["last_frames_aggregated"])
     finally:
         h.close()
     assert [f.name for f in msg.fields] == ["x", "y", "z", "value", "confidence"]
@@ -367,6 +370,9 @@ def test_occupancy_model_publishes_its_calibrated_confidence(ros, tmp_path):
     assert pts.shape[0] > 1000
     expected = calibrate(np.float32(1 / (1 + np.exp(-0.5))), table)  # ~0.32
     np.testing.assert_allclose(pts[:, 4], expected, atol=1e-5)
+    # /diagnostics names the operating point: the model's threshold, no far ramp
+    assert snap["occupancy_threshold"] == pytest.approx(near)
+    assert snap["occupancy_far_factor"] == 1.0
 
 
 def test_sampling_steps_change_at_runtime_and_invalid_is_rejected(harness):

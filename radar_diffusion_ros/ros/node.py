@@ -346,6 +346,7 @@ class EnhancerNode(Node):
                 "last_sampling_steps": s.last_steps,
                 "last_frames_aggregated": s.last_frames,
                 "max_steps": int(self._enh.max_steps),
+                **self._operating_point(s.last_frames),
                 "latency_ms_median": 1e3 * lat[len(lat) // 2] if lat else float("nan"),
                 "latency_ms_p99": 1e3 * float(np.percentile(lat, 99)) if lat else float("nan"),
                 "latency_ms_max": 1e3 * lat[-1] if lat else float("nan"),
@@ -365,6 +366,17 @@ class EnhancerNode(Node):
             snap.update({f"odom_skipped.{k}": v for k, v in sorted(ing.odom_skipped.items())})
             snap.update({f"stage_ms.{k}": 1e3 * v for k, v in sorted(s.timings.items())})
         return snap
+
+    def _operating_point(self, frames: int) -> dict[str, float]:
+        """The occupancy threshold the last frame was decoded at (near the radar) and the
+        factor that raises it far out (models with an occupancy output; NaN otherwise)."""
+        cfg = getattr(self._enh, "config", None)
+        if cfg is None or not cfg.model.has_occupancy:
+            return {"occupancy_threshold": float("nan"), "occupancy_far_factor": float("nan")}
+        mount = cfg.bev.radar_height if self._radar_height is None else self._radar_height
+        near = self._enh.occupancy_threshold_for(mount, None, frames or None)
+        far = cfg.inference.far_factor_at(mount)
+        return {"occupancy_threshold": float(near), "occupancy_far_factor": far}
 
     def _inputs_missing(self, ing: Any) -> str:
         """The radar attributes the model reads that the newest cloud lacked ("" if none)."""
