@@ -362,3 +362,6 @@ def test_far_range_threshold_and_radar_floor(tmp_path):
     flat, ramped = (methods[k](sample)[0] for k in methods)
     np.testing.assert_array_equal(ramped[:, :4], own)
     assert len(flat) > len(ramped) > 0
+    for bad in ({"far_factors": [0.5]}, {"radar_floors": [1.5]}, {"far_ranges": [(9.0, 3.0)]}):
+        with pytest.raises(ConfigError, match="far"):
+            model_methods(enh, "m", **bad)

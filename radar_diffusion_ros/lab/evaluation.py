@@ -192,7 +192,11 @@ def _operating_point(
         changes["occupancy_far_factor_by_mount"] = ((0.0, float(far)),)
     if floor is not None:
         changes["keep_radar_far_min"] = float(floor)
-    return dataclasses.replace(inference, **changes) if changes else None
+    if not changes:
+        return None
+    swept = dataclasses.replace(inference, **changes)
+    swept.validate()  # ConfigError on a factor below 1, a floor outside [0, 1), ...
+    return swept
 
 
 def evaluate_dataset(
