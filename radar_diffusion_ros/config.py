@@ -310,6 +310,13 @@ def check_steps(sampler: str, steps: Any, T: int) -> None:
     )
 
 
+def _check_mount_heights(key: str, rows: tuple[tuple[float, ...], ...]) -> None:
+    """The heights of a per-mount table (first column): finite, >= 0 m, strictly ascending."""
+    heights = [r[0] for r in rows]
+    _check(all(math.isfinite(h) and h >= 0 for h in heights), f"{key}: heights >= 0 m")
+    _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
+
+
 @dataclass(frozen=True)
 class InferenceConfig:
     """How a model is sampled at run time (the Enhancer's, the node's and the CLI's defaults).
@@ -391,9 +398,7 @@ class InferenceConfig:
             f"{key} entries are all [height, threshold] or all [height, threshold for one "
             "frame, ..., threshold for a full buffer] of one length",
         )
-        heights = [r[0] for r in rows]
-        _check(all(math.isfinite(h) and h >= 0 for h in heights), f"{key}: heights >= 0 m")
-        _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
+        _check_mount_heights(key, rows)
         _check(all(0 < p < 1 for r in rows for p in r[1:]), f"{key}: thresholds must be in (0, 1)")
         near, far = self.occupancy_far_range
         _check(
@@ -404,11 +409,10 @@ class InferenceConfig:
         key = f"{path}.occupancy_far_factor_by_mount"
         rows = self.occupancy_far_factor_by_mount
         _check(all(len(r) == 2 for r in rows), f"{key} entries are [height m, factor]")
-        heights = [r[0] for r in rows]
-        _check(heights == sorted(set(heights)), f"{key}: heights must be strictly ascending")
+        _check_mount_heights(key, rows)
         _check(
-            all(math.isfinite(h) and h >= 0 for h in heights) and all(r[1] >= 1 for r in rows),
-            f"{key}: heights >= 0 m and factors >= 1 (a factor only raises the far threshold)",
+            all(r[1] >= 1 for r in rows),
+            f"{key}: factors must be >= 1 (a factor only raises the far threshold)",
         )
         _check(
             0 <= self.keep_radar_far_min < 1,
