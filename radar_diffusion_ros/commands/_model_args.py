@@ -36,3 +36,23 @@ def enhancer_from_args(args: argparse.Namespace) -> Any:
         seed=args.seed,
         threshold=args.threshold,
     )
+
+
+def colon_rows(
+    values: list[str], flag: str, form: str, width: int | None = None, sort: bool = True
+) -> list[list[float]]:
+    """``A:B[:...]`` values of ``flag`` as float rows, sorted by their first number unless
+    ``sort`` is False (the config checks the rest: lengths, ranges, distinct heights);
+    ``width``: the exact length of a row, else at least 2. InputError naming ``form``."""
+    from radar_diffusion_ros.errors import InputError
+
+    rows = []
+    for v in values:
+        try:
+            row = [float(x) for x in v.split(":")]
+        except ValueError:
+            row = []
+        if len(row) < 2 or (width is not None and len(row) != width):
+            raise InputError(f"{flag}: {v!r} is not {form}")
+        rows.append(row)
+    return sorted(rows) if sort else rows

@@ -157,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     import torch
 
+    from radar_diffusion_ros.commands._model_args import colon_rows
     from radar_diffusion_ros.datasets import open_dataset
     from radar_diffusion_ros.datasets.vod import load_lidar_bin
     from radar_diffusion_ros.errors import InputError
@@ -196,6 +197,10 @@ def run(args: argparse.Namespace) -> int:
     if args.history is not None:
         cfg = with_history(cfg, args.history, "--history")
     with_confidence = {}  # method label -> its model's inference config
+    far_ranges = None  # (start, end) pairs; the swept config checks 0 <= start < end
+    if args.far_ranges:
+        rows = colon_rows(args.far_ranges, "--far-ranges", "START:END (metres)", 2, sort=False)
+        far_ranges = [(start, end) for start, end in rows]
     if run_model:
         for path in paths:
             enh = Enhancer.from_file(path, seed=args.seed)
@@ -208,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
                 args.occupancy_thresholds,
                 args.far_factors,
                 args.keep_radar_far_mins,
-                _far_ranges(args.far_ranges),
+                far_ranges,
             )
             methods.update(these)
             if enh.config.model.has_occupancy:
@@ -333,24 +338,6 @@ def _run_suite(args: argparse.Namespace) -> int:
         print(table + "\n")
     print(f"wrote {path} and {path.parent / 'frontier.png'}")
     return 0
-
-
-def _far_ranges(values: list[str] | None) -> list[tuple[float, float]] | None:
-    """``START:END`` values as (start, end) pairs (InputError on another form)."""
-    from radar_diffusion_ros.errors import InputError
-
-    if not values:
-        return None
-    out = []
-    for v in values:
-        try:
-            start, end = (float(x) for x in v.split(":"))
-        except ValueError:
-            raise InputError(f"--far-ranges: {v!r} is not START:END (metres)") from None
-        if not 0 <= start < end:
-            raise InputError(f"--far-ranges: {v!r} needs 0 <= START < END")
-        out.append((start, end))
-    return out
 
 
 def _shown(path: object) -> str:

@@ -103,24 +103,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _colon_rows(values: list[str], flag: str, form: str, width: int | None = None):
-    """``A:B[:...]`` values as float rows sorted by their first number (the config checks
-    the rest: lengths, ranges, distinct heights); ``width``: the exact length of a row,
-    else at least 2."""
-    from radar_diffusion_ros.errors import InputError
-
-    rows = []
-    for v in values:
-        try:
-            row = [float(x) for x in v.split(":")]
-        except ValueError:
-            row = []
-        if len(row) < 2 or (width is not None and len(row) != width):
-            raise InputError(f"{flag}: {v!r} is not {form}")
-        rows.append(row)
-    return sorted(rows)
-
-
 def _calibration(path: str) -> dict[str, object]:
     """The inference keys of a calibration file: ``{"confidence_calibration": [[raw p,
     calibrated p], ...], "radius_m": r}`` as ``evaluate`` writes it, or a bare list of rows
@@ -148,6 +130,7 @@ def _calibration(path: str) -> dict[str, object]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from radar_diffusion_ros.commands._model_args import colon_rows
     from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
 
     inference = {
@@ -166,13 +149,13 @@ def run(args: argparse.Namespace) -> int:
     if args.flip_average is not None:
         inference["flip_average"] = args.flip_average == "on"
     if args.occupancy_threshold_by_mount:
-        inference["occupancy_threshold_by_mount"] = _colon_rows(
+        inference["occupancy_threshold_by_mount"] = colon_rows(
             args.occupancy_threshold_by_mount,
             "--occupancy-threshold-by-mount",
             "HEIGHT:P[:...:P_FULL]",
         )
     if args.occupancy_far_factor_by_mount:
-        inference["occupancy_far_factor_by_mount"] = _colon_rows(
+        inference["occupancy_far_factor_by_mount"] = colon_rows(
             args.occupancy_far_factor_by_mount,
             "--occupancy-far-factor-by-mount",
             "HEIGHT:FACTOR",
