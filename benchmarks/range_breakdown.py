@@ -52,7 +52,7 @@ def main() -> None:
         res = enh.enhance(s.clouds, s.poses, s.radar_height)
         source = np.zeros(res.bev_float.shape, np.float32)
         if res.occupancy is not None:
-            mount = enh.config.bev.radar_height if s.radar_height is None else s.radar_height
+            mount = enh.config.bev.mount(s.radar_height)
             near = enh.occupancy_threshold_for(s.radar_height, None, len(s.clouds))
             thr, _ = operating_point(enh.config.inference, enh.config.bev, near, mount)
             source = (res.occupancy < thr).astype(np.float32)

@@ -88,12 +88,17 @@ class BEVConfig:
         )
         _check(self.radar_height >= 0, f"{path}.radar_height must be >= 0 (m above ground)")
 
+    def mount(self, radar_height: float | None = None) -> float:
+        """The radar's height above the ground in m: ``radar_height`` where a frame or a
+        setting gives one, else this config's default mount (``self.radar_height``)."""
+        return self.radar_height if radar_height is None else float(radar_height)
+
     def in_radar_frame(self, radar_height: float | None = None) -> BEVConfig:
         """This geometry in the radar frame, for a radar ``radar_height`` m above the ground
         (default: ``self.radar_height``). A sensor-referenced config is returned as it is."""
         if self.z_reference == "sensor":
             return self
-        h = self.radar_height if radar_height is None else float(radar_height)
+        h = self.mount(radar_height)
         if not math.isfinite(h) or h < 0:
             raise ConfigError(f"radar height must be a finite number >= 0, got {radar_height}")
         z0, z1 = self.z_range

@@ -37,6 +37,13 @@ def test_same_world_same_bev_at_any_mount_height():
     )
 
 
+def test_mount_is_the_given_height_else_the_default():
+    assert GROUND.mount() == 0.47
+    assert GROUND.mount(1.55) == 1.55
+    assert GROUND.mount(0.0) == 0.0  # a radar on the ground is a height, not "unknown"
+    assert GROUND.in_radar_frame().z_range == GROUND.in_radar_frame(0.47).z_range
+
+
 def test_decode_returns_radar_frame_points():
     h = 1.55
     bev = GROUND.in_radar_frame(h)

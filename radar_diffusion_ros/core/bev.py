@@ -105,7 +105,7 @@ def extra_channels(
     x, y = _pixel_centres(cfg)
     far = np.hypot(max(abs(v) for v in cfg.x_range), max(abs(v) for v in cfg.y_range))
     out = []
-    h = cfg.radar_height if radar_height is None else float(radar_height)
+    h = cfg.mount(radar_height)
     n = cfg.num_frames if frames is None else frames
     for name in names:
         if name == "range":

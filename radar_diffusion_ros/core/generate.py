@@ -248,8 +248,7 @@ def generate_bev(
     decodes, with the radar's own pixels under ``inference.keep_radar``), so validation
     scores the operating point that ships."""
     height, occupancy = generate(net, sde, cfg, mu, steps, *args, **kwargs)
-    mount = kwargs.get("radar_height")
-    mount = cfg.bev.radar_height if mount is None else float(mount)
+    mount = cfg.bev.mount(kwargs.get("radar_height"))
     p = cfg.inference.occupancy_threshold_at(mount, kwargs.get("frames"), cfg.bev.num_frames)
     p, floor = operating_point(cfg.inference, cfg.bev, p, mount)
     return compose_bev(height, occupancy, p, mu if cfg.inference.keep_radar else None, floor)

@@ -373,7 +373,7 @@ class EnhancerNode(Node):
         cfg = getattr(self._enh, "config", None)
         if cfg is None or not cfg.model.has_occupancy:
             return {"occupancy_threshold": float("nan"), "occupancy_far_factor": float("nan")}
-        mount = cfg.bev.radar_height if self._radar_height is None else self._radar_height
+        mount = cfg.bev.mount(self._radar_height)
         near = self._enh.occupancy_threshold_for(mount, None, frames or None)
         far = cfg.inference.far_factor_at(mount)
         return {"occupancy_threshold": float(near), "occupancy_far_factor": far}

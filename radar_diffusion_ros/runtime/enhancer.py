@@ -240,7 +240,7 @@ class Enhancer:
         s = settings or self._settings
         if s.occupancy_threshold is not None:
             return s.occupancy_threshold
-        h = self.config.bev.radar_height if radar_height is None else float(radar_height)
+        h = self.config.bev.mount(radar_height)
         return self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
 
     @property
@@ -338,7 +338,7 @@ class Enhancer:
         ``inference``: another operating point than the model's (evaluate's sweeps)."""
         inf = self.config.inference if inference is None else inference
         thr = self.occupancy_threshold_for(radar_height) if threshold is None else threshold
-        h = self.config.bev.radar_height if radar_height is None else float(radar_height)
+        h = self.config.bev.mount(radar_height)
         thr, floor = operating_point(inf, self.config.bev, thr, h)
         keep = None
         if radar is not None and inf.keep_radar:

@@ -89,7 +89,7 @@ def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPair
         attrs.append(attr)
         x0s.append(lidar_bev(frame.lidar, frame.T_radar_lidar, bev, cfg.ground))
         ids.append(frame.frame_id)
-        mounts.append(cfg.bev.radar_height if frame.radar_height is None else frame.radar_height)
+        mounts.append(cfg.bev.mount(frame.radar_height))
         counts.append(len(clouds))
     if not mus:
         raise DatasetError("no frame with both a LiDAR scan and a valid pose")
