@@ -366,8 +366,11 @@ class InferenceConfig:
     # step that drifts is outvoted instead of taken as it is); ``mean_ranked``: the mean's
     # ranking of the pixels with the first evaluation's values (each pixel gets the one-step
     # probability of the same rank), so extra steps choose which pixels pass a threshold but
-    # not how many: thresholds fitted at one step keep their density at any step count.
-    occupancy_steps: Literal["last", "mean", "mean_ranked"] = "last"
+    # not how many: thresholds fitted at one step keep their density at any step count;
+    # ``max_ranked``: the same with the pixels ranked by their highest probability over the
+    # steps, so a pixel any evaluation is sure of stays in (a mean lets the later, less sure
+    # evaluations on a real rig vote isolated surfaces out and loses coverage).
+    occupancy_steps: Literal["last", "mean", "mean_ranked", "max_ranked"] = "last"
     # Test-time mirror: sample the left-right mirror of the input too and average both
     # answers (height and occupancy), for twice the network evaluations. Needs a BEV window
     # symmetric about the x axis (bev.y_range [-a, a]).

@@ -309,9 +309,11 @@ def test_rank_matched_keeps_the_ordering_and_takes_the_reference_values():
 
 
 @pytest.mark.parametrize("steps", [1, 3])
-def test_occupancy_steps_mean_ranked_ranks_by_the_mean_with_the_first_values(sde, steps):
-    """``mean_ranked``: the pixels ordered by the trajectory's mean, valued as the first
-    evaluation's (one step: the one-step answer), blank outside the FOV."""
+@pytest.mark.parametrize("mode", ["mean_ranked", "max_ranked"])
+def test_occupancy_steps_ranked_ranks_by_the_trajectory_with_the_first_values(sde, steps, mode):
+    """``mean_ranked`` / ``max_ranked``: the pixels ordered by the trajectory's mean / each
+    pixel's maximum, valued as the first evaluation's (one step: the one-step answer),
+    blank outside the FOV."""
     from radar_diffusion_ros.core.generate import generate, rank_matched
 
     logits: list[torch.Tensor] = []
@@ -327,18 +329,49 @@ def test_occupancy_steps_mean_ranked_ranks_by_the_mean_with_the_first_values(sde
     fov[..., :2] = 0
     base = occupancy_config("unused")
     cfg = dataclasses.replace(
-        base, inference=dataclasses.replace(base.inference, occupancy_steps="mean_ranked")
+        base, inference=dataclasses.replace(base.inference, occupancy_steps=mode)
     )
     _, occ = generate(noisy, sde, cfg, mu, steps, torch.Generator().manual_seed(0), fov=fov)
     probs = torch.stack([torch.sigmoid(v) for v in logits])
     assert occ is not None and len(logits) == steps
-    want = rank_matched(probs.mean(0) * fov, probs[0] * fov)
+    order = probs.mean(0) if mode == "mean_ranked" else probs.amax(0)
+    want = rank_matched(order * fov, probs[0] * fov)
     torch.testing.assert_close(occ, want)
     if steps == 1:
         torch.testing.assert_close(occ, probs[0] * fov)
     assert (occ[..., :2] == 0).all()
     for tau in (0.2, 0.5, 0.8):
         assert (occ >= tau).sum() == (probs[0] * fov >= tau).sum()
+
+
+def test_max_ranked_keeps_a_pixel_one_later_step_is_sure_of_where_the_mean_drops_it(sde):
+    """Three evaluations; pixel A is sure at the last one only (0.02, 0.02, 0.99: mean 0.34),
+    pixel B fairly sure at each (0.6, 0.4, 0.4: mean 0.47). One pixel passes the first
+    step's threshold 0.5: by the mean it is B, by the maximum A."""
+    from radar_diffusion_ros.core.generate import generate
+
+    first = torch.tensor([0.02, 0.6, 0.4, 0.02]).view(1, 1, 2, 2)
+    later = [torch.tensor([0.02, 0.4, 0.02, 0.02]), torch.tensor([0.99, 0.4, 0.02, 0.02])]
+    seq = [first] + [v.view(1, 1, 2, 2) for v in later]  # pixel 0 is A, pixel 1 is B
+    calls: list[int] = []
+
+    def scripted(x_t, cond, t):
+        p = seq[len(calls)]
+        calls.append(1)
+        return torch.cat([torch.ones_like(x_t), torch.logit(p)], dim=1)
+
+    mu = torch.zeros(1, 1, 2, 2)
+    base = occupancy_config("unused")
+    passed = {}
+    for mode in ("mean_ranked", "max_ranked"):
+        calls.clear()
+        cfg = dataclasses.replace(
+            base, inference=dataclasses.replace(base.inference, occupancy_steps=mode)
+        )
+        _, occ = generate(scripted, sde, cfg, mu, 3, torch.Generator().manual_seed(0))
+        assert occ is not None and int((occ >= 0.5).sum()) == 1  # the first step's density
+        passed[mode] = int(torch.nonzero(occ.flatten() >= 0.5)[0])
+    assert passed == {"mean_ranked": 1, "max_ranked": 0}
 
 
 def test_flip_average_averages_the_answer_and_the_mirrored_inputs_answer(sde):

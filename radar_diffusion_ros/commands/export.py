@@ -45,11 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.add_argument(
         "--occupancy-steps",
-        choices=("last", "mean", "mean_ranked"),
+        choices=("last", "mean", "mean_ranked", "max_ranked"),
         default=None,
         help="with several sampling steps, the occupancy of the last step, the mean of "
-        "every step's, or that mean's ranking with the first step's values, so a threshold "
-        "keeps as many pixels at any step count (inference.occupancy_steps; default last)",
+        "every step's, or the ranking by that mean / by each pixel's maximum over the steps "
+        "with the first step's values, so a threshold keeps as many pixels at any step count "
+        "(inference.occupancy_steps; default last)",
     )
     p.add_argument(
         "--flip-average",

@@ -80,8 +80,9 @@ def generate(
 
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
     evaluations (the occupancy is the last evaluation's, or with ``inference.occupancy_steps``
-    mean the mean of all of theirs, mean_ranked that mean's ranking with the first
-    evaluation's values, :func:`rank_matched`); the RadarHD baseline is one pass.
+    mean the mean of all of theirs, mean_ranked / max_ranked the ranking by that mean / by
+    each pixel's maximum with the first evaluation's values, :func:`rank_matched`); the
+    RadarHD baseline is one pass.
     ``radar_height``: the radar's mount, for models with a ``mount`` input channel;
     ``frames``: the radar frames in ``mu``, for models with a ``history`` channel;
     ``attributes``: the RCS/Doppler images of ``mu``'s points (:func:`with_extra_channels`).
@@ -161,8 +162,10 @@ def _generate_once(
             if last:  # the newest evaluation's height and occupancy, to compose at any p
                 x0, occupancy = heights[0], torch.sigmoid(last[0])
                 if probs:
-                    occupancy = torch.stack(probs).mean(0)
-                    if cfg.inference.occupancy_steps == "mean_ranked" and len(probs) > 1:
+                    mode = cfg.inference.occupancy_steps
+                    stacked = torch.stack(probs)
+                    occupancy = stacked.amax(0) if mode == "max_ranked" else stacked.mean(0)
+                    if mode in ("mean_ranked", "max_ranked") and len(probs) > 1:
                         # within the FOV: the pixels outside are blank in both (zeros rank
                         # lowest and take the reference's zeros)
                         inside = 1.0 if fov is None else fov
