@@ -136,13 +136,15 @@ def test_tiny_run_writes_json_with_every_stage_and_a_png(tmp_path, capsys):
 def test_node_benchmark_times_the_node_process_and_its_stages(tmp_path, capsys):
     """benchmark --node: the node as its own process on this test's DDS domain (loopback);
     every published frame is accounted for (out + dropped = in) and the node's per-stage
-    medians come back from /diagnostics."""
+    medians come back from /diagnostics. With 2 steps and a latency budget no frame can
+    meet (0.1 ms), the governor lowers them to 1, and the report says so."""
     pytest.importorskip("rclpy")
     from test_node import export_test_model
 
     model = export_test_model(tmp_path / "tiny.ts")
     out = tmp_path / "bench"
     argv = ["benchmark", "--node", "--model", str(model), "--rates", "10", "--duration", "3"]
+    argv += ["--steps", "2", "--latency-budget", "0.0001"]
     assert main([*argv, "--backend", "torchscript", "--out", str(out), "--no-progress"]) == 0
     (r,) = json.loads((out / "node.json").read_text())["results"]
     assert 29 <= r["frames_in"] <= 31 and 0 < r["frames_out"] <= r["frames_in"]
@@ -152,5 +154,9 @@ def test_node_benchmark_times_the_node_process_and_its_stages(tmp_path, capsys):
         r["node_stage_ms_median"]
     )
     assert r["node_backend"] == "torchscript"  # the test model runs fp32
-    assert "| input Hz |" in capsys.readouterr().out
+    assert r["node_steps_lowered"] == 1 and "1" in r["node_steps_reported"]
+    assert set(r["node_steps_reported"]) <= {"1", "2"}
+    printed = capsys.readouterr().out
+    assert "| input Hz |" in printed and "lowered 1 times" in printed
     assert main(["benchmark", "--node", "--duration", "0", "--out", str(out)]) == 2
+    assert main(["benchmark", "--node", "--latency-budget", "-1", "--out", str(out)]) == 2

@@ -53,6 +53,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=10.0, help="--node: seconds per rate")
     p.add_argument("--backend", default="auto", help="--node: the node's backend parameter")
     p.add_argument(
+        "--latency-budget",
+        type=float,
+        default=0.0,
+        help="--node: the node's latency_budget in s (0: off); with --steps N the governor "
+        "runs up to N steps and lowers them under load; node.json says how many ran",
+    )
+    p.add_argument(
         "--variants",
         nargs="+",
         default=list(DEFAULT_VARIANTS),
@@ -99,6 +106,8 @@ def run_node(args: argparse.Namespace) -> int:
 
     if args.duration <= 0 or any(r <= 0 for r in args.rates):
         raise InputError("benchmark --node: rates and duration must be positive")
+    if not args.latency_budget >= 0:
+        raise InputError("benchmark --node: --latency-budget must be >= 0 s")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # before rclpy starts
     domain = int(os.environ.setdefault("ROS_DOMAIN_ID", str(60 + os.getpid() % 30)))
 
@@ -116,6 +125,7 @@ def run_node(args: argparse.Namespace) -> int:
         steps=(args.steps or [0])[0],
         threads=(args.threads or [0])[0],
         backend=args.backend,
+        latency_budget=args.latency_budget,
         progress=print if args.progress else None,
     )
     out = write_node_report(results, Path(args.out) / "node.json")

@@ -11,6 +11,7 @@ last /diagnostics report. DDS stays on loopback, on the caller's domain.
 
 from __future__ import annotations
 
+import collections
 import statistics
 import tempfile
 import threading
@@ -36,6 +37,13 @@ def _cloud(rng: np.random.Generator, n: int = 250) -> np.ndarray:
     v_r = -SPEED * np.cos(a) * r / np.sqrt(r**2 + z**2) + rng.normal(0.0, 0.05, n)
     rcs = rng.normal(-12.0, 8.0, n)
     return np.stack([r * np.cos(a), r * np.sin(a), z, rcs, v_r], 1).astype(np.float32)
+
+
+def _as_number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return float("inf")
 
 
 def _percentile(values: Sequence[float], q: float) -> float:
@@ -71,6 +79,9 @@ def _run_rate(
     radar_pub, odom_pub = pubs
     rng = np.random.default_rng(int(rate * 1000))
     received.clear()
+    diags.clear()
+    steps_seen: collections.Counter[str] = collections.Counter()
+    diags["_steps_seen"] = steps_seen  # on_diag counts last_sampling_steps of each report
     sent: dict[tuple[int, int], float] = {}
     period = 1.0 / rate
     start = time.monotonic()
@@ -94,7 +105,7 @@ def _run_rate(
     lat = [received[key] - sent[key] for key in sorted(received) if key in sent]
     third = max(len(lat) // 3, 1)
     elapsed = k * period
-    values = dict(diags)
+    values = {k: v for k, v in diags.items() if not k.startswith("_")}
     return {
         "rate_hz": rate,
         "duration_s": duration,
@@ -118,6 +129,10 @@ def _run_rate(
             if k.startswith("stage_ms_median.") and v != "nan"
         },
         "node_backend": values.get("backend"),
+        # the governor (latency_budget): the step count of the newest frame at each
+        # /diagnostics report of the run, counted; how often it lowered the steps in all
+        "node_steps_reported": {k: steps_seen[k] for k in sorted(steps_seen, key=_as_number)},
+        "node_steps_lowered": int(values["steps_lowered"]) if "steps_lowered" in values else None,
         # the node's own counters (cumulative over the run): frames it received, enhanced
         # and dropped (superseded while it was busy); frames_in - node_frames_in were lost
         # before the node (DDS)
@@ -137,11 +152,13 @@ def run_node_benchmark(
     steps: int = 0,
     threads: int = 0,
     backend: str = "auto",
+    latency_budget: float = 0.0,
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """One result per rate (see the module docstring). ``model`` None: the shipped one, or
     an untrained export of its architecture where no model is installed (the weights do not
-    change the cost). ``steps``/``threads`` 0: the node's defaults."""
+    change the cost). ``steps``/``threads`` 0: the node's defaults; ``latency_budget`` (s,
+    0: off): the node's, so its governor trades steps for time."""
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -170,6 +187,7 @@ def run_node_benchmark(
             "sampling_steps": int(steps),
             "torch_threads": int(threads),
             "backend": backend,
+            "latency_budget": float(latency_budget),
         }
         node_proc = EnhancerProcess(params, domain, Path(tmp) / "node.log")
         with node_proc, ros_node("bench_peer", domain) as peer:
@@ -183,8 +201,13 @@ def run_node_benchmark(
             def on_diag(msg: DiagnosticArray) -> None:
                 for s in msg.status:
                     if s.name.startswith(NODE_NAME):
+                        seen = diags.get("_steps_seen")
                         diags.clear()
                         diags.update({kv.key: kv.value for kv in s.values})
+                        if seen is not None:
+                            diags["_steps_seen"] = seen
+                            if diags.get("last_sampling_steps") not in (None, "", "0"):
+                                seen[diags["last_sampling_steps"]] += 1
 
             peer.create_subscription(PointCloud2, ENHANCED_TOPIC, on_out, reliable)
             peer.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diag, 10)
@@ -246,4 +269,11 @@ def format_node_table(results: list[dict[str, Any]]) -> str:
         )
         stages = ", ".join(f"{k} {v:.1f}" for k, v in r["node_stage_ms_median"].items())
         lines.append(f"node stage medians (ms): {stages}")
+        steps = r.get("node_steps_reported") or {}
+        if steps:
+            counts = ", ".join(f"{n} steps x {c}" for n, c in steps.items())
+            lines.append(
+                f"sampling steps at the /diagnostics reports: {counts} "
+                f"(lowered {r.get('node_steps_lowered')} times)"
+            )
     return "\n".join(lines)
