@@ -1,19 +1,18 @@
-"""Occupancy ridge thinning as a decode, against plain thresholding, as JSON.
+"""Occupancy ridge thinning as a decode, against plain thresholding, as a table.
 
     python benchmarks/ridge_probe.py --model runs/cand/s6000.ts --dataset data/sim5/val_low \
         --every 8 --thresholds 0.03 0.06 0.1 0.15
 
-For each frame (its full radar history), the model's occupancy map is decoded at each
-threshold as it is, and after keeping only pixels that are a maximum along at least one of 4
-directions (a ridge), and both are scored like ``evaluate`` (2D CD / UCD against the
-ground-removed LiDAR). The probe behind the "tried and dropped" line of
-docs/tuning/fast_2026-12-18.md.
+The frames go through ``evaluate_dataset`` (the loop, the reference and the scoring of
+``radar-diffusion evaluate``; each frame with its full radar history). The model samples
+each frame once; its occupancy map is decoded at each threshold as it is, and after keeping
+only pixels that are a maximum along at least one of 4 directions (a ridge). The probe
+behind the "tried and dropped" line of docs/tuning/fast_2026-12-18.md.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
@@ -33,9 +32,13 @@ def main() -> None:
 
     from radar_diffusion_ros.core.bev import decode
     from radar_diffusion_ros.core.generate import compose_bev
-    from radar_diffusion_ros.core.metrics import cloud_metrics
     from radar_diffusion_ros.datasets import open_dataset
-    from radar_diffusion_ros.lab.evaluation import lidar_reference
+    from radar_diffusion_ros.lab.evaluation import (
+        Sample,
+        evaluate_dataset,
+        reference_config,
+        summary_table,
+    )
     from radar_diffusion_ros.runtime.enhancer import Enhancer
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -47,32 +50,29 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     enh = Enhancer.from_file(args.model)
-    cfg = enh.config
-    ds = open_dataset(args.dataset)
-    scores: dict[str, list[tuple[float, float, int]]] = {}
-    for i in range(0, len(ds), args.every):
-        frame = ds[i]
-        if frame.pose is None or frame.lidar is None:
-            continue
-        bev = cfg.bev.in_radar_frame(frame.radar_height)
-        hist = ds.history(i, cfg.bev.num_frames)
-        out = enh.enhance([ds.radar(j) for j in hist], [ds.pose(j) for j in hist],
-                          radar_height=frame.radar_height)  # fmt: skip
-        if out.occupancy is None:
-            raise SystemExit(f"{args.model}: the model has no occupancy output")
-        ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
-        thinned = out.occupancy * ridge(out.occupancy)
-        for tau in args.thresholds:
-            for name, occ in (("threshold", out.occupancy), ("ridge", thinned)):
-                pts = decode(compose_bev(out.height, occ, tau), bev, threshold=1.0)
-                m = cloud_metrics(pts[:, :3], ref[:, :3], dims=2)
-                scores.setdefault(f"{name} p {tau:g}", []).append((m["cd"], m["ucd"], len(pts)))
-    rows = {
-        k: {"cd": float(np.nanmean(a[:, 0])), "ucd": float(np.nanmean(a[:, 1])),
-            "points": float(a[:, 2].mean()), "frames": len(a)}
-        for k, a in ((k, np.array(v)) for k, v in scores.items())
-    }  # fmt: skip
-    print(json.dumps(rows, indent=1))
+    if not enh.config.model.has_occupancy:
+        raise SystemExit(f"{args.model}: the model has no occupancy output")
+    last: dict[str, object] = {}  # the newest frame's enhance() result, shared by the rows
+
+    def method(tau: float, thin: bool):
+        def decode_at(s: Sample) -> np.ndarray:
+            if last.get("id") != s.frame_id:
+                last.update(id=s.frame_id, out=enh.enhance(s.clouds, s.poses, s.radar_height))
+            out = last["out"]
+            occ = out.occupancy * ridge(out.occupancy) if thin else out.occupancy
+            return decode(compose_bev(out.height, occ, tau), s.bev, threshold=1.0)
+
+        return decode_at
+
+    methods = {
+        f"{name} p {tau:g}": method(tau, name == "ridge")
+        for tau in args.thresholds
+        for name in ("threshold", "ridge")
+    }
+    rows = evaluate_dataset(
+        open_dataset(args.dataset), reference_config(args.model), methods, every=args.every
+    )
+    print(summary_table(rows, dims=(2,)))
 
 
 if __name__ == "__main__":
