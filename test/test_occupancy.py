@@ -162,6 +162,21 @@ def test_lidar_distance_is_metres_to_the_nearest_lidar_pixel_capped():
     assert (d[1] == np.float16(0.35)).all()  # no LiDAR: the cap everywhere
 
 
+def test_lidar_targets_gives_the_soft_target_and_the_distances_of_one_transform():
+    from radar_diffusion_ros.lab.training.objectives import lidar_targets
+
+    x0 = np.zeros((2, 9, 9), np.uint8)
+    x0[0, 4, 4] = 50
+    soft, dist = lidar_targets(x0, resolution=0.1, softness=0.2, cap=0.35)
+    assert soft.dtype == np.float32 and dist.dtype == np.float16
+    np.testing.assert_allclose(soft[0, 4, 2:7], np.exp(-np.array([2, 1, 0, 1, 2]) / 2), atol=1e-6)
+    np.testing.assert_allclose(dist[0, 4, 2:7], [0.2, 0.1, 0.0, 0.1, 0.2], atol=1e-3)
+    assert (soft[1] == 0).all() and (dist[1] == np.float16(0.35)).all()  # no LiDAR
+    assert lidar_targets(x0, 0.1, None, 0.35)[0] is None
+    assert lidar_targets(x0, 0.1, 0.2, None)[1] is None
+    assert lidar_targets(x0, 0.1, None, None) == (None, None)
+
+
 def test_precision_loss_is_the_occupancy_weighted_mean_distance_and_prunes_far_pixels():
     from radar_diffusion_ros.lab.training.objectives import precision_loss
 

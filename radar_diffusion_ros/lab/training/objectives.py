@@ -12,6 +12,7 @@ from radar_diffusion_ros.core.sde import MeanRevertingSDE
 
 __all__ = [
     "lidar_distance",
+    "lidar_targets",
     "occupancy_loss",
     "occupancy_target",
     "precision_loss",
@@ -31,6 +32,24 @@ def _lidar_distances(x0: np.ndarray, resolution: float):
             yield i, distance_transform_edt(bev == 0) * resolution
 
 
+def lidar_targets(
+    x0: np.ndarray, resolution: float, softness: float | None, cap: float | None
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(soft, distance)`` from one distance transform per BEV, each None where its
+    argument is: :func:`soft_occupancy` at ``softness`` and :func:`lidar_distance` at
+    ``cap`` (a run with both the soft target and the precision term needs both)."""
+    soft = None if softness is None else np.zeros(x0.shape, dtype=np.float32)
+    dist = None if cap is None else np.full(x0.shape, cap, dtype=np.float16)
+    if soft is None and dist is None:
+        return None, None
+    for i, d in _lidar_distances(x0, resolution):
+        if soft is not None:
+            soft[i] = np.exp(-d / softness)
+        if dist is not None:
+            dist[i] = np.minimum(d, cap)
+    return soft, dist
+
+
 def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.ndarray:
     """(N, H, W) float32 ``exp(-d / softness)``, d the distance (m) from each pixel centre to
     the nearest occupied LiDAR pixel of its BEV (1 on LiDAR, 0 where a BEV has none).
@@ -39,19 +58,13 @@ def soft_occupancy(x0: np.ndarray, resolution: float, softness: float) -> np.nda
     pixel next to a LiDAR return is nearly as good as one on it; the BCE's calibrated output
     then ranks pixels by how close they are expected to be.
     """
-    out = np.zeros(x0.shape, dtype=np.float32)
-    for i, d in _lidar_distances(x0, resolution):
-        out[i] = np.exp(-d / softness)
-    return out
+    return lidar_targets(x0, resolution, softness, None)[0]
 
 
 def lidar_distance(x0: np.ndarray, resolution: float, cap: float) -> np.ndarray:
     """(N, H, W) float16 distance (m) from each pixel centre to the nearest occupied LiDAR
     pixel of its BEV, capped at ``cap`` (``cap`` everywhere in a BEV without LiDAR)."""
-    out = np.full(x0.shape, cap, dtype=np.float16)
-    for i, d in _lidar_distances(x0, resolution):
-        out[i] = np.minimum(d, cap)
-    return out
+    return lidar_targets(x0, resolution, None, cap)[1]
 
 
 def precision_loss(logits: Tensor, distance: Tensor) -> Tensor:

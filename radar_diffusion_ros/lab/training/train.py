@@ -378,24 +378,25 @@ def fit(
     ckpt_path, log_path = out / "last.pt", out / "log.csv"
 
     torch.manual_seed(tc.seed + rank)
-    soft = None
+    soft = distance = None
     if cfg.model.occupancy_head:
-        from radar_diffusion_ros.lab.training.objectives import dilated_occupancy, soft_occupancy
+        from radar_diffusion_ros.lab.training.objectives import dilated_occupancy, lidar_targets
 
-        # From the full BEVs, so that LiDAR just outside a crop still counts.
-        if cfg.loss.occupancy_softness > 0:
-            soft = soft_occupancy(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_softness)
-        elif cfg.loss.occupancy_dilation_by_mount or teacher_rows is not None:
-            soft = dilated_occupancy(pairs.x0, cfg.loss.dilation_at(pairs.radar_height))
+        # From the full BEVs, so that LiDAR just outside a crop still counts; one distance
+        # transform per BEV for the soft target and the precision term's distances (the
+        # LiDAR's own on every pair, distilled ones too: the term is CD's).
+        loss = cfg.loss
+        soft, distance = lidar_targets(
+            pairs.x0,
+            cfg.bev.resolution,
+            loss.occupancy_softness if loss.occupancy_softness > 0 else None,
+            loss.occupancy_precision_cap if loss.occupancy_precision_weight > 0 else None,
+        )
+        if soft is None and (loss.occupancy_dilation_by_mount or teacher_rows is not None):
+            soft = dilated_occupancy(pairs.x0, loss.dilation_at(pairs.radar_height))
         if teacher_rows is not None:
             soft = soft.astype(np.float32, copy=False)
             soft[teacher_rows[0]] = teacher_rows[1]
-    distance = None
-    if cfg.loss.occupancy_precision_weight > 0:
-        from radar_diffusion_ros.lab.training.objectives import lidar_distance
-
-        # The LiDAR's own distances on every pair (distilled ones too): the term is CD's.
-        distance = lidar_distance(pairs.x0, cfg.bev.resolution, cfg.loss.occupancy_precision_cap)
     extra = None
     if cfg.model.input_channels:
         from radar_diffusion_ros.core.bev import extra_channels
