@@ -367,10 +367,13 @@ class InferenceConfig:
     # ranking of the pixels with the first evaluation's values (each pixel gets the one-step
     # probability of the same rank), so extra steps choose which pixels pass a threshold but
     # not how many: thresholds fitted at one step keep their density at any step count;
-    # ``max_ranked``: the same with the pixels ranked by their highest probability over the
-    # steps, so a pixel any evaluation is sure of stays in (a mean lets the later, less sure
-    # evaluations on a real rig vote isolated surfaces out and loses coverage).
-    occupancy_steps: Literal["last", "mean", "mean_ranked", "max_ranked"] = "last"
+    # ``quantile_ranked``: the same with the pixels ranked by the ``occupancy_steps_quantile``
+    # quantile of their probabilities over the steps (nearest rank: the ceil(q n)-th smallest
+    # of n; 1: the highest), so a pixel enough evaluations are sure of stays in (a mean lets
+    # the later, less sure evaluations on a real rig vote isolated surfaces out and loses
+    # coverage; below 1, a single evaluation's spike among many does not carry a pixel).
+    occupancy_steps: Literal["last", "mean", "mean_ranked", "quantile_ranked"] = "last"
+    occupancy_steps_quantile: float = 1.0
     # Test-time mirror: sample the left-right mirror of the input too and average both
     # answers (height and occupancy), for twice the network evaluations. Needs a BEV window
     # symmetric about the x axis (bev.y_range [-a, a]).
@@ -399,6 +402,11 @@ class InferenceConfig:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
         _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
+        _check(
+            0 < self.occupancy_steps_quantile <= 1,
+            f"{path}.occupancy_steps_quantile must be in (0, 1], got "
+            f"{self.occupancy_steps_quantile}",
+        )
         key = f"{path}.occupancy_threshold_by_mount"
         rows = self.occupancy_threshold_by_mount
         _check(

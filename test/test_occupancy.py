@@ -324,11 +324,11 @@ def test_rank_matched_keeps_the_ordering_and_takes_the_reference_values():
 
 
 @pytest.mark.parametrize("steps", [1, 3])
-@pytest.mark.parametrize("mode", ["mean_ranked", "max_ranked"])
+@pytest.mark.parametrize("mode", ["mean_ranked", "quantile_ranked"])
 def test_occupancy_steps_ranked_ranks_by_the_trajectory_with_the_first_values(sde, steps, mode):
-    """``mean_ranked`` / ``max_ranked``: the pixels ordered by the trajectory's mean / each
-    pixel's maximum, valued as the first evaluation's (one step: the one-step answer),
-    blank outside the FOV."""
+    """``mean_ranked`` / ``quantile_ranked`` (q 1): the pixels ordered by the trajectory's
+    mean / each pixel's maximum, valued as the first evaluation's (one step: the one-step
+    answer), blank outside the FOV."""
     from radar_diffusion_ros.core.generate import generate, rank_matched
 
     logits: list[torch.Tensor] = []
@@ -349,7 +349,7 @@ def test_occupancy_steps_ranked_ranks_by_the_trajectory_with_the_first_values(sd
     _, occ = generate(noisy, sde, cfg, mu, steps, torch.Generator().manual_seed(0), fov=fov)
     probs = torch.stack([torch.sigmoid(v) for v in logits])
     assert occ is not None and len(logits) == steps
-    order = probs.mean(0) if mode == "mean_ranked" else probs.amax(0)
+    order = probs.mean(0) if mode == "mean_ranked" else probs.amax(0)  # q 1 by default
     want = rank_matched(order * fov, probs[0] * fov)
     torch.testing.assert_close(occ, want)
     if steps == 1:
@@ -359,7 +359,7 @@ def test_occupancy_steps_ranked_ranks_by_the_trajectory_with_the_first_values(sd
         assert (occ >= tau).sum() == (probs[0] * fov >= tau).sum()
 
 
-def test_max_ranked_keeps_a_pixel_one_later_step_is_sure_of_where_the_mean_drops_it(sde):
+def test_quantile_ranked_keeps_a_pixel_one_later_step_is_sure_of_where_the_mean_drops_it(sde):
     """Three evaluations; pixel A is sure at the last one only (0.02, 0.02, 0.99: mean 0.34),
     pixel B fairly sure at each (0.6, 0.4, 0.4: mean 0.47). One pixel passes the first
     step's threshold 0.5: by the mean it is B, by the maximum A."""
@@ -378,7 +378,7 @@ def test_max_ranked_keeps_a_pixel_one_later_step_is_sure_of_where_the_mean_drops
     mu = torch.zeros(1, 1, 2, 2)
     base = occupancy_config("unused")
     passed = {}
-    for mode in ("mean_ranked", "max_ranked"):
+    for mode in ("mean_ranked", "quantile_ranked"):
         calls.clear()
         cfg = dataclasses.replace(
             base, inference=dataclasses.replace(base.inference, occupancy_steps=mode)
@@ -386,7 +386,25 @@ def test_max_ranked_keeps_a_pixel_one_later_step_is_sure_of_where_the_mean_drops
         _, occ = generate(scripted, sde, cfg, mu, 3, torch.Generator().manual_seed(0))
         assert occ is not None and int((occ >= 0.5).sum()) == 1  # the first step's density
         passed[mode] = int(torch.nonzero(occ.flatten() >= 0.5)[0])
-    assert passed == {"mean_ranked": 1, "max_ranked": 0}
+    assert passed == {"mean_ranked": 1, "quantile_ranked": 0}
+
+
+def test_step_quantile_is_the_nearest_rank_quantile_over_the_steps():
+    from radar_diffusion_ros.core.generate import step_quantile
+
+    for n in (1, 2, 3, 4, 8):
+        values = torch.arange(n, dtype=torch.float32)[:, None].repeat(1, 3)  # 0 .. n-1
+        torch.testing.assert_close(step_quantile(values, 1.0), torch.full((3,), n - 1.0))
+    eight = torch.arange(8, dtype=torch.float32)[:, None]
+    assert step_quantile(eight, 0.8).item() == 6  # ceil(6.4) = 7th smallest: the 2nd highest
+    assert step_quantile(eight[:4], 0.8).item() == 3  # ceil(3.2) = 4th of 4: the highest
+    assert step_quantile(eight, 0.5).item() == 3  # the 4th of 8 (a lower median)
+    assert step_quantile(eight, 0.75).item() == 5  # ceil(6) exactly: the 6th, not the 7th
+    assert step_quantile(eight, 0.01).item() == 0  # the lowest
+    with pytest.raises(ConfigError, match="occupancy_steps_quantile"):
+        Config.from_dict({"inference": {"occupancy_steps_quantile": 0.0}})
+    with pytest.raises(ConfigError, match="occupancy_steps_quantile"):
+        Config.from_dict({"inference": {"occupancy_steps_quantile": 1.5}})
 
 
 def test_flip_average_averages_the_answer_and_the_mirrored_inputs_answer(sde):

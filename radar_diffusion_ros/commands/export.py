@@ -45,12 +45,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sampler", default=None, help="default sampler to embed")
     p.add_argument(
         "--occupancy-steps",
-        choices=("last", "mean", "mean_ranked", "max_ranked"),
+        choices=("last", "mean", "mean_ranked", "quantile_ranked"),
         default=None,
         help="with several sampling steps, the occupancy of the last step, the mean of "
-        "every step's, or the ranking by that mean / by each pixel's maximum over the steps "
-        "with the first step's values, so a threshold keeps as many pixels at any step count "
-        "(inference.occupancy_steps; default last)",
+        "every step's, or the ranking by that mean / by each pixel's --occupancy-steps-"
+        "quantile over the steps with the first step's values, so a threshold keeps as many "
+        "pixels at any step count (inference.occupancy_steps; default last)",
+    )
+    p.add_argument(
+        "--occupancy-steps-quantile",
+        type=float,
+        default=None,
+        help="for quantile_ranked: the quantile over the steps, nearest rank, in (0, 1] "
+        "(1: the highest; 0.8: the highest of up to 4 steps, the second of 8; "
+        "inference.occupancy_steps_quantile, default 1)",
     )
     p.add_argument(
         "--flip-average",
@@ -142,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
             ("occupancy_threshold", args.occupancy_threshold),
             ("sampler", args.sampler),
             ("occupancy_steps", args.occupancy_steps),
+            ("occupancy_steps_quantile", args.occupancy_steps_quantile),
         )
         if v is not None
     }

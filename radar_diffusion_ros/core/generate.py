@@ -6,6 +6,7 @@ same sampling, clamping and FOV masking.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -80,9 +81,9 @@ def generate(
 
     Diffusion models run the reverse SDE from ``x_T = mu + lambda z`` with ``steps`` network
     evaluations (the occupancy is the last evaluation's, or with ``inference.occupancy_steps``
-    mean the mean of all of theirs, mean_ranked / max_ranked the ranking by that mean / by
-    each pixel's maximum with the first evaluation's values, :func:`rank_matched`); the
-    RadarHD baseline is one pass.
+    mean the mean of all of theirs, mean_ranked / quantile_ranked the ranking by that mean /
+    by each pixel's quantile over the steps with the first evaluation's values,
+    :func:`step_quantile`, :func:`rank_matched`); the RadarHD baseline is one pass.
     ``radar_height``: the radar's mount, for models with a ``mount`` input channel;
     ``frames``: the radar frames in ``mu``, for models with a ``history`` channel;
     ``attributes``: the RCS/Doppler images of ``mu``'s points (:func:`with_extra_channels`).
@@ -162,10 +163,13 @@ def _generate_once(
             if last:  # the newest evaluation's height and occupancy, to compose at any p
                 x0, occupancy = heights[0], torch.sigmoid(last[0])
                 if probs:
-                    mode = cfg.inference.occupancy_steps
-                    stacked = torch.stack(probs)
-                    occupancy = stacked.amax(0) if mode == "max_ranked" else stacked.mean(0)
-                    if mode in ("mean_ranked", "max_ranked") and len(probs) > 1:
+                    mode, stacked = cfg.inference.occupancy_steps, torch.stack(probs)
+                    if mode == "quantile_ranked":
+                        q = cfg.inference.occupancy_steps_quantile
+                        occupancy = step_quantile(stacked, q)
+                    else:
+                        occupancy = stacked.mean(0)
+                    if mode in ("mean_ranked", "quantile_ranked") and len(probs) > 1:
                         # within the FOV: the pixels outside are blank in both (zeros rank
                         # lowest and take the reference's zeros)
                         inside = 1.0 if fov is None else fov
@@ -175,6 +179,15 @@ def _generate_once(
             x0 = x0 * fov
             occupancy = None if occupancy is None else occupancy * fov
     return x0, occupancy
+
+
+def step_quantile(stacked: Tensor, q: float) -> Tensor:
+    """The ``q`` quantile over dim 0 of ``stacked`` (n, ...) by nearest rank: the
+    ceil(q n)-th smallest of each element's n values (q 1: the highest; q 0.8 is the highest
+    of up to 4 and the second highest of 8)."""
+    n = stacked.shape[0]
+    rank = min(max(math.ceil(q * n - 1e-9), 1), n)  # 1-based; the epsilon absorbs q n = k
+    return stacked.sort(dim=0).values[rank - 1]
 
 
 def rank_matched(values: Tensor, reference: Tensor) -> Tensor:

@@ -1,0 +1,99 @@
+"""Two decodes that lean on the radar's own support, against the model's own, as a table.
+
+    python benchmarks/support_probe.py ../shared/data/vod_example_set --history 1
+    python benchmarks/support_probe.py data/sim5/val_low --history 5 --every 4
+
+The frames go through ``evaluate_dataset`` (the loop, the reference and the classical rows
+of ``radar-diffusion evaluate``); the shipped model (or ``--model``) samples each frame
+once, and its height and occupancy are decoded
+- as the model does (``own``);
+- with the occupancy threshold raised by up to ``f`` times away from the radar's detections
+  (``gate f``: 1 within ``--near`` m of an occupied radar pixel, ``f`` from ``--near`` +
+  ``--span`` m on, linear in between);
+- united with a k x k dilation of the radar's pixels where the occupancy reaches ``--floor``
+  (``union k``), the classical row the model should never be worse than, as a base.
+Probes behind the VoD lines of docs/tuning/steps_max_ranked_2026-12-22.md (not shipped).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import cv2
+import numpy as np
+import torch
+
+from radar_diffusion_ros.core.bev import decode, rasterise
+from radar_diffusion_ros.core.generate import compose_bev, operating_point
+from radar_diffusion_ros.datasets import open_dataset
+from radar_diffusion_ros.lab.evaluation import (
+    Sample,
+    classical_methods,
+    evaluate_dataset,
+    reference_config,
+    summary_table,
+)
+from radar_diffusion_ros.lab.training.pairs import with_history
+from radar_diffusion_ros.runtime.enhancer import Enhancer
+from radar_diffusion_ros.runtime.pipeline import radar_input_points
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("dataset", help="a VoD-layout or Astyx folder with LiDAR")
+    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
+    p.add_argument("--frames", default=None, metavar="A:B", help="frame numbers A..B-1")
+    p.add_argument("--history", type=int, default=5, help="radar frames per sample (at most)")
+    p.add_argument("--every", type=int, default=1, help="every k-th frame")
+    p.add_argument("--gates", type=float, nargs="+", default=[2.0, 3.0], help="factors f")
+    p.add_argument("--near", type=float, default=0.6, help="m: no raise this close")
+    p.add_argument("--span", type=float, default=1.0, help="m: the ramp's length")
+    p.add_argument("--unions", type=int, nargs="+", default=[5, 9], help="odd kernels, pixels")
+    p.add_argument("--floor", type=float, default=0.03, help="occupancy a grown pixel needs")
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    enh = Enhancer.from_file(args.model)
+    if not enh.config.model.has_occupancy:
+        raise SystemExit("the model has no occupancy output")
+    cfg = with_history(reference_config(args.model), args.history, "--history")
+    inf, bev_cfg = enh.config.inference, enh.config.bev
+    last: dict[str, object] = {}
+
+    def decodes(s: Sample) -> dict[str, np.ndarray]:
+        if last.get("id") == s.frame_id:
+            return last["out"]  # type: ignore[return-value]
+        bev = enh.bev_geometry(s.radar_height)
+        mu = rasterise(radar_input_points(s.clouds, s.poses, bev), bev)
+        frames = min(len(s.clouds), enh.num_frames)
+        height, occ = enh.predict(mu, None, s.radar_height, frames, None)
+        near = enh.occupancy_threshold_for(s.radar_height, None, frames)
+        thr, floor = operating_point(inf, bev_cfg, near, bev_cfg.mount(s.radar_height))
+        radar = mu.astype(np.float32) / 255.0
+        own = compose_bev(height, occ, thr, radar, floor)
+        metres = (bev.x_range[1] - bev.x_range[0]) / mu.shape[0]
+        d = cv2.distanceTransform((mu == 0).astype(np.uint8), cv2.DIST_L2, 5) * metres
+        ramp = np.clip((d - args.near) / args.span, 0.0, 1.0)
+        out = {"own": own}
+        for f in args.gates:
+            gated = compose_bev(height, occ, np.asarray(thr) * (1 + (f - 1) * ramp), radar, floor)
+            out[f"gate {f:g}"] = gated
+        for k in args.unions:
+            grown = cv2.dilate(radar, np.ones((k, k), np.uint8))
+            extra = np.where((own == 0) & (grown > 0) & (occ >= args.floor), grown, 0.0)
+            out[f"union {k}"] = np.where(own > 0, own, extra).astype(np.float32)
+        pts = {k: decode(v, bev, enh.threshold) for k, v in out.items()}
+        last.update(id=s.frame_id, out=pts)
+        return pts
+
+    names = ["own"] + [f"gate {f:g}" for f in args.gates] + [f"union {k}" for k in args.unions]
+    methods = {n: (lambda s, n=n: decodes(s)[n]) for n in names}
+    methods.update(classical_methods())
+    ds = open_dataset(args.dataset, frames=args.frames)
+    rows = evaluate_dataset(ds, cfg, methods, every=args.every)
+    print(f"{args.dataset}: {args.history}-frame history")
+    print(summary_table(rows, dims=(2,)))
+
+
+if __name__ == "__main__":
+    main()
