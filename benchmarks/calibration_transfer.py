@@ -12,9 +12,7 @@ through the model's own table and once through the new one.
 
 from __future__ import annotations
 
-import argparse
-
-import torch
+from _probe import load_probe, probe_parser
 
 from radar_diffusion_ros.core.confidence import (
     calibrate,
@@ -27,27 +25,18 @@ from radar_diffusion_ros.lab.evaluation import (
     ConfidenceRecorder,
     evaluate_dataset,
     model_methods,
-    reference_config,
 )
-from radar_diffusion_ros.lab.training.pairs import with_history
-from radar_diffusion_ros.runtime.enhancer import Enhancer
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = probe_parser(__doc__, dataset=False)
     p.add_argument(
         "datasets", nargs="+", help="folders, FOLDER#A:B for frames A..B-1; fit on the first"
     )
-    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--p", type=float, default=0.05, help="occupancy threshold of the points")
-    p.add_argument("--every", type=int, default=1, help="every k-th frame")
-    p.add_argument("--history", type=int, default=5, help="radar frames per sample (at most)")
-    p.add_argument("--threads", type=int, default=2)
     args = p.parse_args()
-    torch.set_num_threads(args.threads)
-    enh = Enhancer.from_file(args.model)
+    enh, cfg = load_probe(args)
     inference = enh.config.inference
-    cfg = with_history(reference_config(args.model), args.history, "--history")
     gathered = {}
     for spec in args.datasets:
         path, _, frames = spec.partition("#")

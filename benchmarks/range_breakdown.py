@@ -16,35 +16,24 @@ radar) the script prints, as frame means:
 
 from __future__ import annotations
 
-import argparse
 import itertools
 
 import numpy as np
-import torch
+from _probe import load_probe, probe_parser
 
 from radar_diffusion_ros.core.bev import decode
 from radar_diffusion_ros.core.generate import operating_point
 from radar_diffusion_ros.datasets import open_dataset
-from radar_diffusion_ros.lab.evaluation import Sample, evaluate_dataset, reference_config
-from radar_diffusion_ros.lab.training.pairs import with_history
-from radar_diffusion_ros.runtime.enhancer import Enhancer
+from radar_diffusion_ros.lab.evaluation import Sample, evaluate_dataset
 
 ROWS = ("LiDAR", "raw radar", "model", "radar kept")
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("dataset", help="a VoD-layout or Astyx folder with LiDAR")
-    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
-    p.add_argument("--frames", default=None, metavar="A:B", help="frame numbers A..B-1")
-    p.add_argument("--history", type=int, default=5, help="radar frames per sample (at most)")
-    p.add_argument("--every", type=int, default=1, help="every k-th frame")
+    p = probe_parser(__doc__)
     p.add_argument("--bands", type=float, nargs="+", default=[0, 10, 20, 30, 45], help="edges, m")
-    p.add_argument("--threads", type=int, default=2)
     args = p.parse_args()
-    torch.set_num_threads(args.threads)
-    enh = Enhancer.from_file(args.model)
-    cfg = with_history(reference_config(args.model), args.history, "--history")
+    enh, cfg = load_probe(args)
     edges = np.asarray(args.bands, dtype=float)
 
     def model(s: Sample) -> np.ndarray:

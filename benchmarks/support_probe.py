@@ -17,11 +17,9 @@ Probes behind the VoD lines of docs/tuning/steps_max_ranked_2026-12-22.md (not s
 
 from __future__ import annotations
 
-import argparse
-
 import cv2
 import numpy as np
-import torch
+from _probe import load_probe, probe_parser
 
 from radar_diffusion_ros.core.bev import decode, rasterise
 from radar_diffusion_ros.core.generate import compose_bev, operating_point
@@ -30,33 +28,22 @@ from radar_diffusion_ros.lab.evaluation import (
     Sample,
     classical_methods,
     evaluate_dataset,
-    reference_config,
     summary_table,
 )
-from radar_diffusion_ros.lab.training.pairs import with_history
-from radar_diffusion_ros.runtime.enhancer import Enhancer
 from radar_diffusion_ros.runtime.pipeline import radar_input_points
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("dataset", help="a VoD-layout or Astyx folder with LiDAR")
-    p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
-    p.add_argument("--frames", default=None, metavar="A:B", help="frame numbers A..B-1")
-    p.add_argument("--history", type=int, default=5, help="radar frames per sample (at most)")
-    p.add_argument("--every", type=int, default=1, help="every k-th frame")
+    p = probe_parser(__doc__)
     p.add_argument("--gates", type=float, nargs="+", default=[2.0, 3.0], help="factors f")
     p.add_argument("--near", type=float, default=0.6, help="m: no raise this close")
     p.add_argument("--span", type=float, default=1.0, help="m: the ramp's length")
     p.add_argument("--unions", type=int, nargs="+", default=[5, 9], help="odd kernels, pixels")
     p.add_argument("--floor", type=float, default=0.03, help="occupancy a grown pixel needs")
-    p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
-    torch.set_num_threads(args.threads)
-    enh = Enhancer.from_file(args.model)
+    enh, cfg = load_probe(args)
     if not enh.config.model.has_occupancy:
         raise SystemExit("the model has no occupancy output")
-    cfg = with_history(reference_config(args.model), args.history, "--history")
     inf, bev_cfg = enh.config.inference, enh.config.bev
     last: dict[str, object] = {}
 
