@@ -32,12 +32,26 @@ def test_governor_lowers_steps_over_budget_and_gives_them_back():
     assert gov.update(0.2, 5, every) == 4
     assert gov.update(0.2, 5, every) == 3
     assert gov.update(0.04, 5, every) == 3
-    assert gov.update(0.04, 5, every) == 3  # median 0.04: under budget, not under 0.6 x
-    assert gov.update(0.01, 5, every) == 4  # median 0.025 < 0.03: one step back
+    # median 0.04: under budget, but 4 steps would cost 0.04 * 4 / 3 = 0.053 > 0.9 x 0.05
+    assert gov.update(0.04, 5, every) == 3
+    assert gov.update(0.01, 5, every) == 4  # median 0.025: 0.033 expected at 4, one back
     assert gov.update(0.01, 5, every) == 4  # the window was cleared: one frame is not enough
     assert gov.update(0.01, 5, every) == 5 and gov.steps is None
     # a lower wanted step count (a parameter change) caps what the governor hands out
     assert gov.steps_for(2) == 2
+
+
+def test_governor_settles_where_one_more_step_would_not_fit():
+    """Each step costs 40 ms and the budget is 77 ms: 2 steps (80 ms) are over it, 1 step
+    (40 ms) is well under. The governor comes down to 1 step and stays there instead of
+    trying 2 again after every window."""
+    gov = StepGovernor(budget=0.077, window=8)
+    steps = 4
+    seen = []
+    for _ in range(400):
+        steps = gov.update(0.04 * steps, 4, lambda n: True)
+        seen.append(steps)
+    assert seen[-300:] == [1] * 300 and gov.lowered == 3  # 4 -> 3 -> 2 -> 1, never back up
 
 
 def test_governor_skips_invalid_step_counts_and_stops_at_one():

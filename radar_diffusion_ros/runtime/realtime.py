@@ -4,7 +4,7 @@ and a governor that lowers the sampling steps while latency is over a budget.
 The node's worker takes only the newest frame (latest wins), so latency never builds up as a
 backlog; what can still grow is the time one frame takes. With ``latency_budget`` set, the
 :class:`StepGovernor` trades sampling steps for time, one valid step count at a time, and
-gives them back once the median latency is well under the budget again.
+gives one back once the latency it expects at the higher count fits the budget again.
 """
 
 from __future__ import annotations
@@ -47,12 +47,17 @@ class StepGovernor:
 
     ``update(latency, wanted, valid)`` after each frame returns the steps for the next one:
     one valid step count lower while the median of the last ``window`` latencies is over
-    the budget, one higher (up to ``wanted``) once it is under ``recover`` x the budget.
-    Each change clears the window, so the next decision sees only frames run at the new
-    step count. ``valid(n)`` says whether the model can sample with ``n`` steps.
+    the budget; one higher (the next valid count m, up to ``wanted``) once that median
+    scaled to m steps, ``median * m / current``, is under ``recover`` x the budget. The
+    scaling charges the fixed costs too, so it errs high: a count the budget cannot hold is
+    not tried again and again (a rule on the median alone, say under 0.6 x the budget,
+    climbs back from 1 step to 2 whenever 2 steps cost just over the budget, and the
+    latency swings with every switch). Each change clears the window, so the next decision
+    sees only frames run at the new step count. ``valid(n)`` says whether the model can
+    sample with ``n`` steps.
     """
 
-    def __init__(self, budget: float, window: int = 8, recover: float = 0.6) -> None:
+    def __init__(self, budget: float, window: int = 8, recover: float = 0.9) -> None:
         if not (np.isfinite(budget) and budget >= 0):
             raise InputError(f"latency budget must be a finite number >= 0 s, got {budget}")
         if window < 1 or not 0 < recover < 1:
@@ -78,8 +83,10 @@ class StepGovernor:
         if median > self.budget:
             new = next((n for n in range(current - 1, 0, -1) if valid(n)), current)
             self.lowered += new != current
-        elif median < self.recover * self.budget and current < wanted:
-            new = next((n for n in range(current + 1, wanted + 1) if valid(n)), current)
+        elif current < wanted:
+            up = next((n for n in range(current + 1, wanted + 1) if valid(n)), current)
+            if median * up / current < self.recover * self.budget:
+                new = up
         if new != current:
             self._latencies.clear()
         self.steps = None if new >= wanted else new
