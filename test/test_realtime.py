@@ -25,12 +25,16 @@ def test_stage_times_keep_a_window_and_give_medians_in_ms():
 def test_governor_lowers_steps_over_budget_and_gives_them_back():
     gov = StepGovernor(budget=0.05, window=2)
     every = lambda n: True  # noqa: E731
-    assert gov.update(0.2, 5, every) == 5  # one sample: the window is not full yet
-    assert gov.update(0.2, 5, every) == 4 and gov.lowered == 1
-    assert gov.steps_for(5) == 4
-    # the window was cleared: it takes two new frames at 4 steps to decide again
-    assert gov.update(0.2, 5, every) == 4
-    assert gov.update(0.2, 5, every) == 3
+    assert gov.update(0.07, 5, every) == 5  # one sample: the window is not full yet
+    # 5 steps take 0.07 s: 4 would take 0.056 (over), 3 0.042 (fits): straight to 3
+    assert gov.update(0.07, 5, every) == 3 and gov.lowered == 1
+    assert gov.steps_for(5) == 3
+    # the window was cleared: it takes two new frames at 3 steps to decide again
+    assert gov.update(0.06, 5, every) == 3
+    assert gov.update(0.06, 5, every) == 2 and gov.lowered == 2  # 0.06 * 2 / 3 = 0.04 fits
+    assert gov.update(0.03, 5, every) == 2
+    assert gov.update(0.03, 5, every) == 3  # 0.045 expected at 3: under 0.9 x 0.05
+    assert gov.update(0.04, 5, every) == 3
     assert gov.update(0.04, 5, every) == 3
     # median 0.04: under budget, but 4 steps would cost 0.04 * 4 / 3 = 0.053 > 0.9 x 0.05
     assert gov.update(0.04, 5, every) == 3
@@ -51,17 +55,17 @@ def test_governor_settles_where_one_more_step_would_not_fit():
     for _ in range(400):
         steps = gov.update(0.04 * steps, 4, lambda n: True)
         seen.append(steps)
-    assert seen[-300:] == [1] * 300 and gov.lowered == 3  # 4 -> 3 -> 2 -> 1, never back up
+    assert seen[-392:] == [1] * 392 and gov.lowered == 1  # 4 -> 1 in one window, never back
 
 
 def test_governor_skips_invalid_step_counts_and_stops_at_one():
-    gov = StepGovernor(budget=0.01, window=1)
+    gov = StepGovernor(budget=0.05, window=1)
     divides_100 = lambda n: 100 % n == 0  # noqa: E731  (the sde sampler's rule)
-    assert gov.update(1.0, 10, divides_100) == 5
-    assert gov.update(1.0, 10, divides_100) == 4
-    assert gov.update(1.0, 10, divides_100) == 2
+    # 10 steps take 0.08 s: 6 would fit, but the sampler takes 5 (not 9, 8, 7 or 6)
+    assert gov.update(0.08, 10, divides_100) == 5
+    # nothing fits a budget this far below the cost: the lowest valid count, then no lower
     assert gov.update(1.0, 10, divides_100) == 1
-    assert gov.update(1.0, 10, divides_100) == 1 and gov.lowered == 4
+    assert gov.update(1.0, 10, divides_100) == 1 and gov.lowered == 2
 
 
 def test_governor_off_and_bad_budgets():

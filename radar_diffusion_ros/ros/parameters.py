@@ -145,8 +145,9 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     "latency_budget": (
         0.0,
         "seconds; while the median latency of the last 8 frames is over it, the sampling "
-        "steps are lowered one valid count at a time, and raised again (up to "
-        "sampling_steps) once that median scaled to one more step is under 0.9 x; 0: off",
+        "steps drop to the highest valid count that median, scaled by the step ratio, says "
+        "fits; they rise one count (up to sampling_steps) once the scaled median of one "
+        "more step is under 0.9 x it; 0: off",
         True,
         {},
     ),

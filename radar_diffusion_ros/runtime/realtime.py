@@ -45,16 +45,18 @@ class StageTimes:
 class StepGovernor:
     """Sampling steps under a latency budget (seconds; 0 = off: always the wanted steps).
 
-    ``update(latency, wanted, valid)`` after each frame returns the steps for the next one:
-    one valid step count lower while the median of the last ``window`` latencies is over
-    the budget; one higher (the next valid count m, up to ``wanted``) once that median
-    scaled to m steps, ``median * m / current``, is under ``recover`` x the budget. The
-    scaling charges the fixed costs too, so it errs high: a count the budget cannot hold is
-    not tried again and again (a rule on the median alone, say under 0.6 x the budget,
-    climbs back from 1 step to 2 whenever 2 steps cost just over the budget, and the
-    latency swings with every switch). Each change clears the window, so the next decision
-    sees only frames run at the new step count. ``valid(n)`` says whether the model can
-    sample with ``n`` steps.
+    ``update(latency, wanted, valid)`` after each frame returns the steps for the next one.
+    The latency a step count m is expected to take is the median of the last ``window``
+    latencies scaled by the step ratio, ``median * m / current``; it charges the fixed
+    costs too, so it errs high. While the median is over the budget: the highest valid
+    count below the current one expected to fit it (the lowest valid one if none does), so
+    a load spike costs one window, not one per step count. Under it: the next valid count
+    up (to ``wanted``) once that is expected under ``recover`` x the budget, so a count the
+    budget cannot hold is not tried again and again (a rule on the median alone, say under
+    0.6 x the budget, climbs back from 1 step to 2 whenever 2 steps cost just over the
+    budget, and the latency swings with every switch). Each change clears the window, so
+    the next decision sees only frames run at the new step count. ``valid(n)`` says
+    whether the model can sample with ``n`` steps.
     """
 
     def __init__(self, budget: float, window: int = 8, recover: float = 0.9) -> None:
@@ -81,7 +83,9 @@ class StepGovernor:
         median = float(np.median(self._latencies))
         new = current
         if median > self.budget:
-            new = next((n for n in range(current - 1, 0, -1) if valid(n)), current)
+            lower = [n for n in range(current - 1, 0, -1) if valid(n)]
+            fits = [n for n in lower if median * n / current <= self.budget]
+            new = fits[0] if fits else (lower[-1] if lower else current)
             self.lowered += new != current
         elif current < wanted:
             up = next((n for n in range(current + 1, wanted + 1) if valid(n)), current)
