@@ -3,8 +3,9 @@ and a governor that lowers the sampling steps while latency is over a budget.
 
 The node's worker takes only the newest frame (latest wins), so latency never builds up as a
 backlog; what can still grow is the time one frame takes. With ``latency_budget`` set, the
-:class:`StepGovernor` trades sampling steps for time, one valid step count at a time, and
-gives one back once the latency it expects at the higher count fits the budget again.
+:class:`StepGovernor` trades sampling steps for time: over the budget it drops to the step
+count it expects to fit, and it gives one back once the latency it expects at the higher
+count fits the budget again.
 """
 
 from __future__ import annotations
