@@ -5,7 +5,8 @@
 
 The frames go through ``evaluate_dataset`` (the loop, the reference and the classical rows
 of ``radar-diffusion evaluate``); the shipped model (or ``--model``) samples each frame
-once, and its height and occupancy are decoded
+once (x, y, z only: a model with RCS / Doppler inputs sees them as unknown), and its
+height and occupancy are decoded
 - as the model does (``own``);
 - with the occupancy threshold raised by up to ``f`` times away from the radar's detections
   (``gate f``: 1 within ``--near`` m of an occupied radar pixel, ``f`` from ``--near`` +

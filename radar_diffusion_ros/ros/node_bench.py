@@ -39,13 +39,6 @@ def _cloud(rng: np.random.Generator, n: int = 250) -> np.ndarray:
     return np.stack([r * np.cos(a), r * np.sin(a), z, rcs, v_r], 1).astype(np.float32)
 
 
-def _as_number(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        return float("inf")
-
-
 def _percentile(values: Sequence[float], q: float) -> float:
     return round(1e3 * float(np.percentile(values, q)), 1) if len(values) else float("nan")
 
@@ -70,7 +63,12 @@ def _time(t: float) -> Any:
 
 
 def _run_rate(
-    rate: float, duration: float, pubs: tuple[Any, Any], received: dict, diags: dict
+    rate: float,
+    duration: float,
+    pubs: tuple[Any, Any],
+    received: dict,
+    diags: dict,
+    steps_seen: collections.Counter[int],
 ) -> dict[str, Any]:
     from nav_msgs.msg import Odometry
 
@@ -80,8 +78,7 @@ def _run_rate(
     rng = np.random.default_rng(int(rate * 1000))
     received.clear()
     diags.clear()
-    steps_seen: collections.Counter[str] = collections.Counter()
-    diags["_steps_seen"] = steps_seen  # on_diag counts last_sampling_steps of each report
+    steps_seen.clear()
     sent: dict[tuple[int, int], float] = {}
     period = 1.0 / rate
     start = time.monotonic()
@@ -105,7 +102,7 @@ def _run_rate(
     lat = [received[key] - sent[key] for key in sorted(received) if key in sent]
     third = max(len(lat) // 3, 1)
     elapsed = k * period
-    values = {k: v for k, v in diags.items() if not k.startswith("_")}
+    values = dict(diags)
     return {
         "rate_hz": rate,
         "duration_s": duration,
@@ -131,7 +128,7 @@ def _run_rate(
         "node_backend": values.get("backend"),
         # the governor (latency_budget): the step count of the newest frame at each
         # /diagnostics report of the run, counted; how often it lowered the steps in all
-        "node_steps_reported": {k: steps_seen[k] for k in sorted(steps_seen, key=_as_number)},
+        "node_steps_reported": {str(n): steps_seen[n] for n in sorted(steps_seen)},
         "node_steps_lowered": int(values["steps_lowered"]) if "steps_lowered" in values else None,
         # the node's own counters (cumulative over the run): frames it received, enhanced
         # and dropped (superseded while it was busy); frames_in - node_frames_in were lost
@@ -193,6 +190,8 @@ def run_node_benchmark(
         with node_proc, ros_node("bench_peer", domain) as peer:
             received: dict[tuple[int, int], float] = {}
             diags: dict[str, str] = {}
+            # the step count of the newest frame at each /diagnostics report (the governor)
+            steps_seen: collections.Counter[int] = collections.Counter()
             reliable = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
 
             def on_out(msg: PointCloud2) -> None:
@@ -201,13 +200,11 @@ def run_node_benchmark(
             def on_diag(msg: DiagnosticArray) -> None:
                 for s in msg.status:
                     if s.name.startswith(NODE_NAME):
-                        seen = diags.get("_steps_seen")
                         diags.clear()
                         diags.update({kv.key: kv.value for kv in s.values})
-                        if seen is not None:
-                            diags["_steps_seen"] = seen
-                            if diags.get("last_sampling_steps") not in (None, "", "0"):
-                                seen[diags["last_sampling_steps"]] += 1
+                        steps = diags.get("last_sampling_steps", "")
+                        if steps.isdigit() and int(steps) > 0:  # 0: no frame yet
+                            steps_seen[int(steps)] += 1
 
             peer.create_subscription(PointCloud2, ENHANCED_TOPIC, on_out, reliable)
             peer.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diag, 10)
@@ -226,7 +223,9 @@ def run_node_benchmark(
                 for rate in rates:
                     if progress is not None:
                         progress(f"node at {rate:g} Hz for {duration:g} s")
-                    result = _run_rate(float(rate), float(duration), pubs, received, diags)
+                    result = _run_rate(
+                        float(rate), float(duration), pubs, received, diags, steps_seen
+                    )
                     result["model"] = str(path) + (
                         " (untrained, same network)" if untrained else ""
                     )
