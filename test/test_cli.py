@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from _synthetic import small_config, synthetic_pairs
@@ -53,8 +54,23 @@ def test_enhance_then_evaluate(model_and_data, capsys):
     assert len(rows) == 1 + 6 * len(labels)
     assert (ev / "cdf_2d.png").stat().st_size > 1000
     # The folder written by `enhance` (seed 0, 2 steps) and the in-process run agree.
-    table = {line.split("|")[1].strip(): line for line in summary.splitlines() if "|" in line}
+    means, paired = summary.split("## Frame by frame")
+    table = {line.split("|")[1].strip(): line for line in means.splitlines() if "|" in line}
     assert table["model 2 steps"].split("|")[2] == table["enhanced (folder)"].split("|")[2]
+    # frame by frame: each model row against raw radar and the classical rows, and the
+    # later model rows against the first
+    pairs = [ln.split("|")[1:4] for ln in paired.splitlines() if ln.startswith("| model")]
+    pairs += [ln.split("|")[1:4] for ln in paired.splitlines() if ln.startswith("| enhanced")]
+    assert {(a.strip(), b.strip()) for a, b, _ in pairs} == {
+        *((a, b) for a in labels[4:] for b in labels[:4]),
+        ("model 2 steps", "model 1 steps"),
+        ("enhanced (folder)", "model 1 steps"),
+    }
+    # frames with an empty cloud are unscored, and left out of the pairs
+    unscored = {a: int(table[a.strip()].split("|")[-2]) for a, _, _ in pairs}
+    assert all(int(n) == 6 - unscored[a] for a, _, n in pairs)
+    picture = cv2.imread(str(ev / "topdown.png"))  # 4 frames (the default), a row each
+    assert picture is not None and picture.shape[1] > len(labels) * 300
 
 
 def test_errors_are_one_line_and_exit_2(tmp_path, capsys):
@@ -89,7 +105,8 @@ def test_threshold_sweep_samples_once_and_matches_single_runs(model_and_data):
     def table(out, *extra):
         assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
                      "--steps", "1", "--out", str(out), *extra]) == 0  # fmt: skip
-        lines = (out / "summary.md").read_text().splitlines()
+        means = (out / "summary.md").read_text().split("## Frame by frame")[0]
+        lines = means.splitlines()
         return {ln.split("|")[1].strip(): ln.split("|")[2:] for ln in lines if "| model" in ln}
 
     sweep = table(root / "sweep", "--thresholds", "1", "200")
@@ -109,13 +126,19 @@ def test_evaluate_history(model_and_data, capsys):
         return text, int(row.split("|")[-5])  # mean raw points per frame
 
     full, n_full = radar_row(root / "h_full")
-    one, n_one = radar_row(root / "h_one", "--history", "1")
+    one, n_one = radar_row(root / "h_one", "--history", "1", "--figures", "0")
+    assert (root / "h_full" / "topdown.png").is_file()
+    assert not (root / "h_one" / "topdown.png").exists()  # --figures 0: no picture
     assert "1-frame radar history" in one and "-frame radar history" in full
     assert 0 < n_one < n_full  # one snapshot has fewer raw points than the aggregated history
     capsys.readouterr()
     assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
                  "--history", "9", "--out", str(root / "h_bad")]) == 2  # fmt: skip
     assert "--history must be 1.." in capsys.readouterr().err
+    assert main(["evaluate", "--dataset", str(root / "sim"), "--model", str(model),
+                 "--figures", "-1", "--out", str(root / "f_bad")]) == 2  # fmt: skip
+    assert "--figures must be 0 or more" in capsys.readouterr().err
+    assert not (root / "f_bad").exists()
 
 
 def test_shipped_baseline_enhances_from_the_cli(model_and_data):

@@ -21,8 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "into the radar frame with /tf_static, and the clouds of --enhanced-topic (e.g. from "
         "`enhance-bag` or a recording of the node) matched by stamp; frames without an "
         "enhanced cloud are left out; the model runs here only with --model or --steps. "
-        "Writes per_frame.csv, summary.md and cdf_2d.png into --out; for each model with an "
-        "occupancy output also reliability_<label>.csv, reliability.png and "
+        "Writes per_frame.csv, summary.md (the means, and each model against raw radar, the "
+        "classical rows and the first model frame by frame: frames won, the mean paired "
+        "difference and its 95 % bootstrap interval), cdf_2d.png and topdown.png into --out; "
+        "for each model with an occupancy output also reliability_<label>.csv, reliability.png and "
         "confidence_calibration_<label>.json (the raw occupancy of its points against "
         "LiDAR within inference.confidence_radius, for export --confidence-calibration).",
     )
@@ -114,6 +116,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--every", type=int, default=1, help="use every k-th frame")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
     p.add_argument("--out", default="eval_output", help="output folder")
+    p.add_argument(
+        "--figures",
+        type=int,
+        default=4,
+        metavar="N",
+        help="frames spread over the run drawn top down into topdown.png, every row's points "
+        "coloured by their distance to the LiDAR (default 4; 0: none)",
+    )
     suite = p.add_argument_group(
         "--suite paper",
         "the paper's experiments on --dataset: Table I (2D, with the baseline), Table II "
@@ -163,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.io_utils import atomic_write_text
     from radar_diffusion_ros.lab.evaluation import (
+        CLASSICAL,
         ConfidenceRecorder,
         classical_methods,
         evaluate_dataset,
@@ -173,6 +184,7 @@ def run(args: argparse.Namespace) -> int:
         write_csv,
         write_reliability,
     )
+    from radar_diffusion_ros.lab.per_frame import TopDownRecorder, comparison_pairs, paired_table
     from radar_diffusion_ros.lab.training.pairs import with_history
     from radar_diffusion_ros.runtime.enhancer import Enhancer
 
@@ -186,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
             "--dataset; a bag uses "
             "--enhanced-topic and the node's frame buffer"
         )
+    if args.figures < 0:
+        raise InputError(f"--figures must be 0 or more, got {args.figures}")
     if args.threads:
         torch.set_num_threads(args.threads)
     methods = {} if args.no_classical else classical_methods()
@@ -219,6 +233,12 @@ def run(args: argparse.Namespace) -> int:
             if enh.config.model.has_occupancy:
                 with_confidence.update(dict.fromkeys(these, enh.config.inference))
     recorder = ConfidenceRecorder(with_confidence)
+    topdown = TopDownRecorder(args.figures)  # the dataset's frame count set below
+
+    def observe(*scored):
+        recorder(*scored)
+        topdown(*scored)
+
     empty = np.zeros((0, 4), np.float32)
     if args.enhanced:
         folder = Path(args.enhanced)
@@ -246,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
                 radar_height=args.radar_height,
                 limit=args.limit,
                 every=args.every,
-                observe=recorder,
+                observe=observe,
             )
         for note in notes:
             print(note, file=sys.stderr)
@@ -255,13 +275,15 @@ def run(args: argparse.Namespace) -> int:
         ds = open_dataset(
             args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
         )
+        total = len(range(0, len(ds), args.every)[: args.limit])
+        topdown = TopDownRecorder(args.figures, total)
         rows = evaluate_dataset(
             ds,
             cfg,
             methods,
             limit=args.limit,
             every=args.every,
-            observe=recorder,
+            observe=observe,
             attributes=not args.without_attributes,
         )
         source = args.dataset + (f" frames {args.frames}" if args.frames else "")
@@ -271,14 +293,25 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_csv(rows, out / "per_frame.csv")
     table = summary_table(rows)
-    atomic_write_text(
-        out / "summary.md",
-        f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n",
-    )
-    write_cdf_plot(rows, out / "cdf_2d.png")
-    extra = write_reliability(recorder, out, frames={r["frame"] for r in rows})
+    text = f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n"
+    methods_run = list(dict.fromkeys(r["method"] for r in rows))
+    pairs = comparison_pairs(methods_run, ["radar", *CLASSICAL])
+    if pairs:
+        text += (
+            "\n## Frame by frame\n\nEach model row (A) against raw radar, the classical rows "
+            "and the first model row (B), on the frames both scored: the frames A won, the "
+            "mean of A - B per frame (negative: A better) and its 95 % bootstrap interval "
+            "over the frames (below about 10 frames it understates the uncertainty: read the "
+            "frames won).\n\n" + paired_table(rows, pairs) + "\n"
+        )
+    atomic_write_text(out / "summary.md", text)
+    written = ["per_frame.csv", "summary.md", write_cdf_plot(rows, out / "cdf_2d.png").name]
+    picture = topdown.write(out / "topdown.png", cfg.bev.x_range, cfg.bev.y_range)
+    if picture is not None:
+        written.append(picture.name)
+    written += [p.name for p in write_reliability(recorder, out, frames={r["frame"] for r in rows})]
     print(table)
-    print(f"wrote {out}/per_frame.csv, summary.md, cdf_2d.png", *(p.name for p in extra), sep=", ")
+    print(f"wrote {out}/" + ", ".join(written))
     return 0
 
 
