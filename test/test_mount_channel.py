@@ -326,6 +326,14 @@ def test_far_range_threshold_and_radar_floor(tmp_path):
     bad = tmp_path / "x.ts"
     assert main(["export", str(ckpt), str(bad), "--occupancy-far-factor-by-mount", "1.55"]) == 2
     assert main([*argv[:2], str(bad), *argv[3:], "1.5"]) == 2 and not bad.exists()
+    # --inference-from: new weights at another file's whole operating point; flags override
+    again = tmp_path / "again.ts"
+    assert main(["export", str(ckpt), str(again), "--inference-from", str(out),
+                 "--keep-radar-far-min", "0.25"]) == 0  # fmt: skip
+    copied = load_model(again).config.inference
+    assert copied == dataclasses.replace(inf, keep_radar_far_min=0.25)
+    assert main(["export", str(ckpt), str(bad), "--inference-from", str(tmp_path / "no.ts")]) == 2
+    assert not bad.exists()
 
     enh = Enhancer.from_file(out)
     mu = mounted_pairs(1).mu[0]

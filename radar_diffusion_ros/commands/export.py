@@ -23,6 +23,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="model file format (default torchscript; onnx needs the 'fast' extra)",
     )
     p.add_argument("--raw", action="store_true", help="export the raw weights, not the EMA")
+    p.add_argument(
+        "--inference-from",
+        default=None,
+        metavar="MODEL",
+        help="start from the whole inference section of this model file (its steps, "
+        "thresholds, far-range keys, step ranking, confidence table...), e.g. to put new "
+        "weights at the shipped model's operating point; the flags below override its keys",
+    )
     p.add_argument("--steps", type=int, default=None, help="default sampling steps to embed")
     p.add_argument("--threshold", type=float, default=None, help="default output threshold")
     p.add_argument(
@@ -139,10 +147,16 @@ def _calibration(path: str) -> dict[str, object]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
     from radar_diffusion_ros.commands._model_args import colon_rows
     from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.runtime.export import load_model
 
-    inference = {
+    inference = {}
+    if args.inference_from:  # ModelError (one line) if it is no model file
+        inference = asdict(load_model(args.inference_from).config.inference)
+    inference |= {
         k: v
         for k, v in (
             ("steps", args.steps),
