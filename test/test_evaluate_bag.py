@@ -73,11 +73,12 @@ def test_evaluate_bag_matches_folder_evaluation(data: dict[str, Path], capsys) -
                  "--out", str(root / "ev_bag")]) == 0  # fmt: skip
     assert main(["evaluate", "--dataset", str(data["vod"]), "--no-model", "--out",
                  str(root / "ev_dir")]) == 0  # fmt: skip
-    for name in ("per_frame.csv", "summary.md", "cdf_2d.png"):
+    for name in ("per_frame.csv", "summary.md", "cdf_2d.png", "topdown.png"):
         assert (root / "ev_bag" / name).stat().st_size > 100
     assert not list((root / "ev_bag").glob(".*"))
     summary = (root / "ev_bag" / "summary.md").read_text()
     assert "| radar |" in summary and f"| {ENHANCED} |" in summary
+    assert f"| {ENHANCED} | radar | 10 | " in summary  # frame by frame, on the bag's 10 frames
     bag_rows, dir_rows = _rows(root / "ev_bag"), _rows(root / "ev_dir")
     rows_per_frame = 1 + len(CLASSICAL)  # raw radar and the classical rows
     assert len(bag_rows) == (rows_per_frame + 1) * 10 and len(dir_rows) == rows_per_frame * 10
