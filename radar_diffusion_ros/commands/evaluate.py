@@ -233,12 +233,6 @@ def run(args: argparse.Namespace) -> int:
             if enh.config.model.has_occupancy:
                 with_confidence.update(dict.fromkeys(these, enh.config.inference))
     recorder = ConfidenceRecorder(with_confidence)
-    topdown = TopDownRecorder(args.figures)  # the dataset's frame count set below
-
-    def observe(*scored):
-        recorder(*scored)
-        topdown(*scored)
-
     empty = np.zeros((0, 4), np.float32)
     if args.enhanced:
         folder = Path(args.enhanced)
@@ -253,6 +247,7 @@ def run(args: argparse.Namespace) -> int:
         from radar_diffusion_ros.commands._bag_args import input_bag
         from radar_diffusion_ros.lab.bag_evaluation import evaluate_bag
 
+        topdown = TopDownRecorder(args.figures)  # a bag's frame count is known at the end
         with input_bag(args) as bag:
             rows, notes = evaluate_bag(
                 bag,
@@ -266,7 +261,7 @@ def run(args: argparse.Namespace) -> int:
                 radar_height=args.radar_height,
                 limit=args.limit,
                 every=args.every,
-                observe=observe,
+                observe=_observers(recorder, topdown),
             )
         for note in notes:
             print(note, file=sys.stderr)
@@ -283,7 +278,7 @@ def run(args: argparse.Namespace) -> int:
             methods,
             limit=args.limit,
             every=args.every,
-            observe=observe,
+            observe=_observers(recorder, topdown),
             attributes=not args.without_attributes,
         )
         source = args.dataset + (f" frames {args.frames}" if args.frames else "")
@@ -313,6 +308,16 @@ def run(args: argparse.Namespace) -> int:
     print(table)
     print(f"wrote {out}/" + ", ".join(written))
     return 0
+
+
+def _observers(*observers):
+    """One ``observe`` hook of ``evaluate_dataset`` that hands each scored cloud to all."""
+
+    def observe(*scored):
+        for o in observers:
+            o(*scored)
+
+    return observe
 
 
 def _run_suite(args: argparse.Namespace) -> int:

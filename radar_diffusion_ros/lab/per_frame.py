@@ -4,8 +4,8 @@ A mean over a few frames hides whether one method beats another on most frames o
 :func:`paired_table` compares rows frame by frame (:func:`comparison_pairs`: each model
 against raw radar and the classical rows): how many frames one wins, and the mean paired
 difference with a bootstrap interval over the frames, so a verdict on 3 frames reads as
-what it is. :class:`TopDownRecorder` keeps a few frames'
-clouds while ``evaluate_dataset`` scores them, for a picture of where the errors lie.
+what it is. :class:`TopDownRecorder` keeps a few frames' clouds while ``evaluate_dataset``
+scores them, for a picture of where the errors lie.
 """
 
 from __future__ import annotations
