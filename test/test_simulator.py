@@ -257,6 +257,28 @@ def test_radar_truth_flags_and_doppler(frames) -> None:
         np.testing.assert_allclose(np.median(v_r + u @ v_ego_radar), 0.0, atol=0.1)
 
 
+def test_flat_surface_rcs_moves_only_that_attribute() -> None:
+    """The reported RCS of flat-surface detections (fitted to the real sets' statistics)
+    shifts by the offset, and nothing else of the scan changes: the same points, kinds,
+    Doppler and the same random stream for everything after."""
+    import dataclasses
+
+    def scans(offset: float) -> list[sim.SimulatedFrame]:
+        radar = dataclasses.replace(sim.RadarConfig(), flat_rcs_offset_db=offset)
+        cfg = sim.SimConfig(radar=radar, sensors=None)  # the fixed rig: no profile's offset
+        return list(sim.iter_frames(4, seed=5, clips=2, config=cfg))
+
+    for a, b in zip(scans(0.0), scans(30.0), strict=True):
+        rest = [0, 1, 2, 4, 5, 6]  # x, y, z, v_r, v_r compensated, time
+        np.testing.assert_array_equal(a.radar[:, rest], b.radar[:, rest])
+        np.testing.assert_array_equal(a.radar_kind, b.radar_kind)
+        np.testing.assert_array_equal(a.lidar, b.lidar)
+        flat = np.isin(a.radar_label, [L.GROUND, L.SIDEWALK])
+        np.testing.assert_allclose(b.radar[flat, 3] - a.radar[flat, 3], 30.0, atol=1e-4)
+        np.testing.assert_array_equal(a.radar[~flat, 3], b.radar[~flat, 3])
+    assert flat.any()
+
+
 def test_radar_sees_what_lidar_cannot(frames) -> None:
     through = sum(int(np.sum(f.radar_kind == L.THROUGH)) for f in frames)
     assert through > 0

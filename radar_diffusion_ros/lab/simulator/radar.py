@@ -76,6 +76,12 @@ class RadarConfig:
     el_outlier_sigma_deg: float = 5.0
     vr_sigma: float = 0.06
     rcs_sigma: float = 5.6  # fluctuation, dB (Rayleigh amplitude)
+    # Added to the RCS that detections on flat surfaces (road, sidewalk, ground) report, dB.
+    # A diffuse surface at grazing incidence gives the power model's tiny sigma0 x area, but
+    # what a real radar detects there and keeps through CFAR are mostly discrete scatterers
+    # on it (markings, manhole covers, curbs, joints), of a much larger RCS. Only the
+    # attribute: detection and position do not depend on it.
+    flat_rcs_offset_db: float = 0.0
     snr_ref_db: float = 67.0  # SNR of a 0 dBsm target at 10 m
     snr_threshold_db: float = 12.0
     el_edge_loss_db: float = 22.0  # two-way antenna gain loss at the elevation FOV edge
@@ -316,7 +322,7 @@ def _measure(P, V, K, C, Q, T_world_radar, v_radar, cfg: RadarConfig, rng) -> Ra
     )
     pts = np.zeros((n, 7), dtype=np.float32)
     pts[:, :3] = u_s * r_m[:, None]
-    pts[:, 3] = Q + rng.normal(0.0, 1.0, n)
+    pts[:, 3] = Q + np.where(_FLAT[C], cfg.flat_rcs_offset_db, 0.0) + rng.normal(0.0, 1.0, n)
     pts[:, 4] = v_r
     pts[:, 5] = v_rc
     idx = np.nonzero(inside)[0]

@@ -80,6 +80,7 @@ def _vod_radar(base: RadarConfig, rng: np.random.Generator) -> RadarConfig:
         miss_patch=_u(rng, (1.0, 3.0)),
         min_points=130,
         max_points=450,
+        flat_rcs_offset_db=20.0,  # fitted: docs/simulator.md, "Radar attributes"
     )
 
 
@@ -110,6 +111,7 @@ def _astyx_radar(base: RadarConfig, rng: np.random.Generator) -> RadarConfig:
         miss_patch=_u(rng, (6.0, 14.0)),
         min_points=300,
         max_points=2600,
+        flat_rcs_offset_db=39.0,  # fitted: docs/simulator.md, "Radar attributes"
     )
 
 
