@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
 # A training candidate beside the shipped default, at the default's own operating point.
-#   benchmarks/candidate_eval.sh CHECKPOINT OUT
+#   [SIM=data/rcs] benchmarks/candidate_eval.sh CHECKPOINT OUT
 # Exports CHECKPOINT with the whole inference section of models/radar_diffusion_astyx_fast.ts
 # (export --inference-from: its thresholds, far-range keys, step ranking and confidence
-# table), then evaluates both on the validation sets: simulated low mount at 1, 2 and 5
-# frames, high mount at 5, Astyx 300-399, and the three View-of-Delft frames as a guard. Needs data/sim5/val_low, data/sim5/val_high,
-# data/astyx/dataset_astyx_hires2019 (models/README.md says how to make them) and, for the
-# guard, ../shared/data/vod_example_set. Writes OUT/<set>/summary.md and prints the means.
+# table). Then it evaluates both on the validation sets: simulated low mount at 1, 2 and 5
+# frames, high mount at 5, Astyx 300-399, and the three View-of-Delft frames as a guard.
+# Needs SIM/val_low and SIM/val_high (SIM default data/sim5) and
+# data/astyx/dataset_astyx_hires2019 (models/README.md says how to make them); the guard
+# needs ../shared/data/vod_example_set. Writes OUT/<set>/summary.md and prints the means.
 set -euo pipefail
 ckpt=$1
 out=$2
 shipped=models/radar_diffusion_astyx_fast.ts
+sim=${SIM:-data/sim5}
 mkdir -p "$out"
 cand="$out/candidate.ts"
 radar-diffusion export "$ckpt" "$cand" --inference-from "$shipped"
@@ -22,10 +24,10 @@ run() {  # name, evaluate arguments
     echo "== $name"
     grep "^| " "$out/$name/summary.md" | head -4 | cut -d'|' -f2,3,5,11
 }
-run low1 --dataset data/sim5/val_low --history 1 --every 4
-run low2 --dataset data/sim5/val_low --history 2 --every 4
-run low5 --dataset data/sim5/val_low --history 5 --every 2
-run high5 --dataset data/sim5/val_high --history 5 --every 2
+run low1 --dataset "$sim/val_low" --history 1 --every 4
+run low2 --dataset "$sim/val_low" --history 2 --every 4
+run low5 --dataset "$sim/val_low" --history 5 --every 2
+run high5 --dataset "$sim/val_high" --history 5 --every 2
 run astyx --dataset data/astyx/dataset_astyx_hires2019 --frames 300:400
 if [ -d ../shared/data/vod_example_set ]; then
     run vod --dataset ../shared/data/vod_example_set --history 1
