@@ -772,6 +772,30 @@ def test_node_as_a_separate_process_with_params_file(ros, model_path):
     assert "ready: model" in log
 
 
+@pytest.mark.parametrize("shut_down", [True, False])
+def test_a_stop_that_races_the_executor_exits_cleanly(model_path, shut_down):
+    """SIGTERM shuts the context down while spin() builds its wait set: rclpy then raises
+    an RCLError, not ExternalShutdownException. main() takes that as the stop (exit 0);
+    the same error with the context still up is a real failure and is not swallowed."""
+    code = f"""
+import sys, rclpy
+from rclpy.executors import SingleThreadedExecutor
+from radar_diffusion_ros.ros import node
+def spin(self):
+    if {shut_down}:
+        rclpy.shutdown()  # what the SIGTERM handler does, mid-spin
+    raise RuntimeError("failed to initialize wait set: the given context is not valid")
+SingleThreadedExecutor.spin = spin
+sys.exit(node.main(["--ros-args", "-p", "model_path:={model_path}", "-p", "warmup_runs:=0"]))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], env=ros_env(), capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    if shut_down:
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    else:
+        assert proc.returncode != 0 and "failed to initialize wait set" in proc.stderr
+
+
 STARTUP_ERRORS = {
     "missing model": (["-p", "model_path:=/nonexistent/model.ts"], "model file not found"),
     "corrupt model": (["-p", "model_path:=CORRUPT"], "not a readable TorchScript model"),

@@ -438,6 +438,12 @@ def main(args: list[str] | None = None) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # SIGTERM's handler shuts the context down from under the executor: depending on where
+        # spin() is, that surfaces as an RCLError ("the given context is not valid") instead
+        # of ExternalShutdownException. That is the requested stop; anything else is not.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
