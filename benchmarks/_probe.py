@@ -4,6 +4,7 @@ scoring config they build from them (``import _probe``: the scripts run from thi
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from typing import Any
 
 
@@ -33,3 +34,16 @@ def load_probe(args: argparse.Namespace) -> tuple[Any, Any]:
     torch.set_num_threads(args.threads)
     enh = Enhancer.from_file(args.model)
     return enh, with_history(reference_config(args.model), args.history, "--history")
+
+
+def per_frame(fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """``fn(sample)`` computed once per frame: ``evaluate_dataset`` calls every row of a
+    frame in turn, so the rows that decode one network output share it (the newest kept)."""
+    last: dict[str, Any] = {}
+
+    def once(sample: Any) -> Any:
+        if last.get("id") != sample.frame_id:
+            last.update(id=sample.frame_id, value=fn(sample))
+        return last["value"]
+
+    return once

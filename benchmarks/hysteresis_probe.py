@@ -12,11 +12,10 @@ points were whole blobs the network is unsure of, this would lower CD at little 
 from __future__ import annotations
 
 import numpy as np
-from _probe import load_probe, probe_parser
+from _probe import load_probe, per_frame, probe_parser
 from scipy import ndimage
 
 from radar_diffusion_ros.core.bev import decode
-from radar_diffusion_ros.core.generate import operating_point
 from radar_diffusion_ros.datasets import open_dataset
 from radar_diffusion_ros.lab.evaluation import Sample, evaluate_dataset, summary_table
 
@@ -26,17 +25,12 @@ def main() -> None:
     p.add_argument("--highs", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5, 0.6])
     args = p.parse_args()
     enh, cfg = load_probe(args)
-    last: dict[str, tuple] = {}  # the newest frame's network output, shared by every row
 
+    @per_frame
     def shipped(s: Sample) -> tuple:
-        if s.frame_id not in last:
-            last.clear()
-            res = enh.enhance(s.clouds, s.poses, s.radar_height)
-            mount = enh.config.bev.mount(s.radar_height)
-            near = enh.occupancy_threshold_for(s.radar_height, None, len(s.clouds))
-            thr, _ = operating_point(enh.config.inference, enh.config.bev, near, mount)
-            last[s.frame_id] = (res, res.occupancy >= thr)
-        return last[s.frame_id]
+        res = enh.enhance(s.clouds, s.poses, s.radar_height)
+        thr, _ = enh.operating_point_for(s.radar_height, len(s.clouds))
+        return res, res.occupancy >= thr
 
     def row(high: float):
         def run(s: Sample) -> np.ndarray:

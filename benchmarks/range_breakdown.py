@@ -22,7 +22,6 @@ import numpy as np
 from _probe import load_probe, probe_parser
 
 from radar_diffusion_ros.core.bev import decode
-from radar_diffusion_ros.core.generate import operating_point
 from radar_diffusion_ros.datasets import open_dataset
 from radar_diffusion_ros.lab.evaluation import Sample, evaluate_dataset
 
@@ -41,9 +40,7 @@ def main() -> None:
         res = enh.enhance(s.clouds, s.poses, s.radar_height)
         source = np.zeros(res.bev_float.shape, np.float32)
         if res.occupancy is not None:
-            mount = enh.config.bev.mount(s.radar_height)
-            near = enh.occupancy_threshold_for(s.radar_height, None, len(s.clouds))
-            thr, _ = operating_point(enh.config.inference, enh.config.bev, near, mount)
+            thr, _ = enh.operating_point_for(s.radar_height, len(s.clouds))
             source = (res.occupancy < thr).astype(np.float32)
         return decode(res.bev_float, enh.bev_geometry(s.radar_height), enh.threshold, source)
 

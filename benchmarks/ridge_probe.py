@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from _probe import per_frame
 
 
 def ridge(p: np.ndarray) -> np.ndarray:
@@ -52,13 +53,11 @@ def main() -> None:
     enh = Enhancer.from_file(args.model)
     if not enh.config.model.has_occupancy:
         raise SystemExit(f"{args.model}: the model has no occupancy output")
-    last: dict[str, object] = {}  # the newest frame's enhance() result, shared by the rows
+    enhanced = per_frame(lambda s: enh.enhance(s.clouds, s.poses, s.radar_height))
 
     def method(tau: float, thin: bool):
         def decode_at(s: Sample) -> np.ndarray:
-            if last.get("id") != s.frame_id:
-                last.update(id=s.frame_id, out=enh.enhance(s.clouds, s.poses, s.radar_height))
-            out = last["out"]
+            out = enhanced(s)
             occ = out.occupancy * ridge(out.occupancy) if thin else out.occupancy
             return decode(compose_bev(out.height, occ, tau), s.bev, threshold=1.0)
 

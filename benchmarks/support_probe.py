@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from _probe import load_probe, probe_parser
+from _probe import load_probe, per_frame, probe_parser
 
 from radar_diffusion_ros.core.bev import decode, rasterise
-from radar_diffusion_ros.core.generate import compose_bev, operating_point
+from radar_diffusion_ros.core.generate import compose_bev
 from radar_diffusion_ros.datasets import open_dataset
 from radar_diffusion_ros.lab.evaluation import (
     Sample,
@@ -45,18 +45,14 @@ def main() -> None:
     enh, cfg = load_probe(args)
     if not enh.config.model.has_occupancy:
         raise SystemExit("the model has no occupancy output")
-    inf, bev_cfg = enh.config.inference, enh.config.bev
-    last: dict[str, object] = {}
 
+    @per_frame
     def decodes(s: Sample) -> dict[str, np.ndarray]:
-        if last.get("id") == s.frame_id:
-            return last["out"]  # type: ignore[return-value]
         bev = enh.bev_geometry(s.radar_height)
         mu = rasterise(radar_input_points(s.clouds, s.poses, bev), bev)
         frames = min(len(s.clouds), enh.num_frames)
         height, occ = enh.predict(mu, None, s.radar_height, frames, None)
-        near = enh.occupancy_threshold_for(s.radar_height, None, frames)
-        thr, floor = operating_point(inf, bev_cfg, near, bev_cfg.mount(s.radar_height))
+        thr, floor = enh.operating_point_for(s.radar_height, frames)
         radar = mu.astype(np.float32) / 255.0
         own = compose_bev(height, occ, thr, radar, floor)
         metres = (bev.x_range[1] - bev.x_range[0]) / mu.shape[0]
@@ -70,9 +66,7 @@ def main() -> None:
             grown = cv2.dilate(radar, np.ones((k, k), np.uint8))
             extra = np.where((own == 0) & (grown > 0) & (occ >= args.floor), grown, 0.0)
             out[f"union {k}"] = np.where(own > 0, own, extra).astype(np.float32)
-        pts = {k: decode(v, bev, enh.threshold) for k, v in out.items()}
-        last.update(id=s.frame_id, out=pts)
-        return pts
+        return {k: decode(v, bev, enh.threshold) for k, v in out.items()}
 
     names = ["own"] + [f"gate {f:g}" for f in args.gates] + [f"union {k}" for k in args.unions]
     methods = {n: (lambda s, n=n: decodes(s)[n]) for n in names}

@@ -243,6 +243,25 @@ class Enhancer:
         h = self.config.bev.mount(radar_height)
         return self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
 
+    def operating_point_for(
+        self,
+        radar_height: float | None = None,
+        frames: int | None = None,
+        threshold: float | None = None,
+        inference: InferenceConfig | None = None,
+    ) -> tuple[float | np.ndarray, float | np.ndarray]:
+        """``(threshold, radar floor)`` a frame from a radar ``radar_height`` m above the
+        ground, aggregating ``frames`` radar frames, is composed at (:func:`compose_bev`):
+        the near threshold (``threshold``, default :meth:`occupancy_threshold_for`) raised
+        with range by the mount's far factor, and the occupancy a kept radar pixel needs;
+        scalars or (H, W) images (``core.generate.operating_point``). ``inference``: another
+        operating point than the model's (evaluate's sweeps)."""
+        inf = self.config.inference if inference is None else inference
+        if threshold is None:
+            threshold = self.occupancy_threshold_for(radar_height, None, frames)
+        mount = self.config.bev.mount(radar_height)
+        return operating_point(inf, self.config.bev, threshold, mount)
+
     @property
     def settings(self) -> SamplingSettings:
         """The sampling settings calls use unless they pass their own (immutable; assigning
@@ -337,9 +356,7 @@ class Enhancer:
         those the model does not doubt (``keep_radar_far_min``, :func:`compose_bev`).
         ``inference``: another operating point than the model's (evaluate's sweeps)."""
         inf = self.config.inference if inference is None else inference
-        thr = self.occupancy_threshold_for(radar_height) if threshold is None else threshold
-        h = self.config.bev.mount(radar_height)
-        thr, floor = operating_point(inf, self.config.bev, thr, h)
+        thr, floor = self.operating_point_for(radar_height, None, threshold, inf)
         keep = None
         if radar is not None and inf.keep_radar:
             keep = np.asarray(radar, dtype=np.float32) / 255.0
