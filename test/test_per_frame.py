@@ -89,4 +89,7 @@ def test_topdown_recorder_keeps_evenly_spread_frames_and_draws_them(tmp_path):
     assert (tile[..., 0] > 100).any() and (tile[..., 2] > 100).any()
     assert TopDownRecorder(0, total=7).write(tmp_path / "none.png", (0, 30), (-15, 15)) is None
     assert not (tmp_path / "none.png").exists()
-    assert list(TopDownRecorder(2).__dict__["_picks"]) == [0, 1]  # total unknown: the first
+    first = TopDownRecorder(2)  # the total unknown (a bag): the first frames
+    for i in range(4):
+        first(f"{i:05d}", "radar", ref, ref, np.zeros(len(ref)))
+    assert list(first.frames) == ["00000", "00001"]
