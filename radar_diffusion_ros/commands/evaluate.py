@@ -177,6 +177,7 @@ def run(args: argparse.Namespace) -> int:
         ConfidenceRecorder,
         classical_methods,
         evaluate_dataset,
+        frames_to_score,
         model_methods,
         reference_config,
         summary_table,
@@ -270,7 +271,7 @@ def run(args: argparse.Namespace) -> int:
         ds = open_dataset(
             args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
         )
-        total = len(range(0, len(ds), args.every)[: args.limit])
+        total = len(frames_to_score(len(ds), args.every, args.limit))
         topdown = TopDownRecorder(args.figures, total)
         rows = evaluate_dataset(
             ds,

@@ -34,6 +34,7 @@ __all__ = [
     "classical_methods",
     "classical_points",
     "evaluate_dataset",
+    "frames_to_score",
     "model_methods",
     "reference_config",
     "summary_table",
@@ -199,6 +200,12 @@ def _operating_point(
     return swept
 
 
+def frames_to_score(count: int, every: int = 1, limit: int | None = None) -> list[int]:
+    """The indices :func:`evaluate_dataset` visits in a dataset of ``count`` frames: every
+    ``every``-th, at most ``limit`` (frames without a pose or LiDAR are then skipped)."""
+    return list(range(0, count, every))[:limit]
+
+
 def evaluate_dataset(
     dataset: Dataset,
     cfg: Config,
@@ -220,7 +227,7 @@ def evaluate_dataset(
     from tqdm import tqdm
 
     rows: list[dict[str, Any]] = []
-    idx = [i for i in range(0, len(dataset), every)][:limit]
+    idx = frames_to_score(len(dataset), every, limit)
     for i in tqdm(idx, desc="evaluate", unit="frame", disable=not progress):
         frame = dataset[i]
         if frame.pose is None or frame.lidar is None:
