@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from radar_diffusion_ros.core.geometry import invert, is_valid_pose
-from radar_diffusion_ros.errors import DatasetError, InputError
+from radar_diffusion_ros.errors import ConfigError, DatasetError, InputError
 from radar_diffusion_ros.lab import simulator as sim
 from radar_diffusion_ros.lab.simulator import labels as L
 from radar_diffusion_ros.lab.simulator.writer import split_frames
@@ -332,6 +332,32 @@ def test_hilly_terrain_is_not_a_plane_in_the_sensor_frame() -> None:
     assert np.percentile(np.abs(resid), 75) > 0.3
 
 
+def test_open_sides_replace_facades_with_street_furniture() -> None:
+    """With every straight side open no facade lines the street (only the backdrop blocks,
+    >= 12 m off it, remain) and parked bicycles and bollards stand there; at 0 the scene is
+    the street canyon of the older simulator, draw for draw."""
+    from radar_diffusion_ros.lab.simulator.road import centreline_tree, footprint_distance
+    from radar_diffusion_ros.lab.simulator.scene import generate_scene
+
+    def scene(open_sides: float):
+        cfg = sim.SceneConfig(open_sides=open_sides)
+        return generate_scene(np.random.default_rng(11), 8.0, cfg)
+
+    canyon, again, open_ = scene(0.0), scene(0.0), scene(1.0)
+    np.testing.assert_array_equal(canyon.static.boxes.center, again.static.boxes.center)
+
+    def buildings_near(s) -> int:
+        b = s.static.boxes.take(np.nonzero(s.static.boxes.label == L.BUILDING)[0])
+        return int(np.sum(footprint_distance(b, centreline_tree(s.road)) < 12.0))
+
+    assert buildings_near(canyon) > 5
+    assert buildings_near(open_) <= 1  # a bend may bring one backdrop block nearer
+    assert np.sum(open_.static.boxes.label == L.CYCLIST) > 20  # parked bicycles
+    assert np.sum(canyon.static.boxes.label == L.CYCLIST) == 0
+    with pytest.raises(ConfigError, match="open_sides"):
+        sim.SceneConfig(open_sides=1.5)
+
+
 # --- CLI and error handling -------------------------------------------------------------------
 
 
@@ -350,6 +376,16 @@ def test_cli_simulate(tmp_path: Path, capsys) -> None:
     assert main([*args[:-1], "--frames", "2", "--overwrite", "--quiet"]) == 0
     assert len(list((out / "lidar/training/velodyne").glob("*.bin"))) == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cli"]
+
+
+def test_cli_open_sides_is_checked(tmp_path: Path, capsys) -> None:
+    from radar_diffusion_ros.cli import main
+
+    for bad, why in (("1.5", "not in [0, 1]"), ("half", "not a number")):
+        with pytest.raises(SystemExit) as stop:
+            main(["simulate", "--out", str(tmp_path / "x"), "--open-sides", bad])
+        assert stop.value.code == 2 and why in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_interrupted_run_leaves_nothing(tmp_path: Path, monkeypatch) -> None:

@@ -48,9 +48,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="per-clip sensor profiles: a random mix (default), only View-of-Delft-like (low "
         "radar, 64-beam LiDAR) or only Astyx-like (high radar, 16-beam LiDAR)",
     )
+    p.add_argument(
+        "--open-sides",
+        type=_share,
+        default=0.0,
+        metavar="P",
+        help="share of straight road pieces whose side has no buildings: squares, parks and "
+        "canal quays with bicycles, bollards, hedges and trees (default 0: street canyons)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty folder")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
+
+
+def _share(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text} is not in [0, 1]")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,7 +84,9 @@ def run(args: argparse.Namespace) -> int:
     sensors = SensorRandomisation()
     if args.profile != "mixed":
         sensors = dataclasses.replace(sensors, astyx_share=1.0 if args.profile == "astyx" else 0.0)
-    cfg = SimConfig(scene=SceneConfig(terrain=args.terrain), sensors=sensors)
+    cfg = SimConfig(
+        scene=SceneConfig(terrain=args.terrain, open_sides=args.open_sides), sensors=sensors
+    )
 
     def progress(done: int, total: int) -> None:
         if not args.quiet and (done == total or done % 25 == 0):

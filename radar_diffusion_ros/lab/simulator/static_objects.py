@@ -37,8 +37,15 @@ __all__ = ["static_objects"]
 
 
 def static_objects(
-    rng: np.random.Generator, road: Road, ground: Ground, density: float
+    rng: np.random.Generator,
+    road: Road,
+    ground: Ground,
+    density: float,
+    open_sides: float = 0.0,
 ) -> Primitives:
+    """The street's static objects; ``open_sides`` is the share of straight pieces whose side
+    has no buildings (see :func:`_open_side`). At 0 no extra random number is drawn, so the
+    scenes of a seed are those of the simulator before the option existed."""
     boxes: list[Boxes] = []
     cyls: list[Cylinders] = []
     sphs: list[Spheroids] = []
@@ -92,6 +99,11 @@ def static_objects(
                 _trees(rng, road, ground, a, b, sign * (half_w + 1.0), density, cyls, sphs)
                 if rng.random() < 0.5:
                     _fence(rng, road, a, b, sign * (front + 0.3), add_box)
+                continue
+            if open_sides > 0 and rng.random() < open_sides:
+                _open_side(
+                    rng, road, ground, a, b, sign, half_w, front, density, add_box, cyls, sphs
+                )
                 continue
             s = a + rng.uniform(0, 6)
             while s < b - 8:
@@ -174,6 +186,73 @@ def _backdrop(rng: np.random.Generator, road: Road, ground: Ground, density: flo
     )
     d = footprint_distance(boxes, centreline_tree(road))
     return boxes.take(np.nonzero(d >= 12.0)[0])
+
+
+def _open_side(
+    rng, road: Road, ground: Ground, a, b, sign, half_w, front, density, add_box, cyls, sphs
+) -> None:
+    """A side with no facade: a square, a park or a canal quay, as in much of Delft.
+
+    What stands there is low and scattered: rows of parked bicycles, bollards on the curb,
+    hedges, a quay railing and trees set back from the road. A radar sees a few aligned
+    returns there that are not a wall, which a street canyon alone never shows a model.
+    """
+    length = b - a
+    if rng.random() < 0.4:  # bollards along the curb
+        s = np.arange(a + rng.uniform(0, 2), b, rng.uniform(1.5, 4.0))
+        if len(s):
+            x, y, _ = road.point(s, np.full(len(s), sign * (half_w + 0.35)))
+            gz = ground.height(x, y)
+            cyls.append(
+                Cylinders(
+                    np.column_stack([x, y]),
+                    np.column_stack([gz - 0.1, gz + rng.uniform(0.7, 1.1, len(s))]),
+                    rng.uniform(0.08, 0.12, len(s)),
+                    np.full(len(s), L.POLE),
+                    np.zeros((len(s), 3)),
+                )
+            )
+    # Parked bicycles, side by side across the pavement (a bicycle is a strong, compact target).
+    for _ in range(rng.poisson(0.08 * length * min(density, 2.0))):
+        s0 = rng.uniform(a, b)
+        row = rng.uniform(2.0, 12.0)
+        spacing = rng.uniform(0.55, 0.8)
+        s = s0 + spacing * np.arange(max(int(row / spacing), 1))
+        s = s[s < b]
+        if len(s) == 0:
+            continue
+        lat = sign * (front + rng.uniform(-1.5, 3.0))
+        x, y, h = road.point(s, np.full(len(s), lat))
+        h = h + np.pi / 2 + rng.normal(0.0, np.radians(8.0), len(s))
+        add_box(x, y, h, 0.0, rng.uniform(0.95, 1.1), 1.7, rng.uniform(0.1, 0.2), L.CYCLIST, False)
+    if rng.random() < 0.3:  # a hedge or planter row
+        s0 = rng.uniform(a, max(a, b - 6.0))
+        s1 = min(b, s0 + rng.uniform(5.0, 25.0))
+        n = max(1, math.ceil((s1 - s0) / 4.0))
+        edges = np.linspace(s0, s1, n + 1)
+        mid = 0.5 * (edges[:-1] + edges[1:])
+        x, y, h = road.point(mid, np.full(n, sign * (front + rng.uniform(0.5, 4.0))))
+        add_box(
+            x,
+            y,
+            h,
+            0.0,
+            rng.uniform(0.5, 1.3),
+            np.diff(edges),
+            rng.uniform(0.6, 1.2),
+            L.FOLIAGE,
+            False,
+        )
+    if rng.random() < 0.3:  # a low railing at a quay or park edge
+        n = max(1, math.ceil(length / 4.0))
+        edges = np.linspace(a, b, n + 1)
+        mid = 0.5 * (edges[:-1] + edges[1:])
+        x, y, h = road.point(mid, np.full(n, sign * (front + rng.uniform(3.0, 8.0))))
+        add_box(x, y, h, -0.2, rng.uniform(0.8, 1.1), np.diff(edges) + 0.05, 0.05, L.FENCE, False)
+    if rng.random() < 0.6:  # trees standing back from the road
+        _trees(
+            rng, road, ground, a, b, sign * (front + rng.uniform(2.0, 10.0)), density, cyls, sphs
+        )
 
 
 def _fence(rng, road: Road, a: float, b: float, lat: float, add_box) -> None:
