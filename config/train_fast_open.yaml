@@ -5,7 +5,7 @@
 #   radar-diffusion simulate --out data/sim_open/train_low --frames 600 --clips 12 \
 #       --sim-seed 4301 --profile vod --open-sides 0.5
 #   radar-diffusion train --config config/train_fast_open.yaml [--resume]
-# Why, the rule fixed before the run and what it did: docs/tuning/open_sides_2026-12-22.md.
+# Why, the rule fixed before the run and what it did: docs/tuning/single_frame_low_mount_2026-12-22.md ("Lever 4").
 bev:
   num_frames: 5
   z_reference: ground
