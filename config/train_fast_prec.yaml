@@ -7,67 +7,14 @@
 #   radar-diffusion train --config config/train_fast_prec.yaml [--resume]
 # The arms of docs/tuning/precision_flip_steps_2026-12-18.md (section 1):
 # --set loss.occupancy_precision_weight=W --set train.out_dir=runs/prec_W (W 0: the control, stage 4 trained on as it was).
-bev:
-  num_frames: 5
-  z_reference: ground
-  z_range: [-0.3, 2.2]
-  gamma: -0.3
-  radar_height: 0.47
+extends: train_fast_attr.yaml
 model:
-  kind: diffusion
-  preset: custom
-  nf: 16
-  ch_mult: [1, 2, 4, 8]
-  num_res_blocks: 1
-  attention: true
-  stem_stride: 2
-  prediction: x0
-  occupancy_head: true
-  occupancy_base: 7
   input_channels: [range, mount, history]
 loss:
-  objective: masked
-  space: x0
-  normalize: mask
-  w: 0.1
-  occupancy_weight: 1.0
-  occupancy_softness: 0.2
-  occupancy_precision_weight: 0.1   # the soft Chamfer precision term (loss.occupancy_precision_*)
+  occupancy_precision_weight: 0.1
   occupancy_precision_cap: 2.0
 train:
-  data:
-    - data/astyx/dataset_astyx_hires2019#0:300
-    - data/astyx/dataset_astyx_hires2019#0:300
-    - data/astyx/dataset_astyx_hires2019#0:300
-    - data/astyx/dataset_astyx_hires2019#0:300
-    - data/astyx/dataset_astyx_hires2019#0:300
-    - data/astyx/dataset_astyx_hires2019#0:300
-    - data/sim_vod/train
-    - data/sim5/train_low
-    - data/sim5/train_high
-    - data/sim_vod/train@1
-    - data/sim5/train_high@1
-    - data/sim5/train_low@3
-  val_data: [data/sim5/val_low]
   out_dir: runs/prec
   init_from: runs/stage4/last.pt
-  teacher: models/radar_diffusion_astyx_sharp.ts
-  teacher_data: [data/astyx/dataset_astyx_hires2019#0:300]
-  cache_dir: cache
-  crop: 128
-  batch_size: 8
-  lr: 5.0e-5
-  iterations: 2000
-  ema_decay: 0.999
-  bf16: auto           # bf16 autocast where the CPU has it natively (AMX, AVX512-BF16), else fp32
-  seed: 6              # stage 4 drew its batches with seed 5
-  rollout: 0.3
-  log_every: 50
-  ckpt_every: 250
-  val_every: 1000
-  val_frames: 32
-  val_steps: 1
-inference:
-  steps: 1
-  threshold: 1.0
-  occupancy_threshold: 0.3
+  seed: 6
+  attribute_dropout: 0.0  # no rcs or doppler input: nothing to blank

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from radar_diffusion_ros.config import Config
@@ -55,6 +57,45 @@ def test_yaml_file_and_overrides(tmp_path):
         load_config(p)
     with pytest.raises(ConfigError, match="config file not found"):
         load_config(tmp_path / "missing.yaml")
+
+
+def test_a_config_file_extends_another(tmp_path):
+    """Sections merge key by key, a list replaces the base's, the path is the file's own
+    folder's, and the merged config is the one validated (a bad key in the base is named)."""
+    (tmp_path / "base").mkdir()
+    (tmp_path / "base" / "root.yaml").write_text(
+        "loss:\n  w: 5\n  occupancy_weight: 2.0\ntrain:\n  data: [a, b]\n  batch_size: 4\n"
+    )
+    (tmp_path / "mid.yaml").write_text("extends: base/root.yaml\nloss:\n  w: 3\n")
+    (tmp_path / "leaf.yaml").write_text("extends: mid.yaml\ntrain:\n  data: [c]\n")
+    cfg = load_config(tmp_path / "leaf.yaml", overrides={"train.batch_size": 2})
+    assert (cfg.loss.w, cfg.loss.occupancy_weight) == (3.0, 2.0)
+    assert cfg.train.data == ("c",) and cfg.train.batch_size == 2
+    assert load_config(tmp_path / "mid.yaml").train.data == ("a", "b")
+
+    (tmp_path / "typo.yaml").write_text("extends: mid.yaml\nloss:\n  w8: 1\n")
+    with pytest.raises(ConfigError, match=r"typo\.yaml: unknown key\(s\) loss\.w8"):
+        load_config(tmp_path / "typo.yaml")
+    (tmp_path / "orphan.yaml").write_text("extends: gone.yaml\n")
+    with pytest.raises(ConfigError, match=r"not found: .*gone\.yaml \(extended by .*orphan"):
+        load_config(tmp_path / "orphan.yaml")
+    (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
+    with pytest.raises(ConfigError, match="in a loop"):
+        load_config(tmp_path / "a.yaml")
+    (tmp_path / "num.yaml").write_text("extends: 3\n")
+    with pytest.raises(ConfigError, match="extends: expected the file name"):
+        load_config(tmp_path / "num.yaml")
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((Path(__file__).parents[1] / "config").glob("train_*.yaml")),
+    ids=lambda p: p.name,
+)
+def test_every_shipped_training_config_loads(path):
+    cfg = load_config(path)
+    assert cfg.train.iterations > 0
 
 
 def test_retired_keys_of_older_model_files():
