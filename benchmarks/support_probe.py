@@ -12,7 +12,9 @@ height and occupancy are decoded
   (``gate f``: 1 within ``--near`` m of an occupied radar pixel, ``f`` from ``--near`` +
   ``--span`` m on, linear in between);
 - united with a k x k dilation of the radar's pixels where the occupancy reaches ``--floor``
-  (``union k``), the classical row the model should never be worse than, as a base.
+  (``union k``), the classical row the model should never be worse than, as a base;
+- that union with the model's own pixels cut at ``m`` times its threshold (``union k, m``,
+  ``--raise m``): the dilation as the base, the model's most confident pixels added.
 Probes behind the VoD lines of docs/tuning/steps_max_ranked_2026-12-22.md (not shipped).
 """
 
@@ -41,6 +43,14 @@ def main() -> None:
     p.add_argument("--span", type=float, default=1.0, help="m: the ramp's length")
     p.add_argument("--unions", type=int, nargs="+", default=[5, 9], help="odd kernels, pixels")
     p.add_argument("--floor", type=float, default=0.03, help="occupancy a grown pixel needs")
+    p.add_argument(
+        "--raise",
+        dest="raises",
+        type=float,
+        nargs="*",
+        default=[],
+        help="threshold factors m of the model's own pixels in 'union k, m' (default none)",
+    )
     args = p.parse_args()
     enh, cfg = load_probe(args)
     if not enh.config.model.has_occupancy:
@@ -64,11 +74,21 @@ def main() -> None:
             out[f"gate {f:g}"] = gated
         for k in args.unions:
             grown = cv2.dilate(radar, np.ones((k, k), np.uint8))
-            extra = np.where((own == 0) & (grown > 0) & (occ >= args.floor), grown, 0.0)
-            out[f"union {k}"] = np.where(own > 0, own, extra).astype(np.float32)
+            for m in [1.0, *args.raises]:
+                mine = (
+                    own if m == 1.0 else compose_bev(height, occ, np.asarray(thr) * m, radar, floor)
+                )
+                extra = np.where((mine == 0) & (grown > 0) & (occ >= args.floor), grown, 0.0)
+                name = f"union {k}" if m == 1.0 else f"union {k}, {m:g}"
+                out[name] = np.where(mine > 0, mine, extra).astype(np.float32)
         return {k: decode(v, bev, enh.threshold) for k, v in out.items()}
 
-    names = ["own"] + [f"gate {f:g}" for f in args.gates] + [f"union {k}" for k in args.unions]
+    unions = [
+        f"union {k}" if m == 1.0 else f"union {k}, {m:g}"
+        for k in args.unions
+        for m in [1.0, *args.raises]
+    ]
+    names = ["own"] + [f"gate {f:g}" for f in args.gates] + unions
     methods = {n: (lambda s, n=n: decodes(s)[n]) for n in names}
     methods.update(classical_methods())
     ds = open_dataset(args.dataset, frames=args.frames)
