@@ -358,6 +358,32 @@ def test_open_sides_replace_facades_with_street_furniture() -> None:
         sim.SceneConfig(open_sides=1.5)
 
 
+def test_street_mix_knobs_scale_what_they_name() -> None:
+    """Parked bicycles line canyon pavements too, ``cars`` scales parked and oncoming cars,
+    ``cyclists`` the riders; the defaults draw nothing new (the same scene, draw for draw)."""
+    from radar_diffusion_ros.lab.simulator.scene import generate_scene
+
+    def scene(**kw):
+        return generate_scene(np.random.default_rng(12), 8.0, sim.SceneConfig(**kw))
+
+    def count(s, label) -> int:
+        return int(np.sum(s.static.boxes.label == label))
+
+    base = scene()
+    np.testing.assert_array_equal(
+        base.static.boxes.center, scene(cars=1.0, cyclists=1.0).static.boxes.center
+    )
+    assert count(base, L.CYCLIST) == 0 and count(scene(parked_bicycles=1.0), L.CYCLIST) > 20
+    assert count(scene(cars=0.0), L.CAR) == 0 < count(base, L.CAR)
+    oncoming = [int(np.sum(scene(cars=c).movers.kind == L.CAR)) for c in (0.0, 1.0)]
+    assert oncoming[0] <= 2 < oncoming[1]  # with no cars only the lead / follow car is left
+    riders = [int(np.sum(scene(cyclists=c).movers.kind == L.CYCLIST)) for c in (1, 6)]
+    assert riders[1] > riders[0] + 3
+    for bad in ({"parked_bicycles": -0.1}, {"cars": -1.0}, {"cyclists": float("nan")}):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            sim.SceneConfig(**bad)
+
+
 # --- CLI and error handling -------------------------------------------------------------------
 
 
@@ -381,9 +407,14 @@ def test_cli_simulate(tmp_path: Path, capsys) -> None:
 def test_cli_open_sides_is_checked(tmp_path: Path, capsys) -> None:
     from radar_diffusion_ros.cli import main
 
-    for bad, why in (("1.5", "not in [0, 1]"), ("half", "not a number")):
+    for flag, bad, why in (
+        ("--open-sides", "1.5", "not in [0, 1]"),
+        ("--parked-bicycles", "half", "not a number"),
+        ("--cars", "-2", "not a finite number >= 0"),
+        ("--cyclists", "inf", "not a finite number >= 0"),
+    ):
         with pytest.raises(SystemExit) as stop:
-            main(["simulate", "--out", str(tmp_path / "x"), "--open-sides", bad])
+            main(["simulate", "--out", str(tmp_path / "x"), flag, bad])
         assert stop.value.code == 2 and why in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 

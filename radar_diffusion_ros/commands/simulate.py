@@ -56,6 +56,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="share of straight road pieces whose side has no buildings: squares, parks and "
         "canal quays with bicycles, bollards, hedges and trees (default 0: street canyons)",
     )
+    p.add_argument(
+        "--parked-bicycles",
+        type=_share,
+        default=0.0,
+        metavar="P",
+        help="share of straight sidewalk pieces with rows of parked bicycles, along the "
+        "building line or the curb (default 0)",
+    )
+    p.add_argument(
+        "--cars",
+        type=_factor,
+        default=1.0,
+        metavar="F",
+        help="multiplies the parked and oncoming cars (default 1)",
+    )
+    p.add_argument(
+        "--cyclists",
+        type=_factor,
+        default=1.0,
+        metavar="F",
+        help="multiplies the cyclists riding at the lane edges (default 1)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty folder")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
@@ -68,6 +90,16 @@ def _share(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"{text} is not in [0, 1]")
+    return value
+
+
+def _factor(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (0.0 <= value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text} is not a finite number >= 0")
     return value
 
 
@@ -85,7 +117,14 @@ def run(args: argparse.Namespace) -> int:
     if args.profile != "mixed":
         sensors = dataclasses.replace(sensors, astyx_share=1.0 if args.profile == "astyx" else 0.0)
     cfg = SimConfig(
-        scene=SceneConfig(terrain=args.terrain, open_sides=args.open_sides), sensors=sensors
+        scene=SceneConfig(
+            terrain=args.terrain,
+            open_sides=args.open_sides,
+            parked_bicycles=args.parked_bicycles,
+            cars=args.cars,
+            cyclists=args.cyclists,
+        ),
+        sensors=sensors,
     )
 
     def progress(done: int, total: int) -> None:

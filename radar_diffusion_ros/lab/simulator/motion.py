@@ -13,6 +13,7 @@ import numpy as np
 from radar_diffusion_ros.lab.simulator import labels as L
 from radar_diffusion_ros.lab.simulator.placement import car_sizes
 from radar_diffusion_ros.lab.simulator.road import LANE_OFFSET, Road
+from radar_diffusion_ros.lab.simulator.scene_config import SceneConfig
 
 __all__ = ["EgoTrajectory", "Movers", "make_movers"]
 
@@ -56,11 +57,12 @@ class Movers:
     size: np.ndarray  # (M, 4): length, width, height, van flag / radius
 
 
-def make_movers(rng: np.random.Generator, road: Road, duration: float, density: float) -> Movers:
+def make_movers(rng: np.random.Generator, road: Road, duration: float, cfg: SceneConfig) -> Movers:
+    density = cfg.density
     rows: list[dict] = []
     span = road.length
     # Oncoming cars in the left lane.
-    n = rng.poisson(density * span / 70.0)
+    n = rng.poisson(density * cfg.cars * span / 70.0)
     sizes = car_sizes(rng, n)
     for i in range(n):
         v = rng.uniform(6.0, 13.0)
@@ -91,7 +93,7 @@ def make_movers(rng: np.random.Generator, road: Road, duration: float, density: 
                 )
             )
     # Cyclists at the lane edges, both directions.
-    for _ in range(rng.poisson(density * span / 120.0)):
+    for _ in range(rng.poisson(density * cfg.cyclists * span / 120.0)):
         fwd = rng.random() < 0.6
         v = rng.uniform(3.0, 6.5)
         rows.append(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -21,9 +22,17 @@ class SceneConfig:
     # Share of straight road pieces whose side has no buildings (squares, parks, canal quays:
     # bicycles, bollards, hedges, trees); 0 gives the street canyons of the older simulator.
     open_sides: float = 0.0
+    # Share of straight sidewalk pieces with rows of parked bicycles (0: none, as before).
+    parked_bicycles: float = 0.0
+    cars: float = 1.0  # multiplies the parked and oncoming cars
+    cyclists: float = 1.0  # multiplies the cyclists riding at the lane edges
     margin: float = 130.0  # road built beyond the ego path at both ends, m
     frame_period: float = 0.1  # LiDAR is the lead sensor at 10 Hz
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.open_sides <= 1.0:
-            raise ConfigError(f"SceneConfig.open_sides must be in [0, 1], got {self.open_sides}")
+        for name in ("open_sides", "parked_bicycles", "density", "cars", "cyclists"):
+            value = getattr(self, name)
+            share = name in ("open_sides", "parked_bicycles")
+            if not (math.isfinite(value) and 0.0 <= value <= (1.0 if share else math.inf)):
+                bound = "in [0, 1]" if share else "finite and >= 0"
+                raise ConfigError(f"SceneConfig.{name} must be {bound}, got {value}")

@@ -32,20 +32,20 @@ from radar_diffusion_ros.lab.simulator.road import (
     footprint_distance,
     road_pieces,
 )
+from radar_diffusion_ros.lab.simulator.scene_config import SceneConfig
 
 __all__ = ["static_objects"]
 
 
 def static_objects(
-    rng: np.random.Generator,
-    road: Road,
-    ground: Ground,
-    density: float,
-    open_sides: float = 0.0,
+    rng: np.random.Generator, road: Road, ground: Ground, cfg: SceneConfig
 ) -> Primitives:
-    """The street's static objects; ``open_sides`` is the share of straight pieces whose side
-    has no buildings (see :func:`_open_side`). At 0 no extra random number is drawn, so the
-    scenes of a seed are those of the simulator before the option existed."""
+    """The street's static objects. ``cfg.open_sides`` is the share of straight pieces whose
+    side has no buildings (:func:`_open_side`), ``cfg.parked_bicycles`` the share with rows of
+    parked bicycles along the building line, ``cfg.cars`` scales the parked cars. At their
+    defaults no extra random number is drawn, so a seed's scenes are those of the simulator
+    before the options existed."""
+    density, open_sides = cfg.density, cfg.open_sides
     boxes: list[Boxes] = []
     cyls: list[Cylinders] = []
     sphs: list[Spheroids] = []
@@ -125,6 +125,10 @@ def static_objects(
                 slope_drop = 0.08 * max(length, depth)
                 add_box(x, y, h, -1.0 - slope_drop, height, length, depth, L.BUILDING, False)
                 s += length + (rng.uniform(0.0, 6.0) if rng.random() < 0.5 else 0.0)
+            if cfg.parked_bicycles > 0 and rng.random() < cfg.parked_bicycles:
+                # Along the building line, or at the curb where bicycles are chained to poles.
+                edge = front - 0.9 if rng.random() < 0.6 else half_w + 0.9
+                _bicycle_rows(rng, road, a, b, sign, edge, (-0.3, 0.3), density, add_box)
             if rng.random() < 0.55:
                 _trees(
                     rng,
@@ -153,7 +157,8 @@ def static_objects(
                 )
             )
         if parking:
-            _parked_cars(rng, road, ground, sign * (LANE_HALF_WIDTH + 1.1), density, boxes)
+            lat = sign * (LANE_HALF_WIDTH + 1.1)
+            _parked_cars(rng, road, ground, lat, density, cfg.cars, boxes)
 
     prims = Primitives(Boxes.concat(boxes), Cylinders.concat(cyls), Spheroids.concat(sphs))
     prims = _clear_of_lanes(prims, road)
@@ -212,19 +217,7 @@ def _open_side(
                     np.zeros((len(s), 3)),
                 )
             )
-    # Parked bicycles, side by side across the pavement (a bicycle is a strong, compact target).
-    for _ in range(rng.poisson(0.08 * length * min(density, 2.0))):
-        s0 = rng.uniform(a, b)
-        row = rng.uniform(2.0, 12.0)
-        spacing = rng.uniform(0.55, 0.8)
-        s = s0 + spacing * np.arange(max(int(row / spacing), 1))
-        s = s[s < b]
-        if len(s) == 0:
-            continue
-        lat = sign * (front + rng.uniform(-1.5, 3.0))
-        x, y, h = road.point(s, np.full(len(s), lat))
-        h = h + np.pi / 2 + rng.normal(0.0, np.radians(8.0), len(s))
-        add_box(x, y, h, 0.0, rng.uniform(0.95, 1.1), 1.7, rng.uniform(0.1, 0.2), L.CYCLIST, False)
+    _bicycle_rows(rng, road, a, b, sign, front, (-1.5, 3.0), density, add_box)
     if rng.random() < 0.3:  # a hedge or planter row
         s0 = rng.uniform(a, max(a, b - 6.0))
         s1 = min(b, s0 + rng.uniform(5.0, 25.0))
@@ -253,6 +246,24 @@ def _open_side(
         _trees(
             rng, road, ground, a, b, sign * (front + rng.uniform(2.0, 10.0)), density, cyls, sphs
         )
+
+
+def _bicycle_rows(rng, road: Road, a, b, sign, line, offsets, density, add_box) -> None:
+    """Rows of parked bicycles side by side, across the pavement, each ``offsets`` (m, a
+    range) away from the lateral ``line`` on side ``sign``: a bicycle is a strong, compact
+    radar target about 0.6 m wide."""
+    for _ in range(rng.poisson(0.08 * (b - a) * min(density, 2.0))):
+        s0 = rng.uniform(a, b)
+        row = rng.uniform(2.0, 12.0)
+        spacing = rng.uniform(0.55, 0.8)
+        s = s0 + spacing * np.arange(max(int(row / spacing), 1))
+        s = s[s < b]
+        if len(s) == 0:
+            continue
+        lat = sign * (line + rng.uniform(*offsets))
+        x, y, h = road.point(s, np.full(len(s), lat))
+        h = h + np.pi / 2 + rng.normal(0.0, np.radians(8.0), len(s))
+        add_box(x, y, h, 0.0, rng.uniform(0.95, 1.1), 1.7, rng.uniform(0.1, 0.2), L.CYCLIST, False)
 
 
 def _fence(rng, road: Road, a: float, b: float, lat: float, add_box) -> None:
@@ -293,13 +304,15 @@ def _trees(rng, road: Road, ground: Ground, a, b, lat, density, cyls, sphs) -> N
     )
 
 
-def _parked_cars(rng, road: Road, ground: Ground, lat: float, density: float, boxes) -> None:
+def _parked_cars(
+    rng, road: Road, ground: Ground, lat: float, density: float, share: float, boxes
+) -> None:
     slots, s = [], rng.uniform(0, 5)
     sizes = car_sizes(rng, int(road.length / 4) + 2)
     i = 0
     while s < road.length and i < len(sizes):
         length = sizes[i, 0]
-        if rng.random() < min(0.7 * density, 0.95):
+        if rng.random() < min(0.7 * density, 0.95) * share:
             slots.append((s + length / 2, i))
         s += length + rng.uniform(0.8, 6.0)
         i += 1
