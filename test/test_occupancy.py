@@ -121,6 +121,21 @@ def test_cli_enhance_and_evaluate_an_astyx_folder(tmp_path):
         assert head == "bin_low,bin_high,mean_confidence,hit_rate,count"
         assert (ev / f"confidence_calibration_{label}.json").is_file()
     assert (ev / "reliability.png").is_file()
+    # The model's own thresholds scaled: fewer points the higher, and one label per factor.
+    ev2 = tmp_path / "ev2"
+    assert main(["evaluate", "--dataset", str(root), "--frames", "0:2", "--model", str(model),
+                 "--no-classical", "--threshold-scales", "0.05", "1", "2",
+                 "--out", str(ev2)]) == 0  # fmt: skip
+    with open(ev2 / "per_frame.csv") as f:
+        points = {}
+        for r in csv.DictReader(f):
+            points[r["method"]] = points.get(r["method"], 0) + int(r["points"])
+    assert list(points) == ["radar"] + [f"model 1 steps p x{f}" for f in ("0.05", "1", "2")]
+    low, mid, high = (points[f"model 1 steps p x{f}"] for f in ("0.05", "1", "2"))
+    assert low >= mid >= high and low > high
+    assert main(["evaluate", "--dataset", str(root), "--frames", "0:2", "--model", str(model),
+                 "--occupancy-thresholds", "0.2", "--threshold-scales", "2",
+                 "--out", str(tmp_path / "ev3")]) == 2  # fmt: skip
 
 
 def test_soft_target_decays_with_the_distance_to_lidar():

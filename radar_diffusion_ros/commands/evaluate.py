@@ -57,6 +57,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(default: the model's); tune on validation data",
     )
     p.add_argument(
+        "--threshold-scales",
+        type=float,
+        nargs="*",
+        default=None,
+        metavar="S",
+        help="the model's own occupancy threshold at each frame's mount and history times "
+        "each factor S: two models side by side at equal point counts (not with "
+        "--occupancy-thresholds)",
+    )
+    p.add_argument(
         "--far-factors",
         type=float,
         nargs="*",
@@ -229,6 +239,7 @@ def run(args: argparse.Namespace) -> int:
                 args.far_factors,
                 args.keep_radar_far_mins,
                 far_ranges,
+                args.threshold_scales,
             )
             methods.update(these)
             if enh.config.model.has_occupancy:

@@ -23,6 +23,7 @@ from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.core.classical import dilate, outlier_filter_dilate
 from radar_diffusion_ros.core.metrics import cloud_metrics, metrics_from_distances, nn_distances
 from radar_diffusion_ros.datasets.base import Dataset
+from radar_diffusion_ros.errors import InputError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
 from radar_diffusion_ros.runtime.pipeline import in_bev_box, lidar_reference, radar_input_points
 
@@ -115,6 +116,7 @@ def model_methods(
     far_factors: Sequence[float] | None = None,
     radar_floors: Sequence[float] | None = None,
     far_ranges: Sequence[tuple[float, float]] | None = None,
+    threshold_scales: Sequence[float] | None = None,
 ) -> dict[str, Method]:
     """One method per (steps, grey threshold, occupancy threshold, far factor, radar floor)
     of one Enhancer (defaults: its own). Sampling depends on none of the decode settings:
@@ -122,7 +124,10 @@ def model_methods(
     (evaluate_dataset calls the methods in order); the settings go per call, the Enhancer is
     not changed. ``far_factors``: ``inference.occupancy_far_factor_by_mount`` as one factor
     at every mount; ``radar_floors``: ``inference.keep_radar_far_min``; ``far_ranges``:
-    ``inference.occupancy_far_range`` (models with an occupancy output). For models with
+    ``inference.occupancy_far_range``; ``threshold_scales``: the model's own occupancy
+    threshold at each frame's mount and history times each factor, so two models can be set
+    side by side at equal point counts without leaving their operating points' shape (models
+    with an occupancy output; not with ``occupancy_thresholds``). For models with
     an occupancy output the points have a fifth column, the raw occupancy probability of
     their pixel (what :class:`ConfidenceRecorder` fits the confidence calibration on)."""
     from radar_diffusion_ros.core.bev import decode
@@ -130,14 +135,19 @@ def model_methods(
     thresholds = list(thresholds or [enh.threshold])
     has_occ = enh.config.model.has_occupancy
     occ_thresholds = list(occupancy_thresholds or [enh.occupancy_threshold]) if has_occ else [0]
+    if occupancy_thresholds and threshold_scales:
+        raise InputError("give occupancy thresholds or threshold scales, not both")
+    if any(not (0 < f < float("inf")) for f in threshold_scales or ()):
+        raise InputError(f"threshold scales must be positive, got {list(threshold_scales)}")
+    scales = list(threshold_scales or [None]) if has_occ else [None]
     points = list(
         itertools.product(far_factors or [None], radar_floors or [None], far_ranges or [None])
     )
     points = points if has_occ else [(None, None, None)]
     last: dict[int, tuple[str, Any, float]] = {}
     methods: dict[str, Method] = {}
-    for n, thr, othr, (far, floor, ramp) in itertools.product(
-        steps or [enh.steps], thresholds, occ_thresholds, points
+    for n, thr, othr, scale, (far, floor, ramp) in itertools.product(
+        steps or [enh.steps], thresholds, occ_thresholds, scales, points
     ):
         inference = _operating_point(enh.config.inference, far, floor, ramp)
 
@@ -146,6 +156,7 @@ def model_methods(
             n: int = n,
             thr: float = thr,
             othr: float = othr,
+            scale: float | None = scale,
             inf: Any = inference,
         ) -> Any:
             if last.get(n, ("",))[0] != s.frame_id:
@@ -155,10 +166,11 @@ def model_methods(
                 last[n] = (s.frame_id, res, time.perf_counter() - t0)
             _, res, seconds = last[n]
             t0 = time.perf_counter()
-            if has_occ and (othr is not None or inf is not None):
+            if has_occ and (othr is not None or inf is not None or scale is not None):
                 frames = min(len(s.clouds), enh.num_frames)
                 p = enh.occupancy_threshold_for(s.radar_height, None, frames)
                 p = p if othr is None else othr
+                p = p if scale is None else min(p * scale, 0.999)
                 out = enh.compose(res.height, res.occupancy, p, res.radar_bev, s.radar_height, inf)
             else:  # enhance() already decoded at the model's own operating point
                 out = res.bev_float
@@ -171,6 +183,8 @@ def model_methods(
             label += f" thr {thr:g}"
         if len(occ_thresholds) > 1:
             label += " p per mount" if othr is None else f" p {othr:g}"
+        if threshold_scales and has_occ:
+            label += f" p x{scale:g}"
         if far_factors and has_occ:
             label += f" far {far:g}"
         if radar_floors and has_occ:
