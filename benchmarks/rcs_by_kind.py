@@ -18,6 +18,7 @@ from collections import defaultdict
 import numpy as np
 
 from radar_diffusion_ros.config import BEVConfig, GroundConfig
+from radar_diffusion_ros.core.attributes import rcs_rank
 from radar_diffusion_ros.core.metrics import nn_distances
 from radar_diffusion_ros.lab.simulator import SimConfig, iter_frames
 from radar_diffusion_ros.lab.simulator.labels import CLASS_NAMES, DIRECT, RADAR_KIND_NAMES
@@ -44,7 +45,7 @@ def main() -> None:
         if len(pts) == 0 or len(ref) == 0:
             continue
         d = nn_distances(pts[:, :3], ref[:, :3], dims=2)
-        rank = (np.argsort(np.argsort(pts[:, 3], kind="stable")) + 1) / len(pts)
+        rank = rcs_rank(pts[:, 3].astype(np.float64))
         for where, sel in (("near", d <= 0.5), ("far", d > 2.0)):
             for i in np.nonzero(sel)[0]:
                 ranks[(where, RADAR_KIND_NAMES[kind[i]])].append(rank[i])

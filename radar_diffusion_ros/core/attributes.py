@@ -33,6 +33,7 @@ __all__ = [
     "compensate_doppler",
     "ego_velocity_from_doppler",
     "radar_attributes",
+    "rcs_rank",
 ]
 
 MOVING_SPEED = 2.0  # m/s: the doppler channel saturates here (a walking pedestrian is ~1.4)
@@ -116,7 +117,7 @@ def radar_attributes(cloud: np.ndarray, ambiguity: float = 0.0) -> np.ndarray:
     return out
 
 
-def _rank(values: np.ndarray) -> np.ndarray:
+def rcs_rank(values: np.ndarray) -> np.ndarray:
     """Rank of each finite value among the finite ones, in (0, 1]; NaN stays NaN."""
     out = np.full(values.shape, np.nan, np.float64)
     ok = np.isfinite(values)
@@ -146,7 +147,7 @@ def attribute_images(
     flat = rows[keep] * cfg.width + cols[keep]
     for k, name in enumerate(names):
         if name == "rcs":
-            value = _rank(points[:, 3].astype(np.float64))
+            value = rcs_rank(points[:, 3].astype(np.float64))
         elif name == "doppler":
             value = np.clip(np.abs(points[:, 4].astype(np.float64)) / MOVING_SPEED, 0.0, 1.0)
         else:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from radar_diffusion_ros.core.attributes import rcs_rank
 from radar_diffusion_ros.core.metrics import cloud_metrics, nn_distances
 
 __all__ = [
@@ -122,7 +123,7 @@ def frame_stats(
         if np.isfinite(v).any():
             out["moving_share"] = float(np.mean(np.abs(v[np.isfinite(v)]) > 0.5))
         if np.isfinite(rcs).all() and len(li):
-            rank = (np.argsort(np.argsort(rcs, kind="stable")) + 1) / len(rcs)
+            rank = rcs_rank(rcs)
             far, near = d_r > 2.0, d_r <= 0.5
             if far.any() and near.any():
                 out["rcs_rank_gap"] = float(rank[far].mean() - rank[near].mean())
