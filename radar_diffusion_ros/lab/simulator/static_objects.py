@@ -45,7 +45,7 @@ def static_objects(
     parked bicycles along the building line, ``cfg.cars`` scales the parked cars. At their
     defaults no extra random number is drawn, so a seed's scenes are those of the simulator
     before the options existed."""
-    density, open_sides = cfg.density, cfg.open_sides
+    density = cfg.density
     boxes: list[Boxes] = []
     cyls: list[Cylinders] = []
     sphs: list[Spheroids] = []
@@ -100,7 +100,7 @@ def static_objects(
                 if rng.random() < 0.5:
                     _fence(rng, road, a, b, sign * (front + 0.3), add_box)
                 continue
-            if open_sides > 0 and rng.random() < open_sides:
+            if cfg.open_sides > 0 and rng.random() < cfg.open_sides:
                 _open_side(
                     rng, road, ground, a, b, sign, half_w, front, density, add_box, cyls, sphs
                 )
