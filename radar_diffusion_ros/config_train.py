@@ -4,6 +4,7 @@ checkpoint and an exported model describe how they were made."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -109,6 +110,11 @@ class TrainConfig:
     crop: int | None = 128
     batch_size: int = 8
     lr: float = 4e-5
+    # ``constant``: lr at every step. ``cosine``: a linear warm-up over ``warmup`` steps, then
+    # half a cosine from lr down to 0 at ``iterations`` (a fine-tune then ends on small steps
+    # instead of Lion's full-size sign steps from fresh moments, which drift a converged model).
+    lr_schedule: Literal["constant", "cosine"] = "constant"
+    warmup: int = 0
     weight_decay: float = 0.0
     iterations: int = 20000
     ema_decay: float = 0.999
@@ -147,6 +153,10 @@ class TrainConfig:
         _check(self.batch_size >= 1, f"{path}.batch_size must be >= 1")
         _check(self.lr > 0, f"{path}.lr must be positive")
         _check(self.iterations >= 1, f"{path}.iterations must be >= 1")
+        _check(
+            0 <= self.warmup < self.iterations,
+            f"{path}.warmup must be in [0, {path}.iterations), got {self.warmup}",
+        )
         _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
         _check(0 <= self.rollout <= 1, f"{path}.rollout must be in [0, 1]")
         _check(0 <= self.attribute_dropout < 1, f"{path}.attribute_dropout must be in [0, 1)")
@@ -160,3 +170,12 @@ class TrainConfig:
         _check(self.crop is None or self.crop >= 16, f"{path}.crop must be >= 16 or null")
         for name in ("log_every", "ckpt_every", "val_every"):
             _check(getattr(self, name) >= 1, f"{path}.{name} must be >= 1")
+
+    def lr_at(self, step: int) -> float:
+        """The learning rate of iteration ``step`` + 1 (``step`` iterations done)."""
+        if step < self.warmup:
+            return self.lr * (step + 1) / (self.warmup + 1)
+        if self.lr_schedule == "constant":
+            return self.lr
+        share = (step - self.warmup) / max(1, self.iterations - self.warmup)
+        return self.lr * 0.5 * (1.0 + math.cos(math.pi * min(share, 1.0)))

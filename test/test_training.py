@@ -65,6 +65,27 @@ def test_init_from_fine_tunes_from_ema_weights_and_checks_the_network(tmp_path):
         fit(small_config(str(tmp_path / "d"), init_from=str(tmp_path / "nope.pt")), pairs)
 
 
+def test_cosine_schedule_warms_up_decays_and_resumes(tmp_path):
+    """The log's lr column is the schedule's, across a resume; a bad warm-up is refused."""
+    from radar_diffusion_ros.errors import ConfigError
+
+    out = str(tmp_path / "run")
+    cfg = small_config(out, iterations=40, log_every=1, lr_schedule="cosine", warmup=4)
+    tc = cfg.train
+    assert tc.lr_at(0) < tc.lr_at(3) < tc.lr_at(4) == pytest.approx(1e-3)
+    assert tc.lr_at(22) == pytest.approx(0.5e-3)  # half way down the cosine
+    assert 0 < tc.lr_at(39) < 1e-5
+    pairs = synthetic_pairs(8)
+    fit(cfg, pairs, progress=False, stop_after=20)
+    fit(cfg, pairs, resume=True, progress=False)
+    with open(Path(out) / "log.csv") as f:
+        logged = [float(r["lr"]) for r in csv.DictReader(f)]
+    assert logged == pytest.approx([tc.lr_at(s) for s in range(40)])
+    assert small_config(out).train.lr_at(39) == 1e-3  # constant: the default
+    with pytest.raises(ConfigError, match="warmup"):
+        small_config(out, iterations=40, warmup=40)
+
+
 def test_resumed_run_draws_the_same_batches(tmp_path):
     pairs = synthetic_pairs(8)
     a = PairBatcher(pairs, 4, 32, True, seed=3)

@@ -495,6 +495,9 @@ def fit(
                 f"loss became {loss.item()} at iteration {step + 1}; the last good checkpoint is "
                 f"{ckpt_path} (lower train.lr, or check the data)"
             )
+        lr = tc.lr_at(step)
+        for group in opt.param_groups:
+            group["lr"] = lr
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if tc.grad_clip > 0:
@@ -513,7 +516,7 @@ def fit(
             if "precision_m" in acc:  # the soft Chamfer precision term, metres
                 shown["prec_m"] = f"{acc['precision_m'] / n:.3f}"
             now = time.perf_counter()
-            row.update(step=step, lr=tc.lr, sec_per_it=(now - t_last) / n)
+            row.update(step=step, lr=lr, sec_per_it=(now - t_last) / n)
             t_last, acc = now, {}
             bar.set_postfix(shown)
             if rank == 0:
