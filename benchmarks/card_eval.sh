@@ -1,21 +1,22 @@
 #!/usr/bin/env bash
 # The default model card's validation runs for one model file: the steps frontier, then every
-# row of the 1-frame / 5-frame table with raw radar and the classical rows.
-#   benchmarks/card_eval.sh MODEL OUT
+# row of the 1-frame / 5-frame table with raw radar and the classical rows. With several
+# models (the default first), each row also compares them frame by frame.
+#   benchmarks/card_eval.sh MODEL [MODEL ...] OUT
 # Needs the simulated sets of models/README.md (data/sim5, data/sim_open, data/sim_delft) and
 # data/astyx; the View-of-Delft guard needs ../shared/data/vod_example_set. Never touches the
 # reserved Astyx frames (400-545): the card's held-out run is its own command.
 set -euo pipefail
-model=$1
-out=$2
+models=("${@:1:$#-1}")
+out=${!#}
 mkdir -p "$out"
 ev() {  # name, evaluate arguments
     local name=$1
     shift
     echo "== $name $(date +%T)"
-    radar-diffusion evaluate --model "$model" --threads 2 --figures 2 "$@" --out "$out/$name" \
+    radar-diffusion evaluate --model "${models[@]}" --threads 2 --figures 2 "$@" --out "$out/$name" \
         > "$out/$name.log" 2>&1
-    grep "^| " "$out/$name/summary.md" | cut -d'|' -f2,3,5,11 | head -8
+    grep "^| " "$out/$name/summary.md" | cut -d'|' -f2,3,5,11 | head -9
 }
 astyx=data/astyx/dataset_astyx_hires2019
 ev steps_astyx --no-classical --dataset $astyx --frames 300:400 --steps 1 2 4 8
