@@ -148,6 +148,10 @@ class TrainConfig:
     # where the LiDAR is too sparse to teach it directly (single real frames).
     teacher: str | None = None
     teacher_data: tuple[str, ...] = ()
+    # A second teacher the same way, for other sources: usually the model a fine-tune starts
+    # from, so that the pairs of ``anchor_data`` keep its occupancy while the rest is retaught.
+    anchor: str | None = None
+    anchor_data: tuple[str, ...] = ()
 
     def validate(self, path: str = "train") -> None:
         _check(self.batch_size >= 1, f"{path}.batch_size must be >= 1")
@@ -165,8 +169,15 @@ class TrainConfig:
             f"{path}.teacher and {path}.teacher_data go together (a model and the sources it "
             "teaches)",
         )
-        unknown = [d for d in self.teacher_data if d not in self.data]
-        _check(not unknown, f"{path}.teacher_data names sources not in {path}.data: {unknown}")
+        _check(
+            bool(self.anchor) == bool(self.anchor_data),
+            f"{path}.anchor and {path}.anchor_data go together (a model and the sources it keeps)",
+        )
+        for key in ("teacher_data", "anchor_data"):
+            unknown = [d for d in getattr(self, key) if d not in self.data]
+            _check(not unknown, f"{path}.{key} names sources not in {path}.data: {unknown}")
+        both = sorted(set(self.teacher_data) & set(self.anchor_data))
+        _check(not both, f"{path}.teacher_data and {path}.anchor_data share sources: {both}")
         _check(self.crop is None or self.crop >= 16, f"{path}.crop must be >= 16 or null")
         for name in ("log_every", "ckpt_every", "val_every"):
             _check(getattr(self, name) >= 1, f"{path}.{name} must be >= 1")

@@ -265,3 +265,42 @@ def test_teacher_occupancy_is_the_teachers_and_becomes_the_target(tmp_path):
     assert np.isfinite(_losses(out.log_path)).all()
     with pytest.raises(ConfigError, match="teacher_data"):
         dataclasses.replace(cfg.train, teacher="t.ts", teacher_data=("elsewhere",)).validate()
+    both = dataclasses.replace(
+        cfg.train, data=("a", "b"), teacher="t.ts", teacher_data=("a",), anchor="s.ts"
+    )
+    with pytest.raises(ConfigError, match="anchor and"):
+        both.validate()
+    with pytest.raises(ConfigError, match="share sources"):
+        dataclasses.replace(both, anchor_data=("a",)).validate()
+    dataclasses.replace(both, anchor_data=("b",)).validate()
+
+
+def test_anchor_keeps_its_sources_on_the_anchor_model(tmp_path, monkeypatch):
+    """``train.anchor``: a second teacher, for its own sources; the first keeps its own."""
+    from _synthetic import synthetic_pairs as pairs_of
+
+    from radar_diffusion_ros.lab.training import distill, train
+
+    cfg = small_config(str(tmp_path / "run"))
+    tc = dataclasses.replace(
+        cfg.train,
+        data=("a", "b", "c", "a"),
+        teacher="teacher.ts",
+        teacher_data=("a",),
+        anchor="anchor.ts",
+        anchor_data=("c",),
+    )
+    tc.validate()
+    cfg = dataclasses.replace(cfg, train=tc)
+    seen: list[str] = []
+
+    def fake(path, cfg, mu, *args):
+        seen.append(path)
+        return np.full(mu.shape, 1.0 if path == "teacher.ts" else 2.0, np.float32)
+
+    monkeypatch.setattr(distill, "teacher_occupancy", fake)
+    parts = [pairs_of(2), pairs_of(3), pairs_of(4), pairs_of(2)]
+    rows, maps = train._teacher_rows(cfg, parts, progress=False)
+    assert seen == ["teacher.ts", "anchor.ts"]  # each source once
+    assert rows.tolist() == [0, 1, 5, 6, 7, 8, 9, 10]
+    assert maps[:, 0, 0].tolist() == [1, 1, 2, 2, 2, 2, 1, 1]

@@ -304,7 +304,7 @@ def train(
     parts = [load_or_build_pairs(r, cfg, cfg.train.cache_dir, None) for r in cfg.train.data]
     pairs = BEVPairs.concat(parts)
     val_pairs = _load_pairs(cfg.train.val_data, cfg, split=None) if cfg.train.val_data else None
-    teacher = _teacher_rows(cfg, parts, progress) if cfg.train.teacher else None
+    teacher = _teacher_rows(cfg, parts, progress) if cfg.train.teacher or cfg.train.anchor else None
     return fit(
         cfg,
         pairs,
@@ -320,17 +320,20 @@ def _teacher_rows(
     cfg: Config, parts: list[BEVPairs], progress: bool
 ) -> tuple[np.ndarray, np.ndarray]:
     """(row indices, occupancy maps) of ``train.teacher`` for the pairs of every
-    ``train.teacher_data`` entry of ``train.data`` (each distinct source computed once)."""
+    ``train.teacher_data`` entry of ``train.data``, and of ``train.anchor`` for those of
+    ``train.anchor_data`` (each distinct source computed once)."""
     from radar_diffusion_ros.lab.training.distill import teacher_occupancy
 
     tc = cfg.train
+    teacher_of = {s: str(tc.teacher) for s in tc.teacher_data}
+    teacher_of.update({s: str(tc.anchor) for s in tc.anchor_data})
     done: dict[str, np.ndarray] = {}
     rows, maps, start = [], [], 0
     for source, part in zip(tc.data, parts, strict=True):
-        if source in tc.teacher_data:
+        if source in teacher_of:
             if source not in done:
                 done[source] = teacher_occupancy(
-                    str(tc.teacher),
+                    teacher_of[source],
                     cfg,
                     part.mu,
                     part.radar_height,
