@@ -51,7 +51,7 @@ def main() -> None:
         if summary.parent.name.startswith("steps_"):
             continue
         means, paired = model_rows(summary)
-        (first, (cd0, ucd0)), *later = means.items()
+        (_, (cd0, ucd0)), *later = means.items()
         for name, (cd, ucd) in later:
             change = f"{100 * (cd / cd0 - 1):+.1f} %, {100 * (ucd / ucd0 - 1):+.1f} %"
             print(
