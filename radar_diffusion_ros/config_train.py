@@ -110,9 +110,10 @@ class TrainConfig:
     crop: int | None = 128
     batch_size: int = 8
     lr: float = 4e-5
-    # ``constant``: lr at every step. ``cosine``: a linear warm-up over ``warmup`` steps, then
-    # half a cosine from lr down to 0 at ``iterations`` (a fine-tune then ends on small steps
-    # instead of Lion's full-size sign steps from fresh moments, which drift a converged model).
+    # Both schedules first rise linearly over ``warmup`` steps (0: none). ``constant``: then lr
+    # at every step. ``cosine``: then half a cosine from lr down to 0 at ``iterations`` (a
+    # fine-tune then ends on small steps instead of Lion's full-size sign steps from fresh
+    # moments, which drift a converged model).
     lr_schedule: Literal["constant", "cosine"] = "constant"
     warmup: int = 0
     weight_decay: float = 0.0
@@ -164,16 +165,12 @@ class TrainConfig:
         _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
         _check(0 <= self.rollout <= 1, f"{path}.rollout must be in [0, 1]")
         _check(0 <= self.attribute_dropout < 1, f"{path}.attribute_dropout must be in [0, 1)")
-        _check(
-            bool(self.teacher) == bool(self.teacher_data),
-            f"{path}.teacher and {path}.teacher_data go together (a model and the sources it "
-            "teaches)",
-        )
-        _check(
-            bool(self.anchor) == bool(self.anchor_data),
-            f"{path}.anchor and {path}.anchor_data go together (a model and the sources it keeps)",
-        )
-        for key in ("teacher_data", "anchor_data"):
+        for model, does in (("teacher", "teaches"), ("anchor", "keeps")):
+            key = f"{model}_data"
+            _check(
+                bool(getattr(self, model)) == bool(getattr(self, key)),
+                f"{path}.{model} and {path}.{key} go together (a model and the sources it {does})",
+            )
             unknown = [d for d in getattr(self, key) if d not in self.data]
             _check(not unknown, f"{path}.{key} names sources not in {path}.data: {unknown}")
         both = sorted(set(self.teacher_data) & set(self.anchor_data))

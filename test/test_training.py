@@ -277,8 +277,6 @@ def test_teacher_occupancy_is_the_teachers_and_becomes_the_target(tmp_path):
 
 def test_anchor_keeps_its_sources_on_the_anchor_model(tmp_path, monkeypatch):
     """``train.anchor``: a second teacher, for its own sources; the first keeps its own."""
-    from _synthetic import synthetic_pairs as pairs_of
-
     from radar_diffusion_ros.lab.training import distill, train
 
     cfg = small_config(str(tmp_path / "run"))
@@ -299,7 +297,7 @@ def test_anchor_keeps_its_sources_on_the_anchor_model(tmp_path, monkeypatch):
         return np.full(mu.shape, 1.0 if path == "teacher.ts" else 2.0, np.float32)
 
     monkeypatch.setattr(distill, "teacher_occupancy", fake)
-    parts = [pairs_of(2), pairs_of(3), pairs_of(4), pairs_of(2)]
+    parts = [synthetic_pairs(n) for n in (2, 3, 4, 2)]
     rows, maps = train._teacher_rows(cfg, parts, progress=False)
     assert seen == ["teacher.ts", "anchor.ts"]  # each source once
     assert rows.tolist() == [0, 1, 5, 6, 7, 8, 9, 10]
