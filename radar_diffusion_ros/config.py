@@ -397,6 +397,12 @@ class InferenceConfig:
     # it an occupancy of at least keep_radar_far_min * t (0: every radar pixel). Near the
     # radar every detection stays; far out, the isolated clutter the model doubts goes.
     keep_radar_far_min: float = 0.0
+    # Models with an occupancy output: > 0 publishes a model pixel only within this 2D
+    # distance (m) of an occupied pixel of the radar BEV the model saw (the whole aggregated
+    # buffer), so no point lies farther than that from radar evidence; 0: off. A guarantee a
+    # planner can rely on (no wall drawn metres from any detection), bought with coverage:
+    # the trade per radius is measured by `radar-diffusion evaluate --evidence-radii`.
+    evidence_radius: float = 0.0
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
@@ -433,6 +439,10 @@ class InferenceConfig:
         _check(
             0 <= self.keep_radar_far_min < 1,
             f"{path}.keep_radar_far_min must be in [0, 1), got {self.keep_radar_far_min}",
+        )
+        _check(
+            0 <= self.evidence_radius <= 10,
+            f"{path}.evidence_radius must be in [0, 10] m (0: off), got {self.evidence_radius}",
         )
         key = f"{path}.confidence_calibration"
         table = self.confidence_calibration
@@ -540,6 +550,10 @@ class Config:
             not self.inference.occupancy_far_factor_by_mount or self.model.has_occupancy,
             "inference.occupancy_far_factor_by_mount needs an occupancy output "
             "(model.occupancy_head)",
+        )
+        _check(
+            not self.inference.evidence_radius or self.model.has_occupancy,
+            "inference.evidence_radius needs an occupancy output (model.occupancy_head)",
         )
         _check(
             self.loss.occupancy_precision_weight == 0 or self.model.has_occupancy,

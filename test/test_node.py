@@ -597,6 +597,13 @@ def test_seed_threshold_and_diagnostics_at_runtime(ros, tmp_path):
         assert h.set_params(occupancy_threshold=0.5)[0].successful
         assert h.node._enh.occupancy_threshold == 0.5 and np.array_equal(enhance(), a)
         assert h.set_params(occupancy_threshold=0.0)[0].successful  # back to the model's
+        # evidence_radius: metres, 0 off, negative the model's own; it needs an occupancy
+        # output, which this model lacks (tests/test_occupancy.py gates one)
+        assert not h.set_params(evidence_radius=1.0)[0].successful
+        assert h.set_params(evidence_radius=0.0)[0].successful
+        assert h.node._enh.evidence_radius == 0.0 and np.array_equal(enhance(), a)
+        assert h.set_params(evidence_radius=-1.0)[0].successful
+        assert h.node._enh.evidence_radius is None
         since = len(reports)
         h.radar(np.zeros((0, 3), np.float32), h.t + 0.05)  # empty: skipped
         status(DiagnosticStatus.WARN, "bad input skipped", since)

@@ -13,9 +13,9 @@ from test_astyx import write_astyx
 
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.config import Config
-from radar_diffusion_ros.core.generate import compose_bev
+from radar_diffusion_ros.core.generate import compose_bev, near_radar
 from radar_diffusion_ros.core.networks import build_network
-from radar_diffusion_ros.errors import ConfigError
+from radar_diffusion_ros.errors import ConfigError, InputError
 from radar_diffusion_ros.lab.training.objectives import occupancy_target
 from radar_diffusion_ros.lab.training.train import fit
 
@@ -494,6 +494,53 @@ def test_keep_radar_publishes_every_radar_pixel_and_needs_an_occupancy_output(tm
         Config.from_dict({"inference": {"keep_radar": True}})
 
 
+def test_near_radar_is_the_disc_dilation_of_the_occupied_pixels():
+    radar = np.zeros((2, 1, 9, 9), np.uint8)
+    radar[0, 0, 4, 4] = 7
+    near = near_radar(radar, 2.0)
+    dy, dx = np.mgrid[-4:5, -4:5]
+    np.testing.assert_array_equal(near[0, 0], dx**2 + dy**2 <= 4)  # (2, 0) in, (2, 1) out
+    assert not near[1].any()  # an empty radar BEV: no evidence anywhere
+    t = near_radar(torch.from_numpy(radar), 2.0)
+    assert t.dtype == torch.bool and torch.equal(t, torch.from_numpy(near))
+
+
+def test_evidence_radius_blanks_model_pixels_far_from_the_radar(tmp_path):
+    """With inference.evidence_radius every published point lies within it of a radar
+    pixel of the BEV the model saw; evaluate sweeps it; 0 is off and a bad radius is
+    refused."""
+    from radar_diffusion_ros.lab.evaluation import model_methods
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+
+    result = fit(
+        occupancy_config(str(tmp_path / "e"), iterations=4), synthetic_pairs(4), progress=False
+    )
+    cloud = np.array([[4.0, 0.0, 0.0], [4.1, 0.1, 0.0]])
+    counts = {}
+    for radius in (0.0, 0.5):
+        inference = {"evidence_radius": radius, "occupancy_threshold": 0.01, "keep_radar": True}
+        path, _ = export_checkpoint(
+            result.last_checkpoint, tmp_path / f"e{radius}.ts", inference=inference
+        )
+        enh = Enhancer.from_file(path)
+        res = enh.enhance([cloud], [np.eye(4)])
+        counts[radius] = len(res.points)
+        if radius:
+            d = np.linalg.norm(res.points[:, :2][:, None] - cloud[None, :, :2], axis=2).min(1)
+            assert len(res.points) > 0 and d.max() <= radius + 0.1  # a pixel's half-diagonal
+            assert (res.bev[res.radar_bev > 0] > 0).all()  # the radar's own pixels stay
+            with pytest.raises(InputError, match="needs the radar BEV"):
+                enh.compose(res.height, res.occupancy, 0.01)
+    assert counts[0.0] > counts[0.5]  # an untrained head at p 0.01 fills far beyond 0.5 m
+    methods = model_methods(Enhancer.from_file(tmp_path / "e0.0.ts"), "m", evidence_radii=[0, 1])
+    assert list(methods) == ["m 1 steps evidence 0 m", "m 1 steps evidence 1 m"]
+    with pytest.raises(ConfigError, match="evidence_radius must be in"):
+        Config.from_dict({"model": {"occupancy_head": True}, "inference": {"evidence_radius": -1}})
+    with pytest.raises(ConfigError, match="evidence_radius needs an occupancy output"):
+        Config.from_dict({"inference": {"evidence_radius": 1.0}})
+
+
 def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
     """generate_bev (training validation, backend_bench) and the Enhancer decode with one
     rule: the model's threshold for the mount and the number of frames, not a scalar that
@@ -527,3 +574,8 @@ def test_validation_decodes_at_the_operating_point_that_ships(tmp_path):
         height, occ = enh.predict(mu, frames=frames)
         np.testing.assert_allclose(compose_bev(height, occ, p), want, atol=1e-6)
     assert (want > 0).sum() != (enh.compose(height, occ, 0.9) > 0).sum()  # not the scalar
+    inf = dataclasses.replace(cfg.inference, evidence_radius=0.3)  # the same rule for both
+    gen = torch.Generator().manual_seed(0)
+    got = generate_bev(enh.net, sde, dataclasses.replace(cfg, inference=inf), x, 1, gen, frames=5)
+    np.testing.assert_allclose(got[0, 0].numpy(), enh.compose(height, occ, p, mu, None, inf))
+    assert 0 < (got > 0).sum() < (want > 0).sum()

@@ -91,6 +91,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="far ramps to evaluate, metres from the radar (inference.occupancy_far_range; "
         "default: the model's); tune on validation data",
     )
+    p.add_argument(
+        "--evidence-radii",
+        type=float,
+        nargs="*",
+        default=None,
+        metavar="M",
+        help="evidence radii to evaluate, metres (inference.evidence_radius, models with an "
+        "occupancy output; 0: off; default: the model's)",
+    )
     p.add_argument("--enhanced", default=None, help="folder of NNNNN.bin from `enhance`")
     p.add_argument("--no-model", action="store_true", help="only raw radar (and --enhanced)")
     p.add_argument("--seed", type=int, default=0)
@@ -240,6 +249,7 @@ def run(args: argparse.Namespace) -> int:
                 args.keep_radar_far_mins,
                 far_ranges,
                 args.threshold_scales,
+                args.evidence_radii,
             )
             methods.update(these)
             if enh.config.model.has_occupancy:

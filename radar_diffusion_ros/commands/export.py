@@ -110,6 +110,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "P * t, t the far ramp (inference.keep_radar_far_min; default 0: every one)",
     )
     p.add_argument(
+        "--evidence-radius",
+        type=float,
+        default=None,
+        metavar="M",
+        help="publish a model pixel only within M metres of an occupied pixel of the radar "
+        "BEV it saw (inference.evidence_radius; 0: off, the default); the trade: `evaluate "
+        "--evidence-radii`",
+    )
+    p.add_argument(
         "--confidence-calibration",
         default=None,
         metavar="FILE.json",
@@ -189,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
         inference["occupancy_far_range"] = list(args.occupancy_far_range)
     if args.keep_radar_far_min is not None:
         inference["keep_radar_far_min"] = args.keep_radar_far_min
+    if args.evidence_radius is not None:
+        inference["evidence_radius"] = args.evidence_radius
     if args.confidence_calibration:
         inference.update(_calibration(args.confidence_calibration))
     path, meta = export_checkpoint(

@@ -22,9 +22,11 @@ from radar_diffusion_ros.machine import native_bf16
 
 __all__ = [
     "compose_bev",
+    "evidence_mask",
     "expected_bev",
     "generate",
     "generate_bev",
+    "near_radar",
     "operating_point",
     "rank_matched",
     "with_extra_channels",
@@ -216,33 +218,55 @@ def operating_point(
     return thr, (floor * ramp if floor else 0.0)
 
 
+def near_radar(radar: Any, radius_px: float) -> Any:
+    """Which pixels lie within ``radius_px`` pixels (Euclidean, pixel centres) of an occupied
+    (> 0) pixel of the radar BEV ``radar``: a bool array (or tensor) of its shape, the last
+    two axes the image. The dilation by a disc of that radius (``inference.evidence_radius``
+    over the BEV resolution)."""
+    import cv2
+
+    r = math.floor(radius_px)
+    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+    disc = ((dx * dx + dy * dy) <= radius_px * radius_px).astype(np.uint8)
+    arr = radar.detach().cpu().numpy() if isinstance(radar, Tensor) else np.asarray(radar)
+    occupied = (arr > 0).astype(np.uint8)
+    images = occupied.reshape(-1, *occupied.shape[-2:])
+    near = np.stack([cv2.dilate(im, disc) > 0 for im in images]).reshape(occupied.shape)
+    return torch.from_numpy(near).to(radar.device) if isinstance(radar, Tensor) else near
+
+
 def compose_bev(
     height: Any,
     occupancy: Any | None,
     threshold: Any,
     radar: Any | None = None,
     radar_floor: Any = 0.0,
+    evidence: Any | None = None,
 ) -> Any:
     """The output BEV, the one decode of every caller (torch tensors or numpy arrays):
     ``height`` where the occupancy reaches ``threshold`` (a scalar or a per-pixel image, at
     least one grey level, so the pixel decodes), blank elsewhere; ``height`` as it is
-    without occupancy. ``radar`` (the radar BEV in [0, 1], for ``inference.keep_radar``):
-    its occupied pixels that the cut left blank are published too, at the radar's own
-    height, where their occupancy reaches ``radar_floor`` (scalar or image; 0: all of them):
-    a measured detection is dropped only where the model doubts it that much."""
+    without occupancy. ``evidence`` (a bool image, :func:`near_radar` for
+    ``inference.evidence_radius``): the model's pixels outside it are blanked. ``radar``
+    (the radar BEV in [0, 1], for ``inference.keep_radar``): its occupied pixels that the
+    cut left blank are published too, at the radar's own height, where their occupancy
+    reaches ``radar_floor`` (scalar or image; 0: all of them): a measured detection is
+    dropped only where the model doubts it that much."""
     if occupancy is None:
         return height
     if isinstance(height, Tensor):
         thr = torch.as_tensor(threshold, dtype=occupancy.dtype, device=occupancy.device)
         kept = height.clamp(1 / 255, 1.0)
-        out = torch.where(occupancy >= thr, kept, torch.zeros_like(height))
+        passed = occupancy >= thr if evidence is None else (occupancy >= thr) & evidence
+        out = torch.where(passed, kept, torch.zeros_like(height))
         if radar is None:
             return out
         floor = torch.as_tensor(radar_floor, dtype=occupancy.dtype, device=occupancy.device)
         radar = torch.where(occupancy >= floor, radar.to(out), torch.zeros_like(out))
         return torch.where(out > 0, out, radar)
     kept = np.clip(height, 1 / 255, 1.0)
-    out = np.where(occupancy >= threshold, kept, 0.0).astype(np.float32)
+    passed = occupancy >= threshold if evidence is None else (occupancy >= threshold) & evidence
+    out = np.where(passed, kept, 0.0).astype(np.float32)
     if radar is None:
         return out
     radar = np.where(occupancy >= radar_floor, radar, 0.0)
@@ -267,4 +291,13 @@ def generate_bev(
     mount = cfg.bev.mount(kwargs.get("radar_height"))
     p = cfg.inference.occupancy_threshold_at(mount, kwargs.get("frames"), cfg.bev.num_frames)
     p, floor = operating_point(cfg.inference, cfg.bev, p, mount)
-    return compose_bev(height, occupancy, p, mu if cfg.inference.keep_radar else None, floor)
+    near = evidence_mask(cfg.inference, cfg.bev, mu)
+    return compose_bev(height, occupancy, p, mu if cfg.inference.keep_radar else None, floor, near)
+
+
+def evidence_mask(inference: InferenceConfig, bev: BEVConfig, radar: Any) -> Any | None:
+    """The pixels a model pixel may be published at under ``inference.evidence_radius``
+    (:func:`near_radar` of the radar BEV ``radar``), None where it is off."""
+    if not inference.evidence_radius:
+        return None
+    return near_radar(radar, inference.evidence_radius / bev.resolution)

@@ -117,6 +117,7 @@ def model_methods(
     radar_floors: Sequence[float] | None = None,
     far_ranges: Sequence[tuple[float, float]] | None = None,
     threshold_scales: Sequence[float] | None = None,
+    evidence_radii: Sequence[float] | None = None,
 ) -> dict[str, Method]:
     """One method per (steps, grey threshold, occupancy threshold, far factor, radar floor)
     of one Enhancer (defaults: its own). Sampling depends on none of the decode settings:
@@ -127,7 +128,8 @@ def model_methods(
     ``inference.occupancy_far_range``; ``threshold_scales``: the model's own occupancy
     threshold at each frame's mount and history times each factor, so two models can be set
     side by side at equal point counts without leaving their operating points' shape (models
-    with an occupancy output; not with ``occupancy_thresholds``). For models with
+    with an occupancy output; not with ``occupancy_thresholds``); ``evidence_radii``:
+    ``inference.evidence_radius``. For models with
     an occupancy output the points have a fifth column, the raw occupancy probability of
     their pixel (what :class:`ConfidenceRecorder` fits the confidence calibration on)."""
     from radar_diffusion_ros.core.bev import decode
@@ -141,15 +143,20 @@ def model_methods(
         raise InputError(f"threshold scales must be positive, got {list(threshold_scales)}")
     scales = list(threshold_scales or [None]) if has_occ else [None]
     points = list(
-        itertools.product(far_factors or [None], radar_floors or [None], far_ranges or [None])
+        itertools.product(
+            far_factors or [None],
+            radar_floors or [None],
+            far_ranges or [None],
+            evidence_radii or [None],
+        )
     )
-    points = points if has_occ else [(None, None, None)]
+    points = points if has_occ else [(None, None, None, None)]
     last: dict[int, tuple[str, Any, float]] = {}
     methods: dict[str, Method] = {}
-    for n, thr, othr, scale, (far, floor, ramp) in itertools.product(
+    for n, thr, othr, scale, (far, floor, ramp, radius) in itertools.product(
         steps or [enh.steps], thresholds, occ_thresholds, scales, points
     ):
-        inference = _operating_point(enh.config.inference, far, floor, ramp)
+        inference = _operating_point(enh.config.inference, far, floor, ramp, radius)
 
         def model(
             s: Sample,
@@ -191,16 +198,24 @@ def model_methods(
             label += f" floor {floor:g}"
         if far_ranges and has_occ:
             label += f" ramp {ramp[0]:g}-{ramp[1]:g} m"
+        if evidence_radii and has_occ:
+            label += f" evidence {radius:g} m"
         methods[label] = model
     return methods
 
 
 def _operating_point(
-    inference: Any, far: float | None, floor: float | None, ramp: tuple[float, float] | None
+    inference: Any,
+    far: float | None,
+    floor: float | None,
+    ramp: tuple[float, float] | None,
+    radius: float | None = None,
 ) -> Any:
-    """``inference`` with one far factor at every mount, another radar floor and/or another
-    far range; None where none is given (the model's own)."""
+    """``inference`` with one far factor at every mount, another radar floor, another far
+    range and/or another evidence radius; None where none is given (the model's own)."""
     changes: dict[str, Any] = {}
+    if radius is not None:
+        changes["evidence_radius"] = float(radius)
     if ramp is not None:
         changes["occupancy_far_range"] = (float(ramp[0]), float(ramp[1]))
     if far is not None:

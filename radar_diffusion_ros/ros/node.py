@@ -160,7 +160,14 @@ class EnhancerNode(Node):
     def _apply(self, name: str, value: Any) -> str | None:
         """Apply one runtime parameter to the Enhancer; the rejection reason, or None. ROS
         parameters cannot be None, so 0 is their spelling of the Enhancer's None: the
-        model's own operating point."""
+        model's own operating point (for the evidence radius, where 0 is off: negative)."""
+        if name == "evidence_radius":
+            try:
+                with self._enh_lock:
+                    self._enh.evidence_radius = None if value < 0 else float(value)
+            except (InputError, ConfigError, ValueError, TypeError) as exc:
+                return f"{exc} (negative: the model's own)"
+            return None
         try:
             with self._enh_lock:
                 if name == "seed":

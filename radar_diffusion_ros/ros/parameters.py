@@ -19,7 +19,13 @@ __all__ = ["PARAMETERS", "QOS_CHOICES", "RUNTIME_PARAMETERS", "describe", "make_
 
 QOS_CHOICES = ("sensor_data", "best_effort", "reliable")
 # Parameters applied while running; every other parameter is read-only after start-up.
-RUNTIME_PARAMETERS = ("sampling_steps", "seed", "threshold", "occupancy_threshold")
+RUNTIME_PARAMETERS = (
+    "sampling_steps",
+    "seed",
+    "threshold",
+    "occupancy_threshold",
+    "evidence_radius",
+)
 
 
 def make_qos(name: str, depth: int) -> QoSProfile:
@@ -82,6 +88,14 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
         "(inference.occupancy_far_factor_by_mount)",
         False,
         {"floating_point_range": [FloatingPointRange(from_value=0.0, to_value=1.0)]},
+    ),
+    "evidence_radius": (
+        -1.0,
+        "m: publish a model point only within this 2D distance of a radar detection of the "
+        "buffer (models with an occupancy output; inference.evidence_radius); 0: off; "
+        "negative: the model's own",
+        False,
+        {"floating_point_range": [FloatingPointRange(from_value=-1.0, to_value=10.0)]},
     ),
     "num_frames": _input("num_frames", "radar frames aggregated into one BEV (pose-aligned)"),
     "radar_frame": _input(

@@ -22,7 +22,12 @@ from radar_diffusion_ros.config import BEVConfig, Config, InferenceConfig, check
 from radar_diffusion_ros.core.attributes import attribute_images
 from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, decode, fov_image_mask, rasterise
 from radar_diffusion_ros.core.confidence import calibrate
-from radar_diffusion_ros.core.generate import compose_bev, generate, operating_point
+from radar_diffusion_ros.core.generate import (
+    compose_bev,
+    evidence_mask,
+    generate,
+    operating_point,
+)
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
 from radar_diffusion_ros.runtime.export import LoadedModel, load_model
@@ -75,15 +80,17 @@ def resolve_device(device: str) -> torch.device:
 class SamplingSettings:
     """How one call samples: overrides of the model's operating point (its embedded
     ``inference``): reverse-SDE steps, noise seed, output grey threshold, occupancy
-    probability threshold. ``None`` is the one spelling of "the model's own" (for the
-    occupancy threshold: the model's for the frame's mount and history,
-    ``inference.occupancy_threshold_at``); ``Enhancer.checked`` resolves it. Passed per call
-    (``Enhancer.enhance(..., settings=...)``) or swapped whole, never edited in place."""
+    probability threshold, evidence radius (m, ``inference.evidence_radius``; 0: off).
+    ``None`` is the one spelling of "the model's own" (for the occupancy threshold: the
+    model's for the frame's mount and history, ``inference.occupancy_threshold_at``);
+    ``Enhancer.checked`` resolves it. Passed per call (``Enhancer.enhance(...,
+    settings=...)``) or swapped whole, never edited in place."""
 
     steps: int | None = None
     seed: int = 0
     threshold: float | None = None
     occupancy_threshold: float | None = None
+    evidence_radius: float | None = None
 
 
 @dataclass
@@ -219,13 +226,28 @@ class Enhancer:
         occ = settings.occupancy_threshold
         if occ is not None and not 0 < float(occ) < 1:
             raise InputError(f"occupancy threshold is a probability in (0, 1), got {occ}")
+        radius = settings.evidence_radius
+        if radius is not None and not 0 <= float(radius) <= 10:
+            raise InputError(f"evidence radius must be in [0, 10] m (0: off), got {radius}")
+        if radius and not self.config.model.has_occupancy:
+            raise InputError("an evidence radius needs a model with an occupancy output")
         return dataclasses.replace(
             settings,
             steps=steps,
             seed=int(settings.seed),
             threshold=float(threshold),
             occupancy_threshold=None if occ is None else float(occ),
+            evidence_radius=None if radius is None else float(radius),
         )
+
+    def inference_for(self, settings: SamplingSettings | None = None) -> InferenceConfig:
+        """The model's ``inference`` with the decode overrides of ``settings`` (default:
+        ``self.settings``) that live there (the evidence radius)."""
+        s = settings or self._settings
+        inf = self.config.inference
+        if s.evidence_radius is None or s.evidence_radius == inf.evidence_radius:
+            return inf
+        return dataclasses.replace(inf, evidence_radius=s.evidence_radius)
 
     def occupancy_threshold_for(
         self,
@@ -281,6 +303,7 @@ class Enhancer:
     seed = _Setting()
     threshold = _Setting()
     occupancy_threshold = _Setting()  # probability a pixel needs (models with occupancy)
+    evidence_radius = _Setting()  # m from the radar's pixels a model pixel may lie; 0: off
 
     @property
     def num_frames(self) -> int:
@@ -353,14 +376,20 @@ class Enhancer:
         the mount ``radar_height``, None: the model's default); ``height`` itself for models
         without occupancy. With ``inference.keep_radar``, ``radar`` (the (H, W) uint8 radar
         BEV the model saw) adds its occupied pixels that the cut left blank, far out only
-        those the model does not doubt (``keep_radar_far_min``, :func:`compose_bev`).
+        those the model does not doubt (``keep_radar_far_min``, :func:`compose_bev`); with
+        ``inference.evidence_radius`` the model's pixels farther than that from any of its
+        occupied pixels are left out (without ``radar``: InputError).
         ``inference``: another operating point than the model's (evaluate's sweeps)."""
         inf = self.config.inference if inference is None else inference
         thr, floor = self.operating_point_for(radar_height, None, threshold, inf)
-        keep = None
+        keep = near = None
         if radar is not None and inf.keep_radar:
             keep = np.asarray(radar, dtype=np.float32) / 255.0
-        return compose_bev(height, occupancy, thr, keep, floor)
+        if inf.evidence_radius and occupancy is not None:
+            if radar is None:
+                raise InputError("inference.evidence_radius needs the radar BEV the model saw")
+            near = evidence_mask(inf, self.config.bev, radar)
+        return compose_bev(height, occupancy, thr, keep, floor, near)
 
     def enhance_bev(
         self,
@@ -378,7 +407,7 @@ class Enhancer:
         s = settings or self._settings
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
-        return self.compose(height, occupancy, thr, mu, radar_height)
+        return self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s))
 
     def decode_with_confidence(
         self, out: np.ndarray, occupancy: np.ndarray | None, bev_cfg: BEVConfig, threshold: float
@@ -433,7 +462,7 @@ class Enhancer:
         frames = min(len(clouds), self.num_frames)
         height, occupancy = self.predict(mu, s, radar_height, frames, attrs)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
-        out = self.compose(height, occupancy, thr, mu, radar_height)
+        out = self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s))
         t3 = time.perf_counter()
         points, confidence = self.decode_with_confidence(out, occupancy, bev_cfg, s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)
