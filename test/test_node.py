@@ -363,8 +363,15 @@ def test_occupancy_model_publishes_its_calibrated_confidence(ros, tmp_path):
         msg = h.wait_output(h.frame())
         snap = h.snap()
         near = h.node._enh.occupancy_threshold_for(None, None, snap["last_frames_aggregated"])
+        # evidence_radius live: the model's everywhere-occupied BEV shrinks to the radar's
+        # neighbourhood, and /diagnostics says which radius is in force
+        assert h.set_params(evidence_radius=0.5)[0].successful
+        gated = h.wait_output(h.frame())
+        gated_snap = h.snap()
     finally:
         h.close()
+    assert 0 < gated.width < msg.width
+    assert gated_snap["evidence_radius"] == 0.5
     assert [f.name for f in msg.fields] == ["x", "y", "z", "value", "confidence"]
     pts = read_points(msg, ("x", "y", "z", "value", "confidence"))
     assert pts.shape[0] > 1000
@@ -373,6 +380,7 @@ def test_occupancy_model_publishes_its_calibrated_confidence(ros, tmp_path):
     # /diagnostics names the operating point: the model's threshold, no far ramp
     assert snap["occupancy_threshold"] == pytest.approx(near)
     assert snap["occupancy_far_factor"] == 1.0
+    assert snap["evidence_radius"] == 0.0  # off in the model file, no parameter set
 
 
 def test_sampling_steps_change_at_runtime_and_invalid_is_rejected(harness):

@@ -375,15 +375,22 @@ class EnhancerNode(Node):
         return snap
 
     def _operating_point(self, frames: int) -> dict[str, float]:
-        """The occupancy threshold the last frame was decoded at (near the radar) and the
-        factor that raises it far out (models with an occupancy output; NaN otherwise)."""
+        """The occupancy threshold the last frame was decoded at (near the radar), the
+        factor that raises it far out and the evidence radius in force (m, 0: off; models
+        with an occupancy output; NaN otherwise)."""
         cfg = getattr(self._enh, "config", None)
         if cfg is None or not cfg.model.has_occupancy:
-            return {"occupancy_threshold": float("nan"), "occupancy_far_factor": float("nan")}
+            nan = float("nan")
+            return {"occupancy_threshold": nan, "occupancy_far_factor": nan, "evidence_radius": nan}
         mount = cfg.bev.mount(self._radar_height)
         near = self._enh.occupancy_threshold_for(mount, None, frames or None)
         far = cfg.inference.far_factor_at(mount)
-        return {"occupancy_threshold": float(near), "occupancy_far_factor": far}
+        radius = self._enh.inference_for().evidence_radius
+        return {
+            "occupancy_threshold": float(near),
+            "occupancy_far_factor": far,
+            "evidence_radius": float(radius),
+        }
 
     def _inputs_missing(self, ing: Any) -> str:
         """The radar attributes the model reads that the newest cloud lacked ("" if none)."""
