@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import dataclasses
 
@@ -12,6 +13,7 @@ from _synthetic import small_config, synthetic_pairs
 from test_astyx import write_astyx
 
 from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.commands._model_args import enhancer_from_args
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.generate import compose_bev, near_radar
 from radar_diffusion_ros.core.networks import build_network
@@ -533,6 +535,13 @@ def test_evidence_radius_blanks_model_pixels_far_from_the_radar(tmp_path):
             with pytest.raises(InputError, match="needs the radar BEV"):
                 enh.compose(res.height, res.occupancy, 0.01)
     assert counts[0.0] > counts[0.5]  # an untrained head at p 0.01 fills far beyond 0.5 m
+    # enhance / enhance-bag: --evidence-radius on a model without one gives the same points
+    args = argparse.Namespace(
+        model=str(tmp_path / "e0.0.ts"), device="cpu", backend="auto", steps=None, seed=0,
+        threshold=None, occupancy_threshold=None, evidence_radius=0.5,
+    )  # fmt: skip
+    flagged = enhancer_from_args(args).enhance([cloud], [np.eye(4)])
+    np.testing.assert_array_equal(flagged.points, res.points)
     methods = model_methods(Enhancer.from_file(tmp_path / "e0.0.ts"), "m", evidence_radii=[0, 1])
     assert list(methods) == ["m 1 steps evidence 0 m", "m 1 steps evidence 1 m"]
     with pytest.raises(ConfigError, match="evidence_radius must be in"):

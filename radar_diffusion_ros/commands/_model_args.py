@@ -9,11 +9,27 @@ from typing import Any
 
 
 def add_model_arguments(p: argparse.ArgumentParser, seed_help: str) -> None:
-    """--model, --steps, --seed, --threshold, --device and --backend."""
+    """--model, --steps, --seed, --threshold, --occupancy-threshold, --evidence-radius,
+    --device and --backend."""
     p.add_argument("--model", default=None, help="exported model (default: the shipped one)")
     p.add_argument("--steps", type=int, default=None, help="sampling steps (default: model's)")
     p.add_argument("--seed", type=int, default=0, help=seed_help)
     p.add_argument("--threshold", type=float, default=None, help="output grey threshold")
+    p.add_argument(
+        "--occupancy-threshold",
+        type=float,
+        default=None,
+        help="occupancy probability a pixel needs, at every mount and frame count (models "
+        "with an occupancy output; default: the model's own per mount and history)",
+    )
+    p.add_argument(
+        "--evidence-radius",
+        type=float,
+        default=None,
+        metavar="M",
+        help="publish a model point only within M metres of a radar detection of the "
+        "buffer (models with an occupancy output; 0: off; default: the model's own)",
+    )
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
     p.add_argument(
         "--backend",
@@ -35,6 +51,8 @@ def enhancer_from_args(args: argparse.Namespace) -> Any:
         steps=args.steps,
         seed=args.seed,
         threshold=args.threshold,
+        occupancy_threshold=args.occupancy_threshold,
+        evidence_radius=args.evidence_radius,
     )
 
 

@@ -159,6 +159,7 @@ class Enhancer:
         backend: str = "torchscript",
         threads: int | None = None,
         self_check: bool = True,
+        evidence_radius: float | None = None,
     ) -> None:
         from radar_diffusion_ros.runtime.backends import open_network
 
@@ -181,7 +182,9 @@ class Enhancer:
             if inf.fov_mask
             else None
         )
-        self._settings = self.checked(SamplingSettings(steps, seed, threshold, occupancy_threshold))
+        self._settings = self.checked(
+            SamplingSettings(steps, seed, threshold, occupancy_threshold, evidence_radius)
+        )
 
     @classmethod
     def from_file(
