@@ -221,9 +221,10 @@ def operating_point(
 def near_radar(radar: Any, radius_px: float) -> Any:
     """Which pixels lie within ``radius_px`` pixels (Euclidean, pixel centres) of an occupied
     (> 0) pixel of the radar BEV ``radar``: a bool array (or tensor) of its shape, the last
-    two axes the image. The dilation by a disc of that radius (``inference.evidence_radius``
-    over the BEV resolution). The exact Euclidean distance transform, whose cost does not
-    grow with the radius as a disc dilation's does (``benchmarks/near_radar_timing.py``)."""
+    two axes the image: the dilation by a disc of that radius (``inference.evidence_radius``
+    over the BEV resolution), computed with the exact Euclidean distance transform, whose
+    cost does not grow with the radius as a disc dilation's does
+    (``benchmarks/near_radar_timing.py``)."""
     import cv2
 
     arr = radar.detach().cpu().numpy() if isinstance(radar, Tensor) else np.asarray(radar)
