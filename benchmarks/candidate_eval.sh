@@ -4,7 +4,7 @@
 # Exports CHECKPOINT with the whole inference section of models/radar_diffusion_astyx_fast.ts
 # (export --inference-from: its thresholds, far-range keys, step ranking and confidence
 # table). Then it evaluates both on the validation sets: simulated low mount at 1, 2 and 5
-# frames, high mount at 5, Astyx 300-399, and the three View-of-Delft frames as a guard.
+# frames, high mount at 5, 3 and 1, Astyx 300-399, and the three View-of-Delft frames as a guard.
 # Needs SIM/val_low and SIM/val_high (SIM default data/sim5) and
 # data/astyx/dataset_astyx_hires2019 (models/README.md says how to make them); the guard
 # needs ../shared/data/vod_example_set. Writes OUT/<set>/summary.md and prints the means.
@@ -31,6 +31,8 @@ run low1 --dataset "$sim/val_low" --history 1 --every 4
 run low2 --dataset "$sim/val_low" --history 2 --every 4
 run low5 --dataset "$sim/val_low" --history 5 --every 2
 run high5 --dataset "$sim/val_high" --history 5 --every 2
+run high3 --dataset "$sim/val_high" --history 3 --every 4
+run high1 --dataset "$sim/val_high" --history 1 --every 4
 run astyx --dataset data/astyx/dataset_astyx_hires2019 --frames 300:400
 if [ -d ../shared/data/vod_example_set ]; then
     run vod --dataset ../shared/data/vod_example_set --history 1
