@@ -18,9 +18,7 @@ import itertools
 import sys
 from pathlib import Path
 
-
-def _cells(line: str) -> list[str]:
-    return [c.strip() for c in line.strip().strip("|").split("|")]
+from card_table import _cells  # one reading of an evaluate summary's table rows
 
 
 def model_means(summary: Path) -> list[tuple[str, float, float, float]]:

@@ -11,8 +11,10 @@ import pytest
 HEADER = "| method | CD 2D | MHD 2D | UCD 2D | points | frames |\n|---|---|---|---|---|---|\n"
 
 
-def _tool():
-    path = Path(__file__).parents[1] / "benchmarks" / "equal_density.py"
+def _tool(monkeypatch):
+    folder = Path(__file__).parents[1] / "benchmarks"
+    monkeypatch.syspath_prepend(str(folder))  # as `python benchmarks/...` runs it: card_table
+    path = folder / "equal_density.py"
     spec = importlib.util.spec_from_file_location("equal_density", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -27,7 +29,7 @@ def _summary(path: Path, rows: list[tuple[str, float, float, int]]) -> Path:
 
 
 def test_candidate_is_read_at_the_defaults_point_count(tmp_path, capsys, monkeypatch):
-    tool = _tool()
+    tool = _tool(monkeypatch)
     sweep = _summary(
         tmp_path / "low1" / "summary.md",
         [("model candidate 1 steps p x0.8", 0.48, 0.30, 5000), ("model c p x1", 0.46, 0.34, 4000)],

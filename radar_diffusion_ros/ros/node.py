@@ -161,13 +161,7 @@ class EnhancerNode(Node):
         """Apply one runtime parameter to the Enhancer; the rejection reason, or None. ROS
         parameters cannot be None, so 0 is their spelling of the Enhancer's None: the
         model's own operating point (for the evidence radius, where 0 is off: negative)."""
-        if name == "evidence_radius":
-            try:
-                with self._enh_lock:
-                    self._enh.evidence_radius = None if value < 0 else float(value)
-            except (InputError, ConfigError, ValueError, TypeError) as exc:
-                return f"{exc} (negative: the model's own)"
-            return None
+        own = "negative" if name == "evidence_radius" else "0"
         try:
             with self._enh_lock:
                 if name == "seed":
@@ -175,9 +169,10 @@ class EnhancerNode(Node):
                 else:
                     attr = {"sampling_steps": "steps"}.get(name, name)
                     kind = int if name == "sampling_steps" else float
-                    setattr(self._enh, attr, None if value == 0 else kind(value))
+                    is_own = value < 0 if own == "negative" else value == 0
+                    setattr(self._enh, attr, None if is_own else kind(value))
         except (InputError, ConfigError, ValueError, TypeError) as exc:
-            return f"{exc} (0: the model's own)"
+            return f"{exc} ({own}: the model's own)"
         return None
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:

@@ -230,10 +230,12 @@ class Enhancer:
         if occ is not None and not 0 < float(occ) < 1:
             raise InputError(f"occupancy threshold is a probability in (0, 1), got {occ}")
         radius = settings.evidence_radius
-        if radius is not None and not 0 <= float(radius) <= 10:
-            raise InputError(f"evidence radius must be in [0, 10] m (0: off), got {radius}")
-        if radius and not self.config.model.has_occupancy:
-            raise InputError("an evidence radius needs a model with an occupancy output")
+        if radius is not None:  # the config's own checks: its bound, an occupancy output
+            inf = dataclasses.replace(inf, evidence_radius=float(radius))
+            try:
+                dataclasses.replace(self.config, inference=inf).validate()
+            except ConfigError as exc:
+                raise InputError(str(exc)) from None
         return dataclasses.replace(
             settings,
             steps=steps,
