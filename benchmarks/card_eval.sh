@@ -25,6 +25,9 @@ for s in val_low val_high check_low check2_high; do
 done
 ev val_low_5 --dataset data/sim5/val_low --history 5
 ev check_low_5 --dataset data/sim5/check_low --history 5
+if [ -d data/sim5/check3_low ]; then  # made 2026-12-23 after stage 5 shipped
+    ev check3_low_5 --dataset data/sim5/check3_low --history 5
+fi
 ev val_low_3 --dataset data/sim5/val_low --history 3 --every 4
 ev val_low_1 --dataset data/sim5/val_low --history 1 --every 4
 ev val_high_5 --dataset data/sim5/val_high --history 5
