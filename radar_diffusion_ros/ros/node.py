@@ -161,7 +161,7 @@ class EnhancerNode(Node):
         """Apply one runtime parameter to the Enhancer; the rejection reason, or None. ROS
         parameters cannot be None, so 0 is their spelling of the Enhancer's None: the
         model's own operating point (for the evidence radius, where 0 is off: negative)."""
-        own = "negative" if name == "evidence_radius" else "0"
+        own_below_zero = name == "evidence_radius"  # its 0 means off, not the model's own
         try:
             with self._enh_lock:
                 if name == "seed":
@@ -169,10 +169,10 @@ class EnhancerNode(Node):
                 else:
                     attr = {"sampling_steps": "steps"}.get(name, name)
                     kind = int if name == "sampling_steps" else float
-                    is_own = value < 0 if own == "negative" else value == 0
+                    is_own = value < 0 if own_below_zero else value == 0
                     setattr(self._enh, attr, None if is_own else kind(value))
         except (InputError, ConfigError, ValueError, TypeError) as exc:
-            return f"{exc} ({own}: the model's own)"
+            return f"{exc} ({'negative' if own_below_zero else '0'}: the model's own)"
         return None
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
