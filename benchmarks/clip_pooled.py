@@ -5,8 +5,11 @@
 
 Frames of one simulated clip share a street, so they are not independent samples: a
 bootstrap over frames (``evaluate``'s paired table) understates how much a set's mean
-depends on which drives were drawn. Each folder's ``per_frame.csv`` is cut into clips of
-``--clip-frames`` consecutive frames (the simulator writes ``--frames / --clips`` per clip).
+depends on which drives were drawn. A clip is a ``sequence`` of the dataset, the column
+``evaluate`` writes into ``per_frame.csv`` (a VoD-layout folder: the frames between pose
+jumps, one simulated clip each). An older ``per_frame.csv`` without that column is cut into
+clips of ``--clip-frames`` consecutive frames instead (the simulator writes ``--frames /
+--clips`` per clip); with the column, ``--clip-frames`` is not needed.
 For every method the table gives the pooled frame means. For every model row it also gives
 its change against ``--against`` on the pooled means, the clips it won on CD, and a 95 %
 bootstrap interval of that change with whole clips resampled.
@@ -22,14 +25,26 @@ from pathlib import Path
 import numpy as np
 
 
-def clip_sums(folders: list[Path], clip_frames: int) -> dict[str, np.ndarray]:
+def clip_sums(folders: list[Path], clip_frames: int | None = None) -> dict[str, np.ndarray]:
     """``{method: array (clips, 3)}`` of per-clip [sum CD, sum UCD, frames], clips in the
-    order of the folders and their frames; only frames every method scored count."""
+    order of the folders and their frames; only frames every method scored count. A clip is
+    a frame's ``sequence`` where the CSV has that column, else ``clip_frames`` consecutive
+    frames (a ValueError if neither is there)."""
     per_method: dict[str, list[np.ndarray]] = defaultdict(list)
     for folder in folders:
         rows: dict[str, dict[str, tuple[float, float]]] = defaultdict(dict)
+        sequence: dict[str, str] = {}
         with open(folder / "per_frame.csv", newline="") as f:
-            for row in csv.DictReader(f):
+            reader = csv.DictReader(f)
+            by_sequence = "sequence" in (reader.fieldnames or ())
+            if not by_sequence and clip_frames is None:
+                raise ValueError(
+                    f"{folder / 'per_frame.csv'} has no sequence column (an evaluate run "
+                    "older than it): give --clip-frames"
+                )
+            for row in reader:
+                if by_sequence:
+                    sequence[row["frame"]] = row["sequence"]
                 try:
                     cd, ucd = float(row["cd_2d"]), float(row["ucd_2d"])
                 except ValueError:  # an unscored frame
@@ -40,12 +55,16 @@ def clip_sums(folders: list[Path], clip_frames: int) -> dict[str, np.ndarray]:
             raise ValueError(f"{folder / 'per_frame.csv'}: no scored frames")
         frames = sorted(set.intersection(*(set(v) for v in rows.values())))
         order = sorted({f for v in rows.values() for f in v})
-        position = {f: i for i, f in enumerate(order)}  # the clip is where the frame sits
+        if by_sequence:  # clips numbered in the order their first frames come
+            ids = list(dict.fromkeys(sequence[f] for f in order))
+            clip_of = {f: ids.index(sequence[f]) for f in order}
+        else:  # the clip is where the frame sits
+            clip_of = {f: i // clip_frames for i, f in enumerate(order)}
+        n_clips = max(clip_of.values(), default=-1) + 1
         for method, values in rows.items():
-            sums = np.zeros((len(order) // clip_frames + 1, 3))
+            sums = np.zeros((n_clips, 3))
             for frame in frames:
-                c = position[frame] // clip_frames
-                sums[c] += (*values[frame], 1.0)
+                sums[clip_of[frame]] += (*values[frame], 1.0)
             per_method[method].append(sums[sums[:, 2] > 0])
     return {m: np.concatenate(v) for m, v in per_method.items()}
 
@@ -76,10 +95,14 @@ def pooled_change(
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("folders", type=Path, nargs="+", help="evaluate --out folders")
-    p.add_argument("--clip-frames", type=int, required=True, help="frames per clip")
+    p.add_argument(
+        "--clip-frames",
+        type=int,
+        help="frames per clip, for a per_frame.csv without evaluate's sequence column",
+    )
     p.add_argument("--against", default="dilation 5x5", help="the method to compare with")
     args = p.parse_args()
-    if args.clip_frames < 1:
+    if args.clip_frames is not None and args.clip_frames < 1:
         p.error("--clip-frames must be at least 1")
     try:
         sums = clip_sums(args.folders, args.clip_frames)
@@ -89,7 +112,8 @@ def main() -> None:
         p.exit(2, f"clip_pooled: no method {args.against!r}; there are {sorted(sums)}\n")
     ref = sums[args.against]
     clips = len(ref)
-    print(f"{len(args.folders)} runs, {clips} clips of {args.clip_frames} frames")
+    frames = int(ref[:, 2].sum())
+    print(f"{len(args.folders)} runs, {clips} clips, {frames} frames")
     print()
     print(
         f"| method | CD / UCD (pooled) | against {args.against}: CD, UCD [95 % over clips] "

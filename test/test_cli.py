@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+
 import cv2
 import numpy as np
 import pytest
@@ -52,6 +54,14 @@ def test_enhance_then_evaluate(model_and_data, capsys):
         assert f"| {label} |" in summary
     rows = (ev / "per_frame.csv").read_text().splitlines()
     assert len(rows) == 1 + 6 * len(labels)
+    # each row names its frame's sequence (the clip a pooled reading resamples as a whole)
+    from radar_diffusion_ros.datasets import open_dataset
+
+    ds = open_dataset(root / "sim")
+    want = {ds[i].frame_id: str(ds.sequence(i)) for i in range(len(ds))}
+    with open(ev / "per_frame.csv", newline="") as f:
+        got = {(r["frame"], r["sequence"]) for r in csv.DictReader(f)}
+    assert got == set(want.items())
     assert (ev / "cdf_2d.png").stat().st_size > 1000
     # The folder written by `enhance` (seed 0, 2 steps) and the in-process run agree.
     means, paired = summary.split("## Frame by frame")

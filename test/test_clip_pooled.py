@@ -21,15 +21,22 @@ def _tool():
     return module
 
 
-def _run(folder: Path, values: dict[str, list[tuple[float, float]]]) -> Path:
-    """An evaluate --out folder whose per_frame.csv has these (CD, UCD) per frame."""
+def _run(
+    folder: Path,
+    values: dict[str, list[tuple[float, float]]],
+    sequences: list[int] | None = None,
+) -> Path:
+    """An evaluate --out folder whose per_frame.csv has these (CD, UCD) per frame, and with
+    ``sequences`` (one per frame) the sequence column evaluate writes."""
     folder.mkdir(parents=True)
     with open(folder / "per_frame.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["frame", "method", "points", "cd_2d", "ucd_2d"])
+        w.writerow(["frame", *(["sequence"] if sequences else []), "method", "points", "cd_2d",
+                    "ucd_2d"])  # fmt: skip
         for method, rows in values.items():
             for i, (cd, ucd) in enumerate(rows):
-                w.writerow([f"{i:05d}", method, 10, cd, ucd])
+                seq = [sequences[i]] if sequences else []
+                w.writerow([f"{i:05d}", *seq, method, 10, cd, ucd])
     return folder
 
 
@@ -97,3 +104,30 @@ def test_bad_input_is_a_clear_message(tmp_path):
         text=True,
     )
     assert missing.returncode == 2 and "per_frame.csv" in missing.stderr
+
+
+def test_clips_are_the_sequences_evaluate_wrote(tmp_path):
+    tool = _tool()
+    # clips of 2 and 4 frames: by sequence, not by a fixed clip length
+    run = _run(
+        tmp_path / "r",
+        {
+            "dilation 5x5": [(0.4, 0.3)] * 6,
+            "model m 1 steps": [(0.2, 0.3)] * 2 + [(0.5, 0.3)] * 4,
+        },
+        sequences=[7, 7, 9, 9, 9, 9],
+    )
+    model = tool.clip_sums([run])["model m 1 steps"]
+    np.testing.assert_allclose(model[:, 2], [2, 4])
+    np.testing.assert_allclose(model[:, 0] / model[:, 2], [0.2, 0.5])
+    out = subprocess.run(
+        [sys.executable, str(TOOL), str(run)], capture_output=True, text=True, check=True
+    ).stdout
+    assert "1 runs, 2 clips, 6 frames" in out
+    assert "1/2" in next(row for row in out.splitlines() if row.startswith("| model m"))
+
+
+def test_an_old_csv_without_sequences_needs_the_clip_length(tmp_path):
+    run = _run(tmp_path / "r", {"dilation 5x5": [(0.4, 0.3)] * 4})
+    bad = subprocess.run([sys.executable, str(TOOL), str(run)], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--clip-frames" in bad.stderr

@@ -279,7 +279,8 @@ def evaluate_dataset(
                 pts, seconds = pts
             outputs[name] = (pts, seconds)
         for name, (pts, seconds) in outputs.items():
-            row: dict[str, Any] = {"frame": frame.frame_id, "method": name, "points": len(pts)}
+            row: dict[str, Any] = {"frame": frame.frame_id, "sequence": frame.sequence}
+            row.update(method=name, points=len(pts))
             row["latency_ms"] = seconds * 1000.0
             row["ref_points"] = len(ref)
             # 2D: the two nearest-neighbour queries once, for the metrics and the observer
