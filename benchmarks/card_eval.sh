@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The default model card's validation runs for one model file: the steps frontier, then every
 # row of the 1-frame / 5-frame table with raw radar and the classical rows. With several
-# models (the default first), each row also compares them frame by frame.
+# models (the default first), each row also compares them frame by frame. The low-mount
+# 5-frame sets are also pooled (OUT/pooled_low_5.md, benchmarks/clip_pooled.py).
 #   benchmarks/card_eval.sh MODEL [MODEL ...] OUT
 # Needs the simulated sets of models/README.md (data/sim5, data/sim_open, data/sim_delft) and
 # data/astyx; the View-of-Delft guard needs ../shared/data/vod_example_set. Never touches the
@@ -28,6 +29,12 @@ ev check_low_5 --dataset data/sim5/check_low --history 5
 if [ -d data/sim5/check3_low ]; then  # made 2026-12-23 after stage 5 shipped
     ev check3_low_5 --dataset data/sim5/check3_low --history 5
 fi
+# The low-mount 5-frame sets pooled, the interval over whole clips (a clip's frames share a street)
+pooled=("$out/val_low_5" "$out/check_low_5")
+if [ -d "$out/check3_low_5" ]; then pooled+=("$out/check3_low_5"); fi
+python benchmarks/clip_pooled.py "${pooled[@]}" > "$out/pooled_low_5.md"
+echo "== pooled_low_5"
+grep "^| model" "$out/pooled_low_5.md" | cut -d'|' -f2-5
 ev val_low_3 --dataset data/sim5/val_low --history 3 --every 4
 ev val_low_1 --dataset data/sim5/val_low --history 1 --every 4
 ev val_high_5 --dataset data/sim5/val_high --history 5
