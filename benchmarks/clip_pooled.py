@@ -1,7 +1,7 @@
 """Several ``evaluate`` runs pooled, with the uncertainty counted over drives, not frames.
 
     python benchmarks/clip_pooled.py runs/card/val_low_5 runs/card/check_low_5 \
-        runs/card/check3_low_5 --clip-frames 40 --against "dilation 5x5"
+        runs/card/check3_low_5 --against "dilation 5x5"
 
 Frames of one simulated clip share a street, so they are not independent samples: a
 bootstrap over frames (``evaluate``'s paired table) understates how much a set's mean
@@ -56,8 +56,8 @@ def clip_sums(folders: list[Path], clip_frames: int | None = None) -> dict[str, 
         frames = sorted(set.intersection(*(set(v) for v in rows.values())))
         order = sorted({f for v in rows.values() for f in v})
         if by_sequence:  # clips numbered in the order their first frames come
-            ids = list(dict.fromkeys(sequence[f] for f in order))
-            clip_of = {f: ids.index(sequence[f]) for f in order}
+            number = {seq: i for i, seq in enumerate(dict.fromkeys(sequence[f] for f in order))}
+            clip_of = {f: number[sequence[f]] for f in order}
         else:  # the clip is where the frame sits
             clip_of = {f: i // clip_frames for i, f in enumerate(order)}
         n_clips = max(clip_of.values(), default=-1) + 1

@@ -279,10 +279,14 @@ def evaluate_dataset(
                 pts, seconds = pts
             outputs[name] = (pts, seconds)
         for name, (pts, seconds) in outputs.items():
-            row: dict[str, Any] = {"frame": frame.frame_id, "sequence": frame.sequence}
-            row.update(method=name, points=len(pts))
-            row["latency_ms"] = seconds * 1000.0
-            row["ref_points"] = len(ref)
+            row: dict[str, Any] = {
+                "frame": frame.frame_id,
+                "sequence": frame.sequence,
+                "method": name,
+                "points": len(pts),
+                "latency_ms": seconds * 1000.0,
+                "ref_points": len(ref),
+            }
             # 2D: the two nearest-neighbour queries once, for the metrics and the observer
             d_pr = nn_distances(pts[:, :3], ref[:, :3], dims=2)
             m = metrics_from_distances(d_pr, nn_distances(ref[:, :3], pts[:, :3], dims=2))
