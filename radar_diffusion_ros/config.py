@@ -229,7 +229,11 @@ class ModelConfig:
     # density and ghost rate, and the node starts every drive (and every pose gap) with one.
     # ``rcs``, ``doppler``: the radar points' RCS rank and speed over the ground, per pixel
     # (core.attributes): ghosts are weak and movers smear across a pose-aligned buffer.
-    input_channels: tuple[Literal["range", "mount", "history", "rcs", "doppler"], ...] = ()
+    # ``hits``, ``recency``: how many buffer frames hit each pixel's neighbourhood and how
+    # old its newest point is (core.attributes): surfaces are hit again, ghosts seldom.
+    input_channels: tuple[
+        Literal["range", "mount", "history", "rcs", "doppler", "hits", "recency"], ...
+    ] = ()
     # Diffusion models: a second output channel, the logit of "LiDAR occupies this pixel"
     # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches
     # inference.occupancy_threshold and takes their height from the sampled BEV.

@@ -9,6 +9,7 @@ import torch
 
 from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.attributes import (
+    ATTRIBUTE_CHANNELS,
     MOVING_SPEED,
     attribute_images,
     compensate_doppler,
@@ -81,7 +82,7 @@ def test_attribute_images_rank_rcs_keep_each_pixels_largest_and_leave_unknown_ze
         ],
         np.float32,
     )
-    img = attribute_images(pts, cfg)
+    img = attribute_images(pts, cfg, ATTRIBUTE_CHANNELS)
     assert img.shape == (2, 64, 64) and img.min() >= 0 and img.max() <= 1
     occupied = np.argwhere(img.sum(0) > 0)
     assert len(occupied) == 2  # the unknown point's pixel stays 0 in both images
@@ -96,14 +97,49 @@ def test_attribute_images_rank_rcs_keep_each_pixels_largest_and_leave_unknown_ze
     assert img[1, r[3], c[3]] == pytest.approx(0.1 + 0.9 * 1.0 / MOVING_SPEED)
     assert img[:, r[4], c[4]].tolist() == [0.0, 0.0]
     with pytest.raises(InputError, match=r"\(N, 5\)"):
-        attribute_images(pts[:, :3], cfg)
+        attribute_images(pts[:, :3], cfg, ATTRIBUTE_CHANNELS)
+    with pytest.raises(InputError, match=r"\(N, 6\)"):  # hits and recency need the ages
+        attribute_images(pts, cfg)
+
+
+def test_buffer_images_count_the_frames_that_hit_a_neighbourhood_and_the_newest_age():
+    from radar_diffusion_ros.core.bev import POINT_CHANNELS, pixel_indices
+
+    cfg = Config.from_dict({"bev": SMALL}).bev
+    # pixel A hit by frames of ages 0, 1 and 3 (twice by age 1), pixel B only by age 4
+    xy = [(3.01, 0.01, 0), (3.02, 0.02, 1), (3.03, 0.01, 1), (3.01, 0.03, 3), (5.01, 1.01, 4)]
+    pts = np.array([[x, y, 0.0, np.nan, np.nan, a] for x, y, a in xy], np.float32)
+    img = attribute_images(pts, cfg)
+    assert img.shape == (len(POINT_CHANNELS), 64, 64)
+    hits, recency = img[POINT_CHANNELS.index("hits")], img[POINT_CHANNELS.index("recency")]
+    r, c, _ = pixel_indices(pts, cfg)
+    assert hits[r[0], c[0]] == pytest.approx(3 / 5)  # three distinct frames, not four points
+    assert hits[r[0] + 1, c[0] - 1] == pytest.approx(3 / 5)  # its 3 x 3 neighbourhood too
+    assert hits[r[0] + 2, c[0]] == 0.0
+    assert hits[r[4], c[4]] == pytest.approx(1 / 5)
+    assert recency[r[0], c[0]] == pytest.approx(1.0)  # its newest point is of the newest frame
+    assert recency[r[4], c[4]] == pytest.approx(1 - 4 / 5)
+    assert recency[r[0] + 1, c[0]] == 0.0  # blank pixels have no recency
+    assert (img[:2] == 0).all()  # RCS and Doppler unknown
+
+
+def test_radar_input_points_carry_each_points_age_in_frames():
+    from radar_diffusion_ros.runtime.pipeline import radar_input_points
+
+    cfg = Config.from_dict({"bev": SMALL}).bev
+    clouds = [np.array([[3.0 + k, 0.0, 0.0]], np.float32) for k in range(7)]
+    poses = [np.eye(4)] * 7
+    pts = radar_input_points(clouds, poses, cfg, attributes=False)
+    # the last bev.num_frames (5) clouds, oldest first: ages 4..0
+    assert pts.shape == (5, 6) and pts[:, 5].tolist() == [4, 3, 2, 1, 0]
+    np.testing.assert_array_equal(pts[:, 0], [5, 6, 7, 8, 9])
 
 
 def test_attribute_channels_take_the_images_or_zeros_when_unknown():
     names = ["range", "rcs", "history", "doppler"]
     cfg = Config.from_dict({"bev": SMALL, "model": {"input_channels": names}})
     mu = torch.rand(2, 1, 64, 64)
-    attrs = torch.rand(2, 2, 64, 64)
+    attrs = torch.rand(2, 4, 64, 64)
     cond = with_extra_channels(mu, cfg, attributes=attrs)
     assert cond.shape == (2, 5, 64, 64)
     torch.testing.assert_close(cond[:, 2], attrs[:, 0])  # rcs
@@ -169,7 +205,7 @@ def attribute_pairs(n: int):
 
     p = synthetic_pairs(n)
     rng = np.random.default_rng(2)
-    attrs = np.where(p.mu[:, None] > 0, rng.integers(26, 256, (n, 2, 64, 64)), 0).astype(np.uint8)
+    attrs = np.where(p.mu[:, None] > 0, rng.integers(26, 256, (n, 4, 64, 64)), 0).astype(np.uint8)
     return BEVPairs(p.mu, p.x0, p.frame_ids, None, None, attrs)
 
 
@@ -184,7 +220,7 @@ def test_batches_crop_and_mirror_the_attribute_images_with_the_pair_and_drop_the
     pairs = attribute_pairs(6)
     with pytest.raises(DatasetError, match="attributes"):
         BEVPairs(pairs.mu, pairs.x0, pairs.frame_ids, None, None, pairs.attrs[:, :1])
-    assert BEVPairs.concat([pairs, pairs]).attrs.shape == (12, 2, 64, 64)
+    assert BEVPairs.concat([pairs, pairs]).attrs.shape == (12, 4, 64, 64)
     extra = extra_channels(("doppler", "rcs"), small_config("unused").bev)
     args = (pairs, 32, 32, True)
     batcher = PairBatcher(*args, seed=0, extra=extra, attribute_channels={0: 1, 1: 0})
@@ -200,6 +236,12 @@ def test_batches_crop_and_mirror_the_attribute_images_with_the_pair_and_drop_the
     cond, _ = dropped()
     has = [(cond[k, ch] > 0).any().item() for k in range(32) for ch in (1, 2)]
     assert 0 < sum(has) < len(has)  # some blanked, some kept
+    # the buffer's own images are known for every cloud: never dropped
+    hits = PairBatcher(
+        *args, seed=0, extra=extra, attribute_channels={0: 2, 1: 0}, attribute_dropout=1.0
+    )
+    cond, _ = hits()
+    assert ((cond[:, 1] > 0) == (cond[:, 0] > 0)).all() and not (cond[:, 2] > 0).any()
 
 
 def test_an_attribute_model_trains_exports_and_reads_rcs_and_doppler(tmp_path):
@@ -233,6 +275,29 @@ def test_an_attribute_model_trains_exports_and_reads_rcs_and_doppler(tmp_path):
     plain = enh.enhance([xyz], [np.eye(4)])
     np.testing.assert_array_equal(res.radar_bev, plain.radar_bev)
     assert not np.allclose(res.occupancy, plain.occupancy)
+
+
+def test_a_buffer_image_model_sees_how_often_the_frames_hit_the_same_pixels(tmp_path):
+    from test_mount_channel import mount_config
+
+    from radar_diffusion_ros.lab.training.checkpoint import export_checkpoint
+    from radar_diffusion_ros.lab.training.train import fit
+    from radar_diffusion_ros.runtime.enhancer import Enhancer
+
+    channels = ("range", "history", "hits", "recency")
+    cfg = mount_config(str(tmp_path / "h"), channels, iterations=20, log_every=10)
+    result = fit(cfg, attribute_pairs(6), progress=False)
+    enh = Enhancer.from_file(export_checkpoint(result.last_checkpoint, tmp_path / "h.ts")[0])
+    assert enh.uses_point_images and not enh.uses_attributes  # no Doppler fit needed
+    xyz, _, _ = static_scan(80, np.array([5.0, 0.0, 0.0]), movers=0.0)
+    xyz = xyz[xyz[:, 0] < 7]
+    # the same points seen by three frames, or by the newest of three alone (the others
+    # far outside the window): one radar BEV, different hits
+    away = xyz + np.array([50.0, 0.0, 0.0], np.float32)
+    again = enh.enhance([xyz, xyz, xyz], [np.eye(4)] * 3)
+    once = enh.enhance([away, away, xyz], [np.eye(4)] * 3)
+    np.testing.assert_array_equal(again.radar_bev, once.radar_bev)
+    assert not np.allclose(again.occupancy, once.occupancy)
 
 
 def test_node_diagnostics_name_the_attributes_an_attribute_model_misses():
@@ -304,5 +369,5 @@ def test_no_ego_motion_fit_for_a_model_that_does_not_read_doppler():
     np.testing.assert_array_equal(pts[:, 4], v_r)
     assert np.isnan(pts[:, 5]).all()
     cfg = Config.from_dict({}).bev
-    assert np.isnan(radar_input_points([pts], [np.eye(4)], cfg, attributes=False)[:, 3:]).all()
+    assert np.isnan(radar_input_points([pts], [np.eye(4)], cfg, attributes=False)[:, 3:5]).all()
     assert np.isfinite(radar_input_points([pts], [np.eye(4)], cfg)[:, 4]).all()  # fitted here

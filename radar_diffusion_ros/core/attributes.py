@@ -15,6 +15,18 @@ Per pixel the images hold the largest value of the points in it, mapped to [0.1,
 blank pixel or an unknown attribute, so a cloud without the field still runs (the network is
 trained with attributes dropped, ``train.attribute_dropout``).
 
+Two more images come from the buffer itself, from which frame each point was measured in
+(its age: 0 the newest), and are known for every cloud:
+
+- ``hits``: how many buffer frames have a detection within a pixel's 3 x 3 neighbourhood,
+  over :data:`BUFFER_SCALE`. Once the frames are pose-aligned a surface is hit again and
+  again, while a multipath ghost or a clutter return seldom lands twice: on simulated
+  5-frame drives (data/sim5/val_low) a radar pixel hit by all five frames lies within 0.25 m
+  of the LiDAR 98 % of the time, one hit by a single frame 36 %
+  (``benchmarks/buffer_hits_probe.py``);
+- ``recency``: ``1 - age / BUFFER_SCALE`` of a pixel's newest point, 0 blank: a mover's
+  older frames land where it no longer is.
+
 Pure numpy: no ROS, no file formats.
 """
 
@@ -23,12 +35,14 @@ from __future__ import annotations
 import numpy as np
 
 from radar_diffusion_ros.config import BEVConfig
-from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, pixel_indices
+from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, POINT_CHANNELS, pixel_indices
 from radar_diffusion_ros.errors import InputError
 
 __all__ = [
     "ATTRIBUTE_CHANNELS",
+    "BUFFER_SCALE",
     "MOVING_SPEED",
+    "POINT_CHANNELS",
     "attribute_images",
     "compensate_doppler",
     "ego_velocity_from_doppler",
@@ -37,6 +51,10 @@ __all__ = [
 ]
 
 MOVING_SPEED = 2.0  # m/s: the doppler channel saturates here (a walking pedestrian is ~1.4)
+# frames: ``hits`` and ``recency`` are counted in frames over this, a constant rather than the
+# buffer length, so a snapshot reads the same in training (``@1`` pairs) and in a node whose
+# buffer holds one frame so far
+BUFFER_SCALE = 5
 _FLOOR = 0.1  # smallest value of a known attribute: 0 stays "blank or unknown"
 
 
@@ -131,28 +149,51 @@ def rcs_rank(values: np.ndarray) -> np.ndarray:
 
 
 def attribute_images(
-    points: np.ndarray, cfg: BEVConfig, names: tuple[str, ...] = ATTRIBUTE_CHANNELS
+    points: np.ndarray, cfg: BEVConfig, names: tuple[str, ...] = POINT_CHANNELS
 ) -> np.ndarray:
-    """(len(names), H, W) float32 images of ``points`` (N, 5) x, y, z, RCS, compensated
-    v_r (:func:`radar_attributes` after aggregation): ``rcs`` the RCS rank in the cloud,
-    ``doppler`` ``|v| / MOVING_SPEED`` clipped, each mapped to [0.1, 1] and the largest of a
-    pixel's points kept; 0 where a pixel is blank or its points' attribute is unknown."""
+    """(len(names), H, W) float32 images of ``points`` (N, 6) x, y, z, RCS, compensated
+    v_r, age (:func:`runtime.pipeline.radar_input_points`): ``rcs`` the RCS rank in the
+    cloud, ``doppler`` ``|v| / MOVING_SPEED`` clipped, each mapped to [0.1, 1] and the
+    largest of a pixel's points kept, 0 where a pixel is blank or its points' attribute is
+    unknown; ``hits`` and ``recency`` from the ages (module docstring). Only the attribute
+    channels may take (N, 5) points, without ages."""
     out = np.zeros((len(names), cfg.height, cfg.width), np.float32)
     points = np.asarray(points)
     if len(points) == 0 or not names:
         return out
-    if points.ndim != 2 or points.shape[1] < 5:
-        raise InputError(f"attribute_images: expected (N, 5) points, got shape {points.shape}")
+    need = 6 if any(n not in ATTRIBUTE_CHANNELS for n in names) else 5
+    if points.ndim != 2 or points.shape[1] < need:
+        raise InputError(f"attribute_images: expected (N, {need}) points, got {points.shape}")
     rows, cols, keep = pixel_indices(points, cfg)
     flat = rows[keep] * cfg.width + cols[keep]
     for k, name in enumerate(names):
+        if name == "hits":
+            out[k] = _hits(flat, points[keep, 5], cfg)
+            continue
         if name == "rcs":
-            value = rcs_rank(points[:, 3].astype(np.float64))
+            value = _FLOOR + (1.0 - _FLOOR) * rcs_rank(points[:, 3].astype(np.float64))
         elif name == "doppler":
-            value = np.clip(np.abs(points[:, 4].astype(np.float64)) / MOVING_SPEED, 0.0, 1.0)
+            speed = np.abs(points[:, 4].astype(np.float64)) / MOVING_SPEED
+            value = _FLOOR + (1.0 - _FLOOR) * np.clip(speed, 0.0, 1.0)
+        elif name == "recency":
+            value = np.clip(1.0 - points[:, 5].astype(np.float64) / BUFFER_SCALE, _FLOOR, 1.0)
         else:
-            raise InputError(f"unknown attribute channel {name!r}")
-        value = _FLOOR + (1.0 - _FLOOR) * value[keep]
+            raise InputError(f"unknown point channel {name!r}")
+        value = value[keep]
         known = np.isfinite(value)
         np.maximum.at(out[k].reshape(-1), flat[known], value[known].astype(np.float32))
     return out
+
+
+def _hits(flat: np.ndarray, age: np.ndarray, cfg: BEVConfig) -> np.ndarray:
+    """The ``hits`` image of points at flat pixel indices ``flat`` with frame ages ``age``."""
+    import cv2
+
+    count = np.zeros((cfg.height, cfg.width), np.float32)
+    ages = np.asarray(age, np.float64)
+    box = np.ones((3, 3), np.uint8)
+    for a in np.unique(ages[np.isfinite(ages)]):
+        frame = np.zeros(cfg.height * cfg.width, np.uint8)
+        frame[flat[ages == a]] = 1
+        count += cv2.dilate(frame.reshape(cfg.height, cfg.width), box)
+    return np.minimum(count / BUFFER_SCALE, 1.0)

@@ -18,6 +18,8 @@ from radar_diffusion_ros.errors import InputError
 
 __all__ = [
     "ATTRIBUTE_CHANNELS",
+    "BUFFER_CHANNELS",
+    "POINT_CHANNELS",
     "aggregate",
     "decode",
     "extra_channels",
@@ -79,6 +81,12 @@ MOUNT_SCALE = 2.0  # m: the ``mount`` channel is the radar height over this
 # Channels made from the radar points' own attributes, per frame (core.attributes); here
 # they are placeholders (zeros: unknown) that the caller fills with the frame's images.
 ATTRIBUTE_CHANNELS = ("rcs", "doppler")
+# Channels made from which buffer frame each point came from (core.attributes): a surface
+# is hit again and again once the frames are pose-aligned, a ghost seldom is.
+BUFFER_CHANNELS = ("hits", "recency")
+# Every channel that is an image of the aggregated points, in the row order of the
+# ``(C, H, W)`` images that ``runtime.pipeline.radar_inputs`` makes and training caches.
+POINT_CHANNELS = ATTRIBUTE_CHANNELS + BUFFER_CHANNELS
 
 
 def history_value(frames: int | np.ndarray, num_frames: int) -> np.ndarray:
@@ -99,8 +107,8 @@ def extra_channels(
     :data:`MOUNT_SCALE`, the same value everywhere.
     ``history``: ``frames`` radar frames in the BEV (default: a full buffer) over
     ``cfg.num_frames``, the same value everywhere.
-    ``rcs``, ``doppler`` (:data:`ATTRIBUTE_CHANNELS`): zeros, "unknown", until the frame's
-    attribute images replace them (``core.generate.with_extra_channels``).
+    ``rcs``, ``doppler``, ``hits``, ``recency`` (:data:`POINT_CHANNELS`): zeros, "unknown",
+    until the images of the frame's points replace them (``core.generate.with_extra_channels``).
     """
     x, y = _pixel_centres(cfg)
     far = np.hypot(max(abs(v) for v in cfg.x_range), max(abs(v) for v in cfg.y_range))
@@ -118,7 +126,7 @@ def extra_channels(
             if not 1 <= n <= cfg.num_frames:
                 raise InputError(f"radar frame count must be 1..{cfg.num_frames}, got {n}")
             out.append(np.full(x.shape, history_value(n, cfg.num_frames)))
-        elif name in ATTRIBUTE_CHANNELS:
+        elif name in POINT_CHANNELS:
             out.append(np.zeros(x.shape))
         else:
             raise InputError(f"unknown input channel {name!r}")

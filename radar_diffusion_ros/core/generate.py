@@ -15,7 +15,7 @@ import torch
 from torch import Tensor
 
 from radar_diffusion_ros.config import BEVConfig, Config, InferenceConfig
-from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, extra_channels, far_ramp
+from radar_diffusion_ros.core.bev import POINT_CHANNELS, extra_channels, far_ramp
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.machine import native_bf16
@@ -43,19 +43,19 @@ def with_extra_channels(
     """``mu`` (B, 1, H, W) of the whole BEV with the model's extra input channels appended
     (``radar_height``: the mount of every BEV in the batch; None: the model's default;
     ``frames``: the radar frames each aggregates; None: a full ``bev.num_frames`` buffer;
-    ``attributes``: (B, 2, H, W) RCS and Doppler images in [0, 1] of the points in ``mu``
-    (``runtime.pipeline.radar_inputs`` / 255), for the ``rcs``/``doppler`` channels;
-    None: unknown, zeros)."""
+    ``attributes``: (B, 4, H, W) images in [0, 1] of the points in ``mu``, rows as
+    ``core.bev.POINT_CHANNELS`` (``runtime.pipeline.radar_inputs`` / 255), for those
+    channels; None: unknown, zeros)."""
     names = cfg.model.input_channels
     if not names:
         return mu
     extra = extra_channels(names, cfg.bev, radar_height, frames)
     extra = torch.from_numpy(extra).to(mu.device, mu.dtype)[None].expand(mu.shape[0], -1, -1, -1)
-    if attributes is not None and any(n in ATTRIBUTE_CHANNELS for n in names):
+    if attributes is not None and any(n in POINT_CHANNELS for n in names):
         extra = extra.clone()
         for k, name in enumerate(names):
-            if name in ATTRIBUTE_CHANNELS:
-                extra[:, k] = attributes[:, ATTRIBUTE_CHANNELS.index(name)].to(extra)
+            if name in POINT_CHANNELS:
+                extra[:, k] = attributes[:, POINT_CHANNELS.index(name)].to(extra)
     return torch.cat([mu, extra], dim=1)
 
 

@@ -20,7 +20,13 @@ import torch
 
 from radar_diffusion_ros.config import BEVConfig, Config, InferenceConfig, check_steps
 from radar_diffusion_ros.core.attributes import attribute_images
-from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, decode, fov_image_mask, rasterise
+from radar_diffusion_ros.core.bev import (
+    ATTRIBUTE_CHANNELS,
+    POINT_CHANNELS,
+    decode,
+    fov_image_mask,
+    rasterise,
+)
 from radar_diffusion_ros.core.confidence import calibrate
 from radar_diffusion_ros.core.generate import (
     compose_bev,
@@ -320,6 +326,12 @@ class Enhancer:
         input channels): only then are their images made."""
         return any(n in ATTRIBUTE_CHANNELS for n in self.config.model.input_channels)
 
+    @property
+    def uses_point_images(self) -> bool:
+        """Whether the network takes any image of the aggregated points
+        (``core.bev.POINT_CHANNELS``: RCS, Doppler, hits, recency)."""
+        return any(n in POINT_CHANNELS for n in self.config.model.input_channels)
+
     def warm_up(self, runs: int = 2) -> None:
         """A few inferences on a dummy cloud: TorchScript optimises its graph during the first
         calls, which would otherwise show up as seconds of latency on the first real frames.
@@ -345,7 +357,7 @@ class Enhancer:
         s = settings or self._settings
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         attrs = None
-        if attributes is not None and self.uses_attributes:
+        if attributes is not None and self.uses_point_images:
             attrs = torch.from_numpy(np.ascontiguousarray(attributes)).float().div_(255.0)[None]
             attrs = attrs.to(self.device)
         gen = torch.Generator(device=self.device).manual_seed(s.seed)
@@ -407,7 +419,7 @@ class Enhancer:
         """(H, W) uint8 radar BEV -> (H, W) float32 enhanced BEV in [0, 1] (``radar_height``:
         the mount, for models with a ``mount`` channel; None: the model's default;
         ``frames``: the radar frames the BEV aggregates; None: a full buffer;
-        ``attributes``: (2, H, W) uint8 RCS/Doppler images of its points,
+        ``attributes``: (4, H, W) uint8 images of its points (``core.bev.POINT_CHANNELS``),
         ``runtime.pipeline.radar_inputs``; None: unknown)."""
         s = settings or self._settings
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
@@ -461,7 +473,7 @@ class Enhancer:
         t1 = time.perf_counter()
         mu = rasterise(pts, bev_cfg)
         attrs = None
-        if self.uses_attributes:
+        if self.uses_point_images:
             attrs = np.rint(attribute_images(pts, bev_cfg) * 255.0).astype(np.uint8)
         t2 = time.perf_counter()
         frames = min(len(clouds), self.num_frames)

@@ -12,7 +12,7 @@ import numpy as np
 
 from radar_diffusion_ros.config import BEVConfig, GroundConfig
 from radar_diffusion_ros.core.attributes import (
-    ATTRIBUTE_CHANNELS,
+    POINT_CHANNELS,
     attribute_images,
     radar_attributes,
 )
@@ -41,20 +41,23 @@ def radar_input_points(
     cfg: BEVConfig,
     attributes: bool = True,
 ) -> np.ndarray:
-    """(N, 5) float32 x, y, z, RCS, compensated v_r: the last ``cfg.num_frames`` radar clouds
-    moved into the newest frame, FOV-cropped. Each cloud is (N, 3) x, y, z (attributes
-    unknown: NaN) or in the View-of-Delft layout (``core.attributes.radar_attributes``);
-    Doppler is compensated per scan, before its frame is moved. ``attributes`` False: the
-    attribute columns are NaN (no ego-motion fit), for callers that need x, y, z only."""
+    """(N, 6) float32 x, y, z, RCS, compensated v_r, age: the last ``cfg.num_frames`` radar
+    clouds moved into the newest frame, FOV-cropped, each point with the number of frames
+    it is older than the newest (0: the newest frame). Each cloud is (N, 3) x, y, z
+    (attributes unknown: NaN) or in the View-of-Delft layout
+    (``core.attributes.radar_attributes``); Doppler is compensated per scan, before its
+    frame is moved. ``attributes`` False: the RCS and Doppler columns are NaN (no ego-motion
+    fit), for callers that need x, y, z (and ages) only."""
     clouds, poses = list(clouds)[-cfg.num_frames :], list(poses)[-cfg.num_frames :]
     parts = [
         np.column_stack(
             [
                 np.asarray(c, np.float32)[:, :3],
                 radar_attributes(c) if attributes else np.full((len(c), 2), np.nan, np.float32),
+                np.full((len(c), 1), len(clouds) - 1 - i, np.float32),
             ]
         )
-        for c in clouds
+        for i, c in enumerate(clouds)
     ]
     pts = aggregate(parts, poses)
     return pts[fov_mask(pts, cfg)]
@@ -70,10 +73,11 @@ def radar_bev(
 def radar_inputs(
     clouds: Sequence[np.ndarray], poses: Sequence[np.ndarray], cfg: BEVConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(mu, attributes)``: the radar BEV (H, W) uint8 and the images of its points' RCS and
-    Doppler (2, H, W) uint8 (``core.attributes.attribute_images`` x 255; 0 blank/unknown)."""
+    """``(mu, images)``: the radar BEV (H, W) uint8 and the images of its points
+    (``core.bev.POINT_CHANNELS``: RCS, Doppler, hits, recency), (4, H, W) uint8
+    (``core.attributes.attribute_images`` x 255; 0 blank/unknown)."""
     pts = radar_input_points(clouds, poses, cfg)
-    attrs = attribute_images(pts, cfg, ATTRIBUTE_CHANNELS)
+    attrs = attribute_images(pts, cfg, POINT_CHANNELS)
     return rasterise(pts, cfg), np.rint(attrs * 255.0).astype(np.uint8)
 
 

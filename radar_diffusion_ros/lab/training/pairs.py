@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from radar_diffusion_ros.config import Config
+from radar_diffusion_ros.core.bev import POINT_CHANNELS
 from radar_diffusion_ros.datasets.base import Dataset
 from radar_diffusion_ros.errors import DatasetError, InputError
 from radar_diffusion_ros.io_utils import atomic_path
@@ -27,9 +28,9 @@ class BEVPairs:
     """Stacked uint8 pairs: ``mu`` (N, H, W) radar BEVs and ``x0`` (N, H, W) LiDAR BEVs,
     ``radar_height`` (N,) the mount (m above the ground) each pair was rasterised for, and
     ``frames`` (N,) how many radar frames each ``mu`` aggregates (fewer than the buffer at the
-    start of a clip, 1 for single-frame datasets; default 1), ``attrs`` (N, 2, H, W) uint8 the
-    RCS and Doppler images of each ``mu``'s points (``runtime.pipeline.radar_inputs``;
-    default zeros, unknown)."""
+    start of a clip, 1 for single-frame datasets; default 1), ``attrs`` (N, 4, H, W) uint8 the
+    images of each ``mu``'s points, rows as ``core.bev.POINT_CHANNELS``
+    (``runtime.pipeline.radar_inputs``; default zeros, unknown)."""
 
     def __init__(
         self,
@@ -48,9 +49,10 @@ class BEVPairs:
         counts = np.ones(len(mu)) if frames is None else np.asarray(frames)
         if counts.shape != (len(mu),) or (counts < 1).any():
             raise DatasetError(f"inconsistent BEV pairs: frame counts {counts} for {len(mu)}")
+        rows = len(POINT_CHANNELS)
         if attrs is None:
-            attrs = np.zeros((len(mu), 2, *mu.shape[1:]), np.uint8)
-        if attrs.shape != (len(mu), 2, *mu.shape[1:]):
+            attrs = np.zeros((len(mu), rows, *mu.shape[1:]), np.uint8)
+        if attrs.shape != (len(mu), rows, *mu.shape[1:]):
             raise DatasetError(f"inconsistent BEV pairs: attributes {attrs.shape}, mu {mu.shape}")
         self.mu, self.x0, self.frame_ids, self.attrs = mu, x0, frame_ids, attrs
         self.radar_height = heights.astype(np.float32)
@@ -149,7 +151,8 @@ def load_or_build_pairs(
     path_npz = cache_dir / f"{Path(path).resolve().name}-{tag}-{key}.npz"
     if path_npz.is_file():
         with np.load(path_npz) as z:
-            if "attrs" in z:  # caches of earlier versions lack it: built again
+            # caches of earlier versions lack the images or some of their rows: built again
+            if "attrs" in z and z["attrs"].shape[1] == len(POINT_CHANNELS):
                 ids = [str(s) for s in z["frame_ids"]]
                 return BEVPairs(z["mu"], z["x0"], ids, z["radar_height"], z["frames"], z["attrs"])
     pairs = build_pairs(dataset, cfg)

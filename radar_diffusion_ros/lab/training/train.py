@@ -21,7 +21,12 @@ import torch
 import torch.distributed as dist
 
 from radar_diffusion_ros.config import Config
-from radar_diffusion_ros.core.bev import ATTRIBUTE_CHANNELS, MOUNT_SCALE, history_value
+from radar_diffusion_ros.core.bev import (
+    ATTRIBUTE_CHANNELS,
+    MOUNT_SCALE,
+    POINT_CHANNELS,
+    history_value,
+)
 from radar_diffusion_ros.errors import RadarDiffusionError
 from radar_diffusion_ros.io_utils import atomic_path, save_figure
 from radar_diffusion_ros.lab.training.checkpoint import adapted_state, added_channels
@@ -63,8 +68,9 @@ class PairBatcher:
     ``extra`` (C, H, W): the model's extra input channels, appended to mu; channel
     ``mount_channel`` (if given) takes each pair's own mount
     (``pairs.radar_height / MOUNT_SCALE``), ``history_channel`` its own frame count, and
-    ``attribute_channels`` (extra channel -> row of ``pairs.attrs``) its RCS/Doppler images,
-    each blanked with probability ``attribute_dropout`` (a driver without the field).
+    ``attribute_channels`` (extra channel -> row of ``pairs.attrs``) its point images, the
+    RCS/Doppler ones each blanked with probability ``attribute_dropout`` (a driver without
+    the field), the buffer's ``hits``/``recency`` never (every cloud has them).
     """
 
     def __init__(
@@ -126,6 +132,8 @@ class PairBatcher:
                 ex[:, self.history_channel] = value[:, None, None]
             for ch, row in self.attribute_channels.items():
                 keep = self.rng.random(self.batch_size) >= self.attribute_dropout
+                if POINT_CHANNELS[row] not in ATTRIBUTE_CHANNELS:  # always known: no dropout
+                    keep[:] = True
                 for k, (i, y, x, f) in enumerate(zip(idx, ys, xs, flips, strict=True)):
                     a = _crop(self.pairs.attrs[i, row], y, x, c, f)
                     ex[k, ch] = a / 255.0 if keep[k] else 0.0
@@ -418,7 +426,7 @@ def fit(
         history_channel=names.index("history") if "history" in names else None,
         num_frames=cfg.bev.num_frames,
         attribute_channels={
-            k: ATTRIBUTE_CHANNELS.index(n) for k, n in enumerate(names) if n in ATTRIBUTE_CHANNELS
+            k: POINT_CHANNELS.index(n) for k, n in enumerate(names) if n in POINT_CHANNELS
         },
         attribute_dropout=tc.attribute_dropout,
         distance=distance,
