@@ -169,6 +169,8 @@ def test_radarhd_baseline_trains_exports_and_enhances(tmp_path):
 def test_data_source_history_suffix(tmp_path):
     """``PATH@1`` builds single-snapshot pairs beside the num_frames ones, cached apart."""
     from radar_diffusion_ros.config import Config
+    from radar_diffusion_ros.core.attributes import BUFFER_SCALE
+    from radar_diffusion_ros.core.bev import POINT_CHANNELS
     from radar_diffusion_ros.errors import InputError
     from radar_diffusion_ros.lab.simulator import SimConfig, simulate
     from radar_diffusion_ros.lab.training.pairs import load_or_build_pairs
@@ -190,6 +192,17 @@ def test_data_source_history_suffix(tmp_path):
     again = load_or_build_pairs(f"{tmp_path / 'sim'}@1", cfg, cache)  # from its own cache
     np.testing.assert_array_equal(again.mu, one.mu)
     np.testing.assert_array_equal(again.frames, one.frames)
+    # the buffer's hits image: one frame gives at most 1 / BUFFER_SCALE, three can give more
+    hits = POINT_CHANNELS.index("hits")
+    assert one.attrs[:, hits].max() == round(255 / BUFFER_SCALE)
+    assert full.attrs[:, hits].max() > one.attrs[:, hits].max()
+    # a cache of an earlier version (RCS and Doppler images only) is built again, not read
+    for path in cache.glob("*.npz"):
+        with np.load(path) as z:
+            fields = {k: z[k] for k in z.files}
+        np.savez_compressed(path, **{**fields, "attrs": fields["attrs"][:, :2]})
+    rebuilt = load_or_build_pairs(f"{tmp_path / 'sim'}@1", cfg, cache)
+    np.testing.assert_array_equal(rebuilt.attrs, one.attrs)
     for bad in ("@0", "@4", "@x"):
         with pytest.raises(InputError, match="@N suffix"):
             load_or_build_pairs(f"{tmp_path / 'sim'}{bad}", cfg, cache)
