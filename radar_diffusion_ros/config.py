@@ -231,8 +231,13 @@ class ModelConfig:
     # (core.attributes): ghosts are weak and movers smear across a pose-aligned buffer.
     # ``hits``, ``recency``: how many buffer frames hit each pixel's neighbourhood and how
     # old its newest point is (core.attributes): surfaces are hit again, ghosts seldom.
+    # ``repeats``, ``staleness``: the same, 0 for a single snapshot (frames beyond the first;
+    # the newest point's age), so snapshots reach the network as they did without them.
     input_channels: tuple[
-        Literal["range", "mount", "history", "rcs", "doppler", "hits", "recency"], ...
+        Literal[
+            "range", "mount", "history", "rcs", "doppler", "hits", "recency", "repeats", "staleness"
+        ],
+        ...,
     ] = ()
     # Diffusion models: a second output channel, the logit of "LiDAR occupies this pixel"
     # (trained with BCE, so calibrated); decoding keeps the pixels whose probability reaches

@@ -11,6 +11,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.attributes import (
     ATTRIBUTE_CHANNELS,
     MOVING_SPEED,
+    POINT_CHANNELS,
     attribute_images,
     compensate_doppler,
     ego_velocity_from_doppler,
@@ -103,7 +104,7 @@ def test_attribute_images_rank_rcs_keep_each_pixels_largest_and_leave_unknown_ze
 
 
 def test_buffer_images_count_the_frames_that_hit_a_neighbourhood_and_the_newest_age():
-    from radar_diffusion_ros.core.bev import POINT_CHANNELS, pixel_indices
+    from radar_diffusion_ros.core.bev import pixel_indices
 
     cfg = Config.from_dict({"bev": SMALL}).bev
     # pixel A hit by frames of ages 0, 1 and 3 (twice by age 1), pixel B only by age 4
@@ -121,6 +122,15 @@ def test_buffer_images_count_the_frames_that_hit_a_neighbourhood_and_the_newest_
     assert recency[r[4], c[4]] == pytest.approx(1 - 4 / 5)
     assert recency[r[0] + 1, c[0]] == 0.0  # blank pixels have no recency
     assert (img[:2] == 0).all()  # RCS and Doppler unknown
+    repeats, stale = img[POINT_CHANNELS.index("repeats")], img[POINT_CHANNELS.index("staleness")]
+    assert repeats[r[0], c[0]] == pytest.approx(2 / 4)  # two frames beyond the first
+    assert repeats[r[4], c[4]] == 0.0 and stale[r[0], c[0]] == 0.0
+    assert stale[r[4], c[4]] == pytest.approx(4 / 4)
+    # a snapshot: both are 0 everywhere, where hits and recency are not
+    snap = attribute_images(pts[:1], cfg)
+    assert not snap[POINT_CHANNELS.index("repeats")].any()
+    assert not snap[POINT_CHANNELS.index("staleness")].any()
+    assert snap[POINT_CHANNELS.index("hits")].any() and snap[POINT_CHANNELS.index("recency")].any()
 
 
 def test_radar_input_points_carry_each_points_age_in_frames():
@@ -139,7 +149,7 @@ def test_attribute_channels_take_the_images_or_zeros_when_unknown():
     names = ["range", "rcs", "history", "doppler"]
     cfg = Config.from_dict({"bev": SMALL, "model": {"input_channels": names}})
     mu = torch.rand(2, 1, 64, 64)
-    attrs = torch.rand(2, 4, 64, 64)
+    attrs = torch.rand(2, len(POINT_CHANNELS), 64, 64)
     cond = with_extra_channels(mu, cfg, attributes=attrs)
     assert cond.shape == (2, 5, 64, 64)
     torch.testing.assert_close(cond[:, 2], attrs[:, 0])  # rcs
@@ -205,7 +215,9 @@ def attribute_pairs(n: int):
 
     p = synthetic_pairs(n)
     rng = np.random.default_rng(2)
-    attrs = np.where(p.mu[:, None] > 0, rng.integers(26, 256, (n, 4, 64, 64)), 0).astype(np.uint8)
+    attrs = np.where(
+        p.mu[:, None] > 0, rng.integers(26, 256, (n, len(POINT_CHANNELS), 64, 64)), 0
+    ).astype(np.uint8)
     return BEVPairs(p.mu, p.x0, p.frame_ids, None, None, attrs)
 
 
@@ -220,7 +232,7 @@ def test_batches_crop_and_mirror_the_attribute_images_with_the_pair_and_drop_the
     pairs = attribute_pairs(6)
     with pytest.raises(DatasetError, match="attributes"):
         BEVPairs(pairs.mu, pairs.x0, pairs.frame_ids, None, None, pairs.attrs[:, :1])
-    assert BEVPairs.concat([pairs, pairs]).attrs.shape == (12, 4, 64, 64)
+    assert BEVPairs.concat([pairs, pairs]).attrs.shape == (12, len(POINT_CHANNELS), 64, 64)
     extra = extra_channels(("doppler", "rcs"), small_config("unused").bev)
     args = (pairs, 32, 32, True)
     batcher = PairBatcher(*args, seed=0, extra=extra, attribute_channels={0: 1, 1: 0})

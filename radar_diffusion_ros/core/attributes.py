@@ -25,7 +25,12 @@ Two more images come from the buffer itself, from which frame each point was mea
   of the LiDAR 98 % of the time, one hit by a single frame 36 %
   (``benchmarks/buffer_hits_probe.py``);
 - ``recency``: ``1 - age / BUFFER_SCALE`` of a pixel's newest point, 0 blank: a mover's
-  older frames land where it no longer is.
+  older frames land where it no longer is;
+- ``repeats`` and ``staleness``: the same two without a value for a snapshot: the frames
+  beyond the first over ``BUFFER_SCALE - 1``, and the age of a pixel's newest point over
+  ``BUFFER_SCALE - 1`` (0 blank). With one frame both are 0 everywhere, where ``hits``
+  (1/5 around every point) and ``recency`` (1) hold the values that mark a likely ghost in a
+  full buffer (``docs/tuning/buffer_hits_2026-12-24.md``).
 
 Pure numpy: no ROS, no file formats.
 """
@@ -155,7 +160,7 @@ def attribute_images(
     v_r, age (:func:`runtime.pipeline.radar_input_points`): ``rcs`` the RCS rank in the
     cloud, ``doppler`` ``|v| / MOVING_SPEED`` clipped, each mapped to [0.1, 1] and the
     largest of a pixel's points kept, 0 where a pixel is blank or its points' attribute is
-    unknown; ``hits`` and ``recency`` from the ages (module docstring). Only the attribute
+    unknown; the buffer's images from the ages (module docstring). Only the attribute
     channels may take (N, 5) points, without ages."""
     out = np.zeros((len(names), cfg.height, cfg.width), np.float32)
     points = np.asarray(points)
@@ -167,8 +172,16 @@ def attribute_images(
     rows, cols, keep = pixel_indices(points, cfg)
     flat = rows[keep] * cfg.width + cols[keep]
     for k, name in enumerate(names):
-        if name == "hits":
-            out[k] = _hits(flat, points[keep, 5], cfg)
+        if name in ("hits", "repeats"):
+            count = _hits(flat, points[keep, 5], cfg)
+            first = 0 if name == "hits" else 1
+            out[k] = np.clip((count - first) / (BUFFER_SCALE - first), 0.0, 1.0)
+            continue
+        if name == "staleness":
+            age = np.full(cfg.height * cfg.width, np.inf)
+            np.minimum.at(age, flat, points[keep, 5].astype(np.float64))
+            seen = np.isfinite(age)
+            out[k].reshape(-1)[seen] = np.minimum(age[seen] / (BUFFER_SCALE - 1), 1.0)
             continue
         if name == "rcs":
             value = _FLOOR + (1.0 - _FLOOR) * rcs_rank(points[:, 3].astype(np.float64))
@@ -186,7 +199,8 @@ def attribute_images(
 
 
 def _hits(flat: np.ndarray, age: np.ndarray, cfg: BEVConfig) -> np.ndarray:
-    """The ``hits`` image of points at flat pixel indices ``flat`` with frame ages ``age``."""
+    """(H, W) float32: how many distinct frames (ages ``age``) have a point, at flat pixel
+    indices ``flat``, in each pixel's 3 x 3 neighbourhood."""
     import cv2
 
     count = np.zeros((cfg.height, cfg.width), np.float32)
@@ -196,4 +210,4 @@ def _hits(flat: np.ndarray, age: np.ndarray, cfg: BEVConfig) -> np.ndarray:
         frame = np.zeros(cfg.height * cfg.width, np.uint8)
         frame[flat[ages == a]] = 1
         count += cv2.dilate(frame.reshape(cfg.height, cfg.width), box)
-    return np.minimum(count / BUFFER_SCALE, 1.0)
+    return count

@@ -83,7 +83,9 @@ MOUNT_SCALE = 2.0  # m: the ``mount`` channel is the radar height over this
 ATTRIBUTE_CHANNELS = ("rcs", "doppler")
 # Channels made from which buffer frame each point came from (core.attributes): a surface
 # is hit again and again once the frames are pose-aligned, a ghost seldom is.
-BUFFER_CHANNELS = ("hits", "recency")
+# ``repeats`` and ``staleness`` say the same as ``hits`` and ``recency`` but are 0 for a
+# single snapshot, so a network that learns them sees a snapshot as it did without them.
+BUFFER_CHANNELS = ("hits", "recency", "repeats", "staleness")
 # Every channel that is an image of the aggregated points, in the row order of the
 # ``(C, H, W)`` images that ``runtime.pipeline.radar_inputs`` makes and training caches.
 POINT_CHANNELS = ATTRIBUTE_CHANNELS + BUFFER_CHANNELS
@@ -107,7 +109,7 @@ def extra_channels(
     :data:`MOUNT_SCALE`, the same value everywhere.
     ``history``: ``frames`` radar frames in the BEV (default: a full buffer) over
     ``cfg.num_frames``, the same value everywhere.
-    ``rcs``, ``doppler``, ``hits``, ``recency`` (:data:`POINT_CHANNELS`): zeros, "unknown",
+    ``rcs``, ``doppler`` and the buffer's images (:data:`POINT_CHANNELS`): zeros, "unknown",
     until the images of the frame's points replace them (``core.generate.with_extra_channels``).
     """
     x, y = _pixel_centres(cfg)
