@@ -332,6 +332,17 @@ class Enhancer:
         (``core.bev.POINT_CHANNELS``: RCS, Doppler, hits, recency)."""
         return any(n in POINT_CHANNELS for n in self.config.model.input_channels)
 
+    def _point_images(self, points: np.ndarray, bev_cfg: BEVConfig) -> np.ndarray:
+        """(len(POINT_CHANNELS), H, W) uint8 images of ``points`` (``attribute_images`` x
+        255), only the rows the network reads made (the others stay 0, unread): this is on
+        the node's latency path, and the RCS ranks and the Doppler images cost far more
+        than the buffer's own."""
+        used = tuple(n for n in POINT_CHANNELS if n in self.config.model.input_channels)
+        out = np.zeros((len(POINT_CHANNELS), bev_cfg.height, bev_cfg.width), np.uint8)
+        for name, image in zip(used, attribute_images(points, bev_cfg, used), strict=True):
+            out[POINT_CHANNELS.index(name)] = np.rint(image * 255.0)
+        return out
+
     def warm_up(self, runs: int = 2) -> None:
         """A few inferences on a dummy cloud: TorchScript optimises its graph during the first
         calls, which would otherwise show up as seconds of latency on the first real frames.
@@ -474,7 +485,7 @@ class Enhancer:
         mu = rasterise(pts, bev_cfg)
         attrs = None
         if self.uses_point_images:
-            attrs = np.rint(attribute_images(pts, bev_cfg) * 255.0).astype(np.uint8)
+            attrs = self._point_images(pts, bev_cfg)
         t2 = time.perf_counter()
         frames = min(len(clouds), self.num_frames)
         height, occupancy = self.predict(mu, s, radar_height, frames, attrs)
