@@ -171,9 +171,11 @@ def attribute_images(
         raise InputError(f"attribute_images: expected (N, {need}) points, got {points.shape}")
     rows, cols, keep = pixel_indices(points, cfg)
     flat = rows[keep] * cfg.width + cols[keep]
+    count = None  # the frames per neighbourhood, made once for ``hits`` and ``repeats``
     for k, name in enumerate(names):
         if name in ("hits", "repeats"):
-            count = _hits(flat, points[keep, 5], cfg)
+            if count is None:
+                count = _hits(flat, points[keep, 5], cfg)
             first = 0 if name == "hits" else 1
             out[k] = np.clip((count - first) / (BUFFER_SCALE - first), 0.0, 1.0)
             continue
