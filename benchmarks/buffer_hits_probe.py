@@ -21,16 +21,9 @@ from scipy.spatial import cKDTree
 
 from radar_diffusion_ros.config_file import load_config
 from radar_diffusion_ros.core.attributes import BUFFER_SCALE
-from radar_diffusion_ros.core.bev import POINT_CHANNELS, fov_image_mask
+from radar_diffusion_ros.core.bev import POINT_CHANNELS, _pixel_centres, fov_image_mask
 from radar_diffusion_ros.datasets import open_dataset
 from radar_diffusion_ros.runtime.pipeline import lidar_reference, radar_inputs
-
-
-def pixel_centres(bev) -> tuple[np.ndarray, np.ndarray]:
-    rows, cols = np.mgrid[0 : bev.height, 0 : bev.width]
-    return bev.x_range[1] - (rows + 0.5) * bev.resolution, bev.y_range[1] - (
-        cols + 0.5
-    ) * bev.resolution
 
 
 def main() -> None:
@@ -58,7 +51,7 @@ def main() -> None:
             borderType=cv2.BORDER_CONSTANT,
         )
         ref = lidar_reference(frame.lidar, frame.T_radar_lidar, bev, cfg.ground)
-        x, y = pixel_centres(bev)
+        x, y = _pixel_centres(bev)
         r, c = np.nonzero(occupied)
         dist, _ = cKDTree(ref[:, :2]).query(np.column_stack([x[r, c], y[r, c]]))
         bins = np.minimum(density[r, c], 9).astype(int) // 3
