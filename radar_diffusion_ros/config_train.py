@@ -143,6 +143,11 @@ class TrainConfig:
     # number of input frames); its model section must equal this config's. Optimiser and step
     # start fresh.
     init_from: str | None = None
+    # How many times faster than ``lr`` the first-layer weights of the input channels that
+    # ``init_from``'s model lacks move (they start at zero). Lion moves every weight by at
+    # most lr per step, so at a fine-tune's small lr new inputs stay unused; a larger lr for
+    # all weights drifts the rest of the converged network. 1: one lr for all.
+    added_channel_lr_scale: float = 1.0
     # Distillation: an exported model (.ts) whose occupancy probability, not the LiDAR's,
     # is the occupancy target of the pairs of the ``teacher_data`` sources (entries of
     # ``data``, written the same way). A smaller network then learns what a larger one does
@@ -164,6 +169,14 @@ class TrainConfig:
         )
         _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
         _check(0 <= self.rollout <= 1, f"{path}.rollout must be in [0, 1]")
+        _check(
+            self.added_channel_lr_scale > 0, f"{path}.added_channel_lr_scale must be positive"
+        )
+        _check(
+            self.added_channel_lr_scale == 1 or bool(self.init_from),
+            f"{path}.added_channel_lr_scale needs {path}.init_from (the model whose channels "
+            "are the old ones)",
+        )
         _check(0 <= self.attribute_dropout < 1, f"{path}.attribute_dropout must be in [0, 1)")
         for model, does in (("teacher", "teaches"), ("anchor", "keeps")):
             key = f"{model}_data"

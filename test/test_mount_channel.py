@@ -125,6 +125,43 @@ def test_init_from_a_model_without_the_channel_starts_where_it_was(tmp_path):
         fit(back, pairs, progress=False)
 
 
+def test_added_channel_lr_scale_moves_only_the_new_input_weights_faster(tmp_path):
+    """train.added_channel_lr_scale: the stem's columns for channels init_from lacked take
+    steps that many times larger (Lion's first step moves each weight by exactly lr), every
+    other weight keeps lr, across a resume; without added channels the setting is refused."""
+    from radar_diffusion_ros.errors import ConfigError
+
+    pairs = mounted_pairs(4)
+    base = fit(mount_config(str(tmp_path / "a"), ("range",), iterations=5), pairs, progress=False)
+    init = str(base.last_checkpoint)
+    start = torch.load(init, weights_only=False)["ema"]
+    start = {k[7:]: v for k, v in start.items() if k.startswith("module.")}
+    out = str(tmp_path / "b")
+    cfg = mount_config(out, ("range", "mount"), iterations=2, init_from=init)
+    cfg = cfg.replace(train=dataclasses.replace(cfg.train, added_channel_lr_scale=10.0))
+    state = torch.load(fit(cfg, pairs, progress=False, stop_after=1).last_checkpoint,
+                       weights_only=False)  # fmt: skip
+    assert state["added_columns"] == {"backbone.stem.weight": 3}
+    stem = state["net"]["backbone.stem.weight"]
+    moved = stem[:, 3:].abs()  # started at zero
+    assert moved.max() == pytest.approx(1e-2, rel=1e-4)
+    old = (stem[:, :3] - start["backbone.stem.weight"]).abs()
+    assert old.max() <= 1.0001e-3
+    for k, v in state["net"].items():
+        if k != "backbone.stem.weight":
+            assert (v - start[k]).abs().max() <= 1.0001e-3, k
+    again = torch.load(fit(cfg, pairs, resume=True, progress=False).last_checkpoint,
+                       weights_only=False)  # fmt: skip
+    assert again["step"] == 2
+    assert (again["net"]["backbone.stem.weight"][:, 3:] - stem[:, 3:]).abs().max() > 2e-3
+    same = mount_config(str(tmp_path / "c"), ("range",), iterations=1, init_from=init)
+    same = same.replace(train=dataclasses.replace(same.train, added_channel_lr_scale=10.0))
+    with pytest.raises(TrainingError, match="added_channel_lr_scale"):
+        fit(same, pairs, progress=False)
+    with pytest.raises(ConfigError, match="needs train.init_from"):
+        mount_config(out, ("range", "mount"), added_channel_lr_scale=10.0)
+
+
 def test_occupancy_threshold_per_mount(tmp_path):
     """inference.occupancy_threshold_by_mount: interpolated between mounts, held beyond; the
     Enhancer decodes each frame at its mount's threshold unless a call gives its own."""

@@ -189,8 +189,11 @@ def _check_resumable(saved: Config, cfg: Config) -> None:
         )
 
 
-def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: Any) -> None:
-    """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``.
+def _init_from(
+    net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: Any
+) -> dict[str, int]:
+    """Start ``net`` and its EMA from the EMA weights of the checkpoint at ``path``; returns,
+    for each weight whose input columns grew, the first new column.
 
     The checkpoint's model must be this one, or this one with fewer ``input_channels`` (a
     prefix of them: the added channels start with zero weights, so the network starts out
@@ -221,11 +224,32 @@ def _init_from(net: torch.nn.Module, ema: Any, cfg: Config, path: Path, device: 
     if not grows and not drops:
         ema.load_state_dict(state["ema"])
         net.load_state_dict(ema.module.state_dict())
-        return
+        return {}
     prefix = "module."
     weights = {k[len(prefix) :]: v for k, v in state["ema"].items() if k.startswith(prefix)}
     net.load_state_dict(adapted_state(weights, net))
     ema.module.load_state_dict(net.state_dict())
+    return {
+        k: int(weights[k].shape[1])
+        for k, v in net.state_dict().items()
+        if k in weights and v.ndim > 1 and v.shape[1] != weights[k].shape[1]
+    }
+
+
+def scale_column_updates(
+    net: torch.nn.Module,
+    before: dict[str, torch.Tensor],
+    columns: dict[str, int],
+    scale: float,
+) -> None:
+    """Make the optimiser's last step ``scale`` times larger on the input columns ``columns``
+    names (weight name -> first such column), whose values before it are ``before``: a
+    per-weight learning rate, exact for any optimiser whose step is proportional to lr."""
+    params = dict(net.named_parameters())
+    with torch.no_grad():
+        for key, start in columns.items():
+            p = params[key]
+            p[:, start:] = before[key] + scale * (p[:, start:] - before[key])
 
 
 def rollout_states(
@@ -437,6 +461,7 @@ def fit(
     opt = Lion(net.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(tc.ema_decay), use_buffers=True)
     step, val = 0, {}
+    added: dict[str, int] = {}  # weight -> first input column init_from lacked
     if resume and ckpt_path.is_file():
         state = torch.load(ckpt_path, map_location=device, weights_only=False)
         _check_resumable(Config.from_dict(state["config"]), cfg)
@@ -446,12 +471,19 @@ def fit(
         batcher.rng.bit_generator.state = state["batcher_rng"][rank % len(state["batcher_rng"])]
         torch.set_rng_state(state["torch_rng"])
         step, val = state["step"], state.get("val", {})
+        added = state.get("added_columns", {})
     elif ckpt_path.is_file() and rank == 0:
         raise TrainingError(
             f"{ckpt_path} exists: pass --resume to continue it, or use a new out_dir"
         )
     elif tc.init_from:
-        _init_from(net, ema, cfg, Path(tc.init_from), device)
+        added = _init_from(net, ema, cfg, Path(tc.init_from), device)
+    if tc.added_channel_lr_scale != 1 and not added:
+        raise TrainingError(
+            "train.added_channel_lr_scale is set but the model has no input channels that "
+            f"{tc.init_from} lacks (add them to model.input_channels, or drop the setting)"
+        )
+    scaled = added if tc.added_channel_lr_scale != 1 else {}
     model = DistributedDataParallel(net) if world > 1 else net
     gen = torch.Generator(device="cpu").manual_seed(tc.seed * 7919 + rank + step)
 
@@ -468,6 +500,7 @@ def fit(
                 "batcher_rng": [batcher.rng.bit_generator.state],
                 "torch_rng": torch.get_rng_state(),
                 "val": val,
+                "added_columns": added,
             },
             ckpt_path,
         )
@@ -513,7 +546,13 @@ def fit(
         loss.backward()
         if tc.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(net.parameters(), tc.grad_clip)
-        opt.step()
+        if scaled:
+            params = dict(net.named_parameters())
+            before = {k: params[k].detach()[:, c:].clone() for k, c in scaled.items()}
+            opt.step()
+            scale_column_updates(net, before, scaled, tc.added_channel_lr_scale)
+        else:
+            opt.step()
         ema.update_parameters(net)
         step += 1
         bar.update(1)
