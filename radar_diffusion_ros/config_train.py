@@ -169,9 +169,7 @@ class TrainConfig:
         )
         _check(0 <= self.ema_decay < 1, f"{path}.ema_decay must be in [0, 1)")
         _check(0 <= self.rollout <= 1, f"{path}.rollout must be in [0, 1]")
-        _check(
-            self.added_channel_lr_scale > 0, f"{path}.added_channel_lr_scale must be positive"
-        )
+        _check(self.added_channel_lr_scale > 0, f"{path}.added_channel_lr_scale must be positive")
         _check(
             self.added_channel_lr_scale == 1 or bool(self.init_from),
             f"{path}.added_channel_lr_scale needs {path}.init_from (the model whose channels "

@@ -158,7 +158,7 @@ def test_added_channel_lr_scale_moves_only_the_new_input_weights_faster(tmp_path
     same = same.replace(train=dataclasses.replace(same.train, added_channel_lr_scale=10.0))
     with pytest.raises(TrainingError, match="added_channel_lr_scale"):
         fit(same, pairs, progress=False)
-    with pytest.raises(ConfigError, match="needs train.init_from"):
+    with pytest.raises(ConfigError, match=r"needs train\.init_from"):
         mount_config(out, ("range", "mount"), added_channel_lr_scale=10.0)
 
 
