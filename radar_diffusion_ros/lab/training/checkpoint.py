@@ -27,19 +27,23 @@ def added_channels(base: ModelConfig, model: ModelConfig) -> bool | None:
     return True if names[: len(base_names)] == base_names else None
 
 
-def adapted_state(saved: dict[str, torch.Tensor], net: torch.nn.Module) -> dict[str, torch.Tensor]:
+def adapted_state(
+    saved: dict[str, torch.Tensor], net: torch.nn.Module
+) -> tuple[dict[str, torch.Tensor], dict[str, int]]:
     """``saved`` weights for ``net``: its first layer may take more input channels (the new
     input columns start at zero, so it computes what the saved network computed) and it may
-    lack modules ``saved`` has (attention)."""
-    out = {}
+    lack modules ``saved`` has (attention). Also returns, for each weight that grew, its
+    first new input column."""
+    out, grew = {}, {}
     for key, new in net.state_dict().items():
         old = saved[key]
         if old.shape != new.shape:
             grown = torch.zeros_like(new)
             grown[:, : old.shape[1]] = old
+            grew[key] = int(old.shape[1])
             old = grown
         out[key] = old
-    return out
+    return out, grew
 
 
 def export_checkpoint(

@@ -227,13 +227,10 @@ def _init_from(
         return {}
     prefix = "module."
     weights = {k[len(prefix) :]: v for k, v in state["ema"].items() if k.startswith(prefix)}
-    net.load_state_dict(adapted_state(weights, net))
+    state, grew = adapted_state(weights, net)
+    net.load_state_dict(state)
     ema.module.load_state_dict(net.state_dict())
-    return {
-        k: int(weights[k].shape[1])
-        for k, v in net.state_dict().items()
-        if k in weights and v.ndim > 1 and v.shape[1] != weights[k].shape[1]
-    }
+    return grew
 
 
 def scale_column_updates(
