@@ -234,19 +234,14 @@ def _init_from(
 
 
 def scale_column_updates(
-    net: torch.nn.Module,
-    before: dict[str, torch.Tensor],
-    columns: dict[str, int],
-    scale: float,
+    columns: list[tuple[torch.Tensor, int]], before: list[torch.Tensor], scale: float
 ) -> None:
-    """Make the optimiser's last step ``scale`` times larger on the input columns ``columns``
-    names (weight name -> first such column), whose values before it are ``before``: a
+    """Make the optimiser's last step ``scale`` times larger on the input columns of each
+    ``(weight, first column)`` in ``columns``, whose values before it are ``before``: a
     per-weight learning rate, exact for any optimiser whose step is proportional to lr."""
-    params = dict(net.named_parameters())
     with torch.no_grad():
-        for key, start in columns.items():
-            p = params[key]
-            p[:, start:] = before[key] + scale * (p[:, start:] - before[key])
+        for (p, start), was in zip(columns, before, strict=True):
+            p[:, start:] = was + scale * (p[:, start:] - was)
 
 
 def rollout_states(
@@ -480,7 +475,8 @@ def fit(
             "train.added_channel_lr_scale is set but the model has no input channels that "
             f"{tc.init_from} lacks (add them to model.input_channels, or drop the setting)"
         )
-    scaled = added if tc.added_channel_lr_scale != 1 else {}
+    params = dict(net.named_parameters())
+    scaled = [(params[k], c) for k, c in added.items()] if tc.added_channel_lr_scale != 1 else []
     model = DistributedDataParallel(net) if world > 1 else net
     gen = torch.Generator(device="cpu").manual_seed(tc.seed * 7919 + rank + step)
 
@@ -543,13 +539,10 @@ def fit(
         loss.backward()
         if tc.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(net.parameters(), tc.grad_clip)
+        before = [p.detach()[:, c:].clone() for p, c in scaled]
+        opt.step()
         if scaled:
-            params = dict(net.named_parameters())
-            before = {k: params[k].detach()[:, c:].clone() for k, c in scaled.items()}
-            opt.step()
-            scale_column_updates(net, before, scaled, tc.added_channel_lr_scale)
-        else:
-            opt.step()
+            scale_column_updates(scaled, before, tc.added_channel_lr_scale)
         ema.update_parameters(net)
         step += 1
         bar.update(1)
