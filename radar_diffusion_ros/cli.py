@@ -17,6 +17,7 @@ COMMANDS = (
     "simulate",
     "train",
     "export",
+    "route",
     "enhance",
     "evaluate",
     "demo",

@@ -412,9 +412,22 @@ class InferenceConfig:
     # planner can rely on (no wall drawn metres from any detection), bought with coverage:
     # the trade per radius is measured by `radar-diffusion evaluate --evidence-radii`.
     evidence_radius: float = 0.0
+    # > 0: the model file carries a second network for full buffers (``radar-diffusion
+    # route``), which runs instead of this one whenever the input aggregates at least this
+    # many radar frames, with its own embedded config (the same BEV, SDE, ground and kind;
+    # its own input channels and operating point). Why: a network that learns the buffer's
+    # channels (hits, recency) gains with a full buffer and loses single frames
+    # (docs/tuning/buffer_hits_2026-12-24.md), and the buffer's fill is known before each
+    # call, so each frame still costs one network. 0: one network. 2 .. bev.num_frames.
+    route_from_frames: int = 0
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
+        _check(
+            self.route_from_frames >= 0,
+            f"{path}.route_from_frames must be 0 (one network) or a frame count, got "
+            f"{self.route_from_frames}",
+        )
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
         _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
         _check(
@@ -567,6 +580,12 @@ class Config:
         _check(
             self.loss.occupancy_precision_weight == 0 or self.model.has_occupancy,
             "loss.occupancy_precision_weight needs an occupancy output (model.occupancy_head)",
+        )
+        route = self.inference.route_from_frames
+        _check(
+            route == 0 or 2 <= route <= self.bev.num_frames,
+            f"inference.route_from_frames must be 0 or in 2..bev.num_frames = "
+            f"{self.bev.num_frames}, got {route}",
         )
         rows = self.inference.occupancy_threshold_by_mount
         _check(

@@ -318,12 +318,12 @@ def test_node_diagnostics_name_the_attributes_an_attribute_model_misses():
 
     from radar_diffusion_ros.ros.node import EnhancerNode
 
-    node = NS(_enh=NS(config=NS(model=NS(input_channels=("range", "rcs", "doppler")))))
+    node = NS(_enh=NS(input_channels=("range", "rcs", "doppler")))  # any network's
     missing = EnhancerNode._inputs_missing
     assert missing(node, NS(rcs_field="RCS", doppler_field="")) == "doppler"
     assert missing(node, NS(rcs_field="", doppler_field="")) == "rcs, doppler"
     assert missing(node, NS(rcs_field="power", doppler_field="v")) == ""
-    plain = NS(_enh=NS(config=NS(model=NS(input_channels=("range",)))))
+    plain = NS(_enh=NS(input_channels=("range",)))
     assert missing(plain, NS(rcs_field="", doppler_field="")) == ""
 
 

@@ -178,7 +178,9 @@ def model_methods(
                 p = enh.occupancy_threshold_for(s.radar_height, None, frames)
                 p = p if othr is None else othr
                 p = p if scale is None else min(p * scale, 0.999)
-                out = enh.compose(res.height, res.occupancy, p, res.radar_bev, s.radar_height, inf)
+                out = enh.compose(
+                    res.height, res.occupancy, p, res.radar_bev, s.radar_height, inf, frames
+                )
             else:  # enhance() already decoded at the model's own operating point
                 out = res.bev_float
             extra = res.occupancy if has_occ else None

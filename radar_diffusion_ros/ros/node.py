@@ -146,9 +146,11 @@ class EnhancerNode(Node):
         enh = Enhancer.from_file(
             path, device=p["device"], seed=int(p["seed"]), backend=p["backend"], threads=threads
         )
-        self.get_logger().info(f"backend {enh.backend_name}: {enh.backend_why}")
-        if enh.backend_warning:
-            self.get_logger().warning(f"backend: {enh.backend_warning}")
+        for net in enh.networks:
+            role = "" if net is enh else f"from {enh.route_from_frames} frames on, "
+            self.get_logger().info(f"{role}backend {net.backend_name}: {net.backend_why}")
+            if net.backend_warning:
+                self.get_logger().warning(f"{role}backend: {net.backend_warning}")
         return enh
 
     def _apply_initial(self, p: dict[str, Any]) -> None:
@@ -361,6 +363,7 @@ class EnhancerNode(Node):
                 "doppler_fit_failed": ing.doppler_fit_failed,
                 "backend": str(getattr(self._enh, "backend_name", "injected")),
                 "backend_why": str(getattr(self._enh, "backend_why", "")),
+                "route": self._route_text(),
                 "cpu": cpu_capabilities().describe(),
             }
             snap.update({f"stage_ms_median.{k}": v for k, v in s.stages.medians_ms().items()})
@@ -387,10 +390,16 @@ class EnhancerNode(Node):
             "evidence_radius": float(radius),
         }
 
+    def _route_text(self) -> str:
+        """Which network runs at which buffer fill (a routed model, ``Enhancer.route``)."""
+        route = int(getattr(self._enh, "route_from_frames", 0) or 0)
+        if not route:
+            return "one network"
+        return f"1-{route - 1} frames: the base network; {route}+: the full-buffer network"
+
     def _inputs_missing(self, ing: Any) -> str:
         """The radar attributes the model reads that the newest cloud lacked ("" if none)."""
-        names = getattr(getattr(self._enh, "config", None), "model", None)
-        wanted = getattr(names, "input_channels", ())
+        wanted = getattr(self._enh, "input_channels", ())
         found = {"rcs": ing.rcs_field, "doppler": ing.doppler_field}
         return ", ".join(n for n in ("rcs", "doppler") if n in wanted and not found[n])
 

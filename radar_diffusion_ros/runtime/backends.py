@@ -169,7 +169,8 @@ class ModelSource:
         if self.onnx is None:
             from radar_diffusion_ros.runtime.export_onnx import export_onnx_model, load_onnx_model
 
-            cached = onnx_cache_path(self.scripted.path) if self.scripted is not None else None
+            scripted = self.scripted
+            cached = onnx_cache_path(scripted.path, scripted.part) if scripted is not None else None
             if cached is not None and cached.is_file():
                 try:
                     self.onnx = load_onnx_model(cached)
@@ -179,8 +180,11 @@ class ModelSource:
             meta = dict(self.scripted.meta) if self.scripted is not None else {}
             meta.pop("format_version", None)
             with tempfile.TemporaryDirectory(prefix="rd_onnx_") as tmp:
+                # one graph is one network: a routed file's outer config loses its route
+                inf = dataclasses.replace(self.config.inference, route_from_frames=0)
+                config = dataclasses.replace(self.config, inference=inf)
                 path = export_onnx_model(
-                    self.eager_network(), self.config, Path(tmp) / "model.onnx", meta=meta
+                    self.eager_network(), config, Path(tmp) / "model.onnx", meta=meta
                 )
                 if cached is not None:
                     with contextlib.suppress(OSError):  # a read-only cache only costs time
@@ -192,12 +196,13 @@ class ModelSource:
         return self.onnx
 
 
-def onnx_cache_path(model_path: str | Path) -> Path | None:
+def onnx_cache_path(model_path: str | Path, part: str = "") -> Path | None:
     """Where the ONNX graph of a TorchScript model file is cached: named by the file's
     SHA-256 (and the ONNX export's format), under ``$RADAR_DIFFUSION_CACHE`` or
     ``$XDG_CACHE_HOME/radar_diffusion_ros`` (``~/.cache``), so a node start after the first
-    loads the graph instead of rebuilding and exporting the network. None if the file
-    cannot be read."""
+    loads the graph instead of rebuilding and exporting the network. ``part``: which network
+    of a routed file (``LoadedModel.part``; "" the outer one). None if the file cannot be
+    read."""
     from radar_diffusion_ros.runtime.export import FORMAT_VERSION
 
     try:
@@ -208,7 +213,8 @@ def onnx_cache_path(model_path: str | Path) -> Path | None:
     if not root:
         base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
         root = str(Path(base) / "radar_diffusion_ros")
-    return Path(root) / "onnx" / f"{digest}-v{FORMAT_VERSION}.onnx"
+    name = f"{digest}-{part}" if part else digest
+    return Path(root) / "onnx" / f"{name}-v{FORMAT_VERSION}.onnx"
 
 
 def available_backends() -> list[str]:

@@ -4,6 +4,10 @@
 frame, rasterise them into the BEV ``mu``, run the reverse SDE from ``mu + lambda z`` with the
 chosen number of steps, and turn the generated BEV back into 3D points. The node, the bag
 tools and the CLI all call this class as it is.
+
+A routed model file (``inference.route_from_frames``) holds a second network for full
+buffers; the Enhancer builds a second Enhancer for it and hands every call whose input
+aggregates that many frames to it (:meth:`Enhancer.route`), before any backend runs.
 """
 
 from __future__ import annotations
@@ -191,6 +195,24 @@ class Enhancer:
         self._settings = self.checked(
             SamplingSettings(steps, seed, threshold, occupancy_threshold, evidence_radius)
         )
+        self.route_from_frames = inf.route_from_frames
+        self.full_buffer: Enhancer | None = None
+        if self.route_from_frames:
+            if model.full_buffer is None:
+                raise ModelError(
+                    f"{model.path}: inference.route_from_frames is {self.route_from_frames} "
+                    "but the model carries no full-buffer network"
+                )
+            # The same runtime, threads and self-check; the base's sampler, so a call's
+            # settings (checked here) mean the same on both networks.
+            self.full_buffer = Enhancer(
+                model.full_buffer,
+                device=str(self.device),
+                sampler=self.sampler,
+                backend=backend,
+                threads=threads,
+                self_check=self_check,
+            )
 
     @classmethod
     def from_file(
@@ -205,6 +227,20 @@ class Enhancer:
         dev = resolve_device(device)
         model = load_model(path or default_model_path(), device=dev)
         return cls(model, device=str(dev), backend=backend, **kwargs)
+
+    def route(self, frames: int | None = None) -> Enhancer:
+        """The Enhancer whose network takes an input aggregating ``frames`` radar frames
+        (None: a full buffer): the full-buffer one of a routed model from
+        ``inference.route_from_frames`` frames on, else this one."""
+        if self.full_buffer is None:
+            return self
+        n = self.num_frames if frames is None else min(int(frames), self.num_frames)
+        return self.full_buffer if n >= self.route_from_frames else self
+
+    @property
+    def networks(self) -> tuple[Enhancer, ...]:
+        """Every network's Enhancer: this one, then the full-buffer one of a routed model."""
+        return (self,) if self.full_buffer is None else (self, self.full_buffer)
 
     @property
     def max_steps(self) -> int:
@@ -273,6 +309,8 @@ class Enhancer:
         s = settings or self._settings
         if s.occupancy_threshold is not None:
             return s.occupancy_threshold
+        if self.route(frames) is not self:
+            return self.route(frames).occupancy_threshold_for(radar_height, s, frames)
         h = self.config.bev.mount(radar_height)
         return self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
 
@@ -289,6 +327,10 @@ class Enhancer:
         with range by the mount's far factor, and the occupancy a kept radar pixel needs;
         scalars or (H, W) images (``core.generate.operating_point``). ``inference``: another
         operating point than the model's (evaluate's sweeps)."""
+        if self.route(frames) is not self:
+            return self.route(frames).operating_point_for(
+                radar_height, frames, threshold, inference
+            )
         inf = self.config.inference if inference is None else inference
         if threshold is None:
             threshold = self.occupancy_threshold_for(radar_height, None, frames)
@@ -321,14 +363,20 @@ class Enhancer:
         return self.config.bev.num_frames
 
     @property
+    def input_channels(self) -> tuple[str, ...]:
+        """The input channels any of the model's networks reads (``model.input_channels``)."""
+        names = (n for e in self.networks for n in e.config.model.input_channels)
+        return tuple(dict.fromkeys(names))
+
+    @property
     def uses_attributes(self) -> bool:
-        """Whether the network takes the radar points' RCS/Doppler (``rcs``/``doppler``
+        """Whether a network takes the radar points' RCS/Doppler (``rcs``/``doppler``
         input channels): only then are their images made."""
-        return any(n in ATTRIBUTE_CHANNELS for n in self.config.model.input_channels)
+        return any(n in ATTRIBUTE_CHANNELS for n in self.input_channels)
 
     @property
     def uses_point_images(self) -> bool:
-        """Whether the network takes any image of the aggregated points
+        """Whether this network takes any image of the aggregated points
         (``core.bev.POINT_CHANNELS``: RCS, Doppler, hits, recency)."""
         return any(n in POINT_CHANNELS for n in self.config.model.input_channels)
 
@@ -352,6 +400,8 @@ class Enhancer:
         cloud = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
         for _ in range(max(runs, 0)):
             self.enhance([cloud], [np.eye(4)])
+        if self.full_buffer is not None:
+            self.full_buffer.warm_up(runs)
 
     def predict(
         self,
@@ -364,8 +414,11 @@ class Enhancer:
         """(H, W) uint8 radar BEV -> ``(height, occupancy)`` (H, W) float32 maps before the
         occupancy cut (occupancy None for models without one), blank outside the FOV, with
         this call's ``settings`` (default: ``self.settings``); ``radar_height``,
-        ``frames`` and ``attributes`` as for :meth:`enhance_bev`."""
+        ``frames`` and ``attributes`` as for :meth:`enhance_bev` (a routed model: the
+        network for ``frames``, whose channels ``attributes`` must hold)."""
         s = settings or self._settings
+        if self.route(frames) is not self:
+            return self.route(frames).predict(mu, s, radar_height, frames, attributes)
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         attrs = None
         if attributes is not None and self.uses_point_images:
@@ -398,6 +451,7 @@ class Enhancer:
         radar: np.ndarray | None = None,
         radar_height: float | None = None,
         inference: InferenceConfig | None = None,
+        frames: int | None = None,
     ) -> np.ndarray:
         """Output BEV in [0, 1]: ``height`` where the occupancy reaches ``threshold`` (default
         ``occupancy_threshold``; raised with range as ``inference.occupancy_far_*`` says for
@@ -407,7 +461,12 @@ class Enhancer:
         those the model does not doubt (``keep_radar_far_min``, :func:`compose_bev`); with
         ``inference.evidence_radius`` the model's pixels farther than that from any of its
         occupied pixels are left out (without ``radar``: InputError).
-        ``inference``: another operating point than the model's (evaluate's sweeps)."""
+        ``inference``: another operating point than the model's (evaluate's sweeps);
+        ``frames``: the radar frames the input aggregated (a routed model composes at the
+        operating point of the network that made ``height``; None: a full buffer)."""
+        if self.route(frames) is not self:
+            route = self.route(frames)
+            return route.compose(height, occupancy, threshold, radar, radar_height, inference)
         inf = self.config.inference if inference is None else inference
         thr, floor = self.operating_point_for(radar_height, None, threshold, inf)
         keep = near = None
@@ -433,6 +492,8 @@ class Enhancer:
         ``attributes``: (4, H, W) uint8 images of its points (``core.bev.POINT_CHANNELS``),
         ``runtime.pipeline.radar_inputs``; None: unknown)."""
         s = settings or self._settings
+        if self.route(frames) is not self:
+            return self.route(frames).enhance_bev(mu, s, radar_height, frames, attributes)
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
         return self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s))
@@ -475,6 +536,9 @@ class Enhancer:
         for i, c in enumerate(clouds):
             if c.ndim != 2 or c.shape[1] < 3:
                 raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
+        frames = min(len(clouds), self.num_frames)
+        if self.route(frames) is not self:  # a routed model's full-buffer network
+            return self.route(frames).enhance(clouds, poses, radar_height, s)
         try:
             bev_cfg = self.bev_geometry(radar_height)
         except ConfigError as exc:
@@ -487,7 +551,6 @@ class Enhancer:
         if self.uses_point_images:
             attrs = self._point_images(pts, bev_cfg)
         t2 = time.perf_counter()
-        frames = min(len(clouds), self.num_frames)
         height, occupancy = self.predict(mu, s, radar_height, frames, attrs)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
         out = self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s))

@@ -4,11 +4,18 @@ An exported file is a frozen TorchScript network plus two extra files inside the
 ``radar_diffusion/config.json`` (the whole :class:`Config`) and ``radar_diffusion/meta.json``
 (format version, model kind, training step). Loading validates both, so a wrong, corrupt or
 mismatched file fails with one clear message instead of producing nonsense.
+
+A routed file (:func:`route_models`, ``inference.route_from_frames``) carries a second such
+file whole, ``radar_diffusion/full_buffer.ts``: the network for full buffers, with its own
+config. Its outer network, config and weights stay those of the base model, so a reader that
+knows no routes still loads the base model as it was.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,27 +30,35 @@ from radar_diffusion_ros.io_utils import atomic_path
 __all__ = [
     "CONFIG_KEY",
     "FORMAT_VERSION",
+    "FULL_BUFFER_KEY",
     "META_KEY",
     "LoadedModel",
+    "check_route",
     "export_model",
     "load_checkpoint_network",
     "load_model",
+    "route_models",
     "validate_embedded",
 ]
 
 FORMAT_VERSION = 1
 _CONFIG = CONFIG_KEY = "radar_diffusion/config.json"
 _META = META_KEY = "radar_diffusion/meta.json"
+_FULL = FULL_BUFFER_KEY = "radar_diffusion/full_buffer.ts"
 
 
 @dataclass(frozen=True)
 class LoadedModel:
-    """A loaded network and the configuration it was trained with."""
+    """A loaded network and the configuration it was trained with; ``full_buffer``: the
+    network a routed file runs from ``config.inference.route_from_frames`` frames on;
+    ``part``: which network of the file at ``path`` this is ("" the outer one)."""
 
     module: torch.jit.ScriptModule
     config: Config
     meta: dict[str, Any]
     path: Path
+    full_buffer: LoadedModel | None = None
+    part: str = ""
 
 
 def export_model(
@@ -83,9 +98,39 @@ def load_model(
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")
-    extra = {_CONFIG: "", _META: ""}
+    model, full = _load_one(path, str(path), device, expect_kind, expect_bev)
+    route = model.config.inference.route_from_frames
+    if not route and not full:
+        return model
+    if not route or not full:
+        has = "a full-buffer network" if full else "no full-buffer network"
+        raise ModelError(
+            f"{path}: inference.route_from_frames is {route} but the file has {has} "
+            f"({_FULL}); rebuild it with `radar-diffusion route`"
+        )
+    inner, nested = _load_one(path, io.BytesIO(full), device, expect_kind, expect_bev)
+    if nested:
+        raise ModelError(f"{path}: its full-buffer network carries another one")
+    inner = dataclasses.replace(inner, part="full_buffer")
     try:
-        module = torch.jit.load(str(path), map_location=device, _extra_files=extra)
+        check_route(model.config, inner.config)
+    except ModelError as exc:
+        raise ModelError(f"{path}: {exc}") from None
+    return dataclasses.replace(model, full_buffer=inner)
+
+
+def _load_one(
+    path: Path,
+    source: str | io.BytesIO,
+    device: str | torch.device,
+    expect_kind: str | None,
+    expect_bev: BEVConfig | None,
+) -> tuple[LoadedModel, bytes]:
+    """One network of the file at ``path`` (read from ``source``) and the bytes of the
+    full-buffer network it carries (b"" if none)."""
+    extra = {_CONFIG: "", _META: "", _FULL: ""}
+    try:
+        module = torch.jit.load(source, map_location=device, _extra_files=extra)
     except Exception as exc:
         raise ModelError(
             f"{path}: not a readable TorchScript model ({exc.__class__.__name__})"
@@ -93,7 +138,57 @@ def load_model(
     if not extra[_CONFIG] or not extra[_META]:
         raise ModelError(f"{path}: TorchScript file without an embedded radar_diffusion config")
     config, meta = validate_embedded(path, extra[_CONFIG], extra[_META], expect_kind, expect_bev)
-    return LoadedModel(module=module.eval(), config=config, meta=meta, path=path)
+    model = LoadedModel(module=module.eval(), config=config, meta=meta, path=path)
+    return model, bytes(extra[_FULL])
+
+
+def check_route(base: Config, full: Config) -> None:
+    """ModelError unless ``full`` can take over from ``base`` for full buffers: the same BEV
+    window, SDE, ground handling and model kind (the Enhancer feeds both the same
+    rasterised input and sampling settings), and no route of its own."""
+    for name in ("bev", "sde", "ground"):
+        if getattr(base, name) != getattr(full, name):
+            raise ModelError(f"the full-buffer network's {name} section differs from the base's")
+    if base.model.kind != full.model.kind:
+        raise ModelError(
+            f"the full-buffer network is a {full.model.kind!r} model, the base a "
+            f"{base.model.kind!r} one"
+        )
+    if full.inference.route_from_frames:
+        raise ModelError("the full-buffer network routes again (inference.route_from_frames)")
+
+
+def route_models(base: str | Path, full: str | Path, out: str | Path, from_frames: int) -> Path:
+    """Write ``out``: the model file ``base`` (network, weights and config as they are)
+    carrying the model file ``full`` whole, which runs instead from ``from_frames``
+    aggregated radar frames on (``inference.route_from_frames``). ModelError if either is
+    unusable or routed already, or if they do not fit together (:func:`check_route`)."""
+    base_model, full_model = load_model(base), load_model(full)
+    for m in (base_model, full_model):
+        if m.full_buffer is not None:
+            raise ModelError(f"{m.path}: routed already; route two plain model files")
+    check_route(base_model.config, full_model.config)
+    inference = dataclasses.replace(base_model.config.inference, route_from_frames=from_frames)
+    config = dataclasses.replace(base_model.config, inference=inference)
+    try:
+        config.validate()
+    except ConfigError as exc:
+        raise ModelError(f"cannot route: {exc}") from None
+    meta = {
+        **base_model.meta,
+        "full_buffer": {
+            k: full_model.meta.get(k) for k in ("kind", "step") if k in full_model.meta
+        },
+    }
+    extra = {
+        _CONFIG: config.to_json(),
+        _META: json.dumps(meta, sort_keys=True),
+        _FULL: Path(full).read_bytes(),
+    }
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        torch.jit.save(base_model.module, str(tmp), _extra_files=extra)
+    return out
 
 
 def validate_embedded(

@@ -340,6 +340,11 @@ def load_onnx_model(
     config, meta = validate_embedded(
         path, props[CONFIG_KEY], props[META_KEY], expect_kind, expect_bev
     )
+    if config.inference.route_from_frames:  # one graph per file: routes live in .ts files
+        raise ModelError(
+            f"{path}: inference.route_from_frames needs a second network, which ONNX files "
+            "do not carry; route TorchScript files (`radar-diffusion route`)"
+        )
     graph_inputs = [i.name for i in model.graph.input]
     if graph_inputs != input_names(config.model.kind):
         raise ModelError(

@@ -1,0 +1,169 @@
+"""Routed model files (``radar-diffusion route``, ``inference.route_from_frames``): one file,
+two networks, the one for full buffers picked by the frame count before any backend runs."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from test_mount_channel import mount_config
+
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.core.networks import build_network
+from radar_diffusion_ros.errors import ConfigError, ModelError
+from radar_diffusion_ros.runtime.enhancer import Enhancer
+from radar_diffusion_ros.runtime.export import (
+    export_model,
+    load_model,
+    route_models,
+)
+
+BASE_CHANNELS = ("range", "mount", "history")
+FULL_CHANNELS = ("range", "mount", "history", "hits", "recency")
+
+
+def _model(tmp_path: Path, name: str, channels: tuple[str, ...], seed: int, p: float) -> Path:
+    """An exported random network (weights jittered so no output layer is all zero) at the
+    occupancy threshold ``p`` for every mount and frame count."""
+    cfg = mount_config(str(tmp_path / name), channels)
+    cfg = cfg.replace(inference=dataclasses.replace(cfg.inference, occupancy_threshold=p))
+    torch.manual_seed(seed)
+    net = build_network(cfg.model)
+    with torch.no_grad():
+        for w in net.parameters():
+            w.add_(0.05 * torch.randn_like(w))
+    return export_model(net, cfg, tmp_path / f"{name}.ts", meta={"step": seed})
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory) -> tuple[Path, Path, Path]:
+    tmp = tmp_path_factory.mktemp("route")
+    base = _model(tmp, "base", BASE_CHANNELS, 1, 0.04)
+    full = _model(tmp, "full", FULL_CHANNELS, 2, 0.05)
+    routed = route_models(base, full, tmp / "routed.ts", 5)
+    return base, full, routed
+
+
+def _clouds(n: int, seed: int = 0) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    low, high = (1.0, -3.0, 0.0), (7.0, 3.0, 1.0)  # x, y, z in the radar frame
+    clouds = [rng.uniform(low, high, (60, 3)) for _ in range(n)]
+    poses = []
+    for i in range(n):
+        pose = np.eye(4)
+        pose[0, 3] = 0.1 * i
+        poses.append(pose)
+    return clouds, poses
+
+
+def test_below_the_switch_the_routed_file_is_the_base_model_bit_for_bit(pair):
+    base, _, routed = pair
+    enh, plain = Enhancer.from_file(routed), Enhancer.from_file(base)
+    assert enh.route_from_frames == 5 and enh.full_buffer is not None
+    assert enh.full_buffer.config.model.input_channels == FULL_CHANNELS
+    assert enh.input_channels == FULL_CHANNELS  # what the node checks the clouds for
+    for n in (1, 2, 3, 4):
+        clouds, poses = _clouds(n, seed=n)
+        a, b = enh.enhance(clouds, poses, 0.47), plain.enhance(clouds, poses, 0.47)
+        assert len(a.points) > 20  # not vacuous: both publish points
+        np.testing.assert_array_equal(a.points, b.points)
+        np.testing.assert_array_equal(a.bev_float, b.bev_float)
+        np.testing.assert_array_equal(a.confidence, b.confidence)
+        assert enh.occupancy_threshold_for(0.47, None, n) == pytest.approx(0.04)
+
+
+def test_a_full_buffer_runs_the_full_buffer_network_at_its_own_operating_point(pair):
+    base, full, routed = pair
+    enh, other, plain = (
+        Enhancer.from_file(routed),
+        Enhancer.from_file(full),
+        Enhancer.from_file(base),
+    )
+    for n in (5, 7):  # more clouds than the buffer: still the last five
+        clouds, poses = _clouds(n, seed=10 + n)
+        a, b = enh.enhance(clouds, poses, 0.47), other.enhance(clouds, poses, 0.47)
+        assert len(a.points) > 20
+        np.testing.assert_array_equal(a.bev_float, b.bev_float)
+        np.testing.assert_array_equal(a.points, b.points)
+        assert not np.array_equal(a.bev_float, plain.enhance(clouds, poses, 0.47).bev_float)
+    assert enh.occupancy_threshold_for(0.47, None, 5) == pytest.approx(0.05)
+    assert enh.occupancy_threshold_for(0.47) == pytest.approx(0.05)  # None: a full buffer
+    # a call's own settings reach the full-buffer network too
+    clouds, poses = _clouds(5)
+    s = enh.with_settings(occupancy_threshold=0.03)
+    np.testing.assert_array_equal(
+        enh.enhance(clouds, poses, 0.47, s).bev_float,
+        other.enhance(clouds, poses, 0.47, other.with_settings(occupancy_threshold=0.03)).bev_float,
+    )
+    # the lower-level calls route by their frames the same way
+    mu = enh.enhance(clouds[:1], poses[:1], 0.47).radar_bev
+    h5, o5 = enh.predict(mu, frames=5, radar_height=0.47)
+    np.testing.assert_array_equal(h5, other.predict(mu, frames=5, radar_height=0.47)[0])
+    np.testing.assert_array_equal(
+        enh.compose(h5, o5, 0.05, mu, 0.47, frames=5), other.compose(h5, o5, 0.05, mu, 0.47)
+    )
+    h1, _ = enh.predict(mu, frames=1, radar_height=0.47)
+    np.testing.assert_array_equal(h1, plain.predict(mu, frames=1, radar_height=0.47)[0])
+
+
+def test_the_file_describes_both_networks_and_a_plain_reader_still_sees_the_base(pair):
+    base, _, routed = pair
+    model = load_model(routed)
+    assert model.config.inference.route_from_frames == 5
+    assert model.meta["full_buffer"] == {"kind": "diffusion", "step": 2}
+    assert model.full_buffer is not None and model.full_buffer.part == "full_buffer"
+    assert model.full_buffer.full_buffer is None
+    # the outer network and weights are the base's, unchanged
+    torch.jit.load(str(routed))  # any TorchScript reader
+    one = load_model(base).module.state_dict()
+    for k, v in model.module.state_dict().items():
+        torch.testing.assert_close(v, one[k], rtol=0, atol=0)
+
+
+def test_bad_routes_are_refused_with_a_reason(pair, tmp_path):
+    base, full, routed = pair
+    with pytest.raises(ModelError, match="routed already"):
+        route_models(routed, full, tmp_path / "x.ts", 5)
+    with pytest.raises(ModelError, match=r"route_from_frames must be 0 or in 2\.\.bev\.num_frames"):
+        route_models(base, full, tmp_path / "x.ts", 6)
+    cfg = load_model(base).config
+    other = cfg.replace(bev=dataclasses.replace(cfg.bev, x_range=(0.0, 15.0)))  # another window
+    wrong = export_model(build_network(other.model), other, tmp_path / "wrong.ts")
+    with pytest.raises(ModelError, match="bev section differs"):
+        route_models(base, wrong, tmp_path / "x.ts", 5)
+    assert not (tmp_path / "x.ts").exists()  # nothing half-written
+    # a config that claims a route the file does not carry
+    claim = cfg.replace(inference=dataclasses.replace(cfg.inference, route_from_frames=5))
+    lying = export_model(build_network(cfg.model), claim, tmp_path / "lying.ts")
+    with pytest.raises(ModelError, match="no full-buffer network"):
+        load_model(lying)
+    with pytest.raises(ConfigError, match="route_from_frames"):
+        cfg.replace(inference=dataclasses.replace(cfg.inference, route_from_frames=1))
+
+
+def test_route_command_writes_a_file_the_enhancer_loads(pair, tmp_path, capsys):
+    base, full, _ = pair
+    out = tmp_path / "cli.ts"
+    assert main(["route", str(base), str(full), str(out), "--from-frames", "3"]) == 0
+    assert "1-2 frames run" in capsys.readouterr().out
+    enh = Enhancer.from_file(out)
+    assert (
+        enh.route(2) is enh
+        and enh.route(3) is enh.full_buffer
+        and enh.route(None) is enh.full_buffer
+    )
+    assert main(["route", str(out), str(full), str(tmp_path / "again.ts")]) == 2
+    assert "routed already" in capsys.readouterr().err
+
+
+def test_each_network_gets_its_own_onnx_cache_entry(pair):
+    from radar_diffusion_ros.runtime.backends import onnx_cache_path
+
+    _, _, routed = pair
+    model = load_model(routed)
+    outer = onnx_cache_path(model.path, model.part)
+    inner = onnx_cache_path(model.full_buffer.path, model.full_buffer.part)
+    assert outer is not None and inner is not None and outer != inner
