@@ -167,3 +167,17 @@ def test_each_network_gets_its_own_onnx_cache_entry(pair):
     outer = onnx_cache_path(model.path, model.part)
     inner = onnx_cache_path(model.full_buffer.path, model.full_buffer.part)
     assert outer is not None and inner is not None and outer != inner
+
+
+def test_node_diagnostics_say_which_network_runs_at_which_fill():
+    pytest.importorskip("rclpy")
+    from types import SimpleNamespace as NS
+
+    from radar_diffusion_ros.ros.node import EnhancerNode
+
+    routed = NS(_enh=NS(route_from_frames=5))
+    assert EnhancerNode._route_text(routed) == (
+        "1-4 frames: the base network; 5+: the full-buffer network"
+    )
+    assert EnhancerNode._route_text(NS(_enh=NS(route_from_frames=0))) == "one network"
+    assert EnhancerNode._route_text(NS(_enh=object())) == "one network"  # an injected stand-in
