@@ -181,3 +181,16 @@ def test_node_diagnostics_say_which_network_runs_at_which_fill():
     )
     assert EnhancerNode._route_text(NS(_enh=NS(route_from_frames=0))) == "one network"
     assert EnhancerNode._route_text(NS(_enh=object())) == "one network"  # an injected stand-in
+
+
+def test_the_benchmark_times_a_routed_files_full_buffer_network(pair):
+    from radar_diffusion_ros.runtime.eager import load_with_eager
+
+    _, _, routed = pair
+    loaded, eager = load_with_eager(routed, torch.device("cpu"))
+    assert loaded.part == "full_buffer" and loaded.full_buffer is None
+    assert loaded.config.model.input_channels == FULL_CHANNELS
+    cond = torch.rand(1, 1 + len(FULL_CHANNELS), 64, 64)
+    t = torch.full((1,), 50.0)
+    x = torch.rand(1, 1, 64, 64)
+    torch.testing.assert_close(eager(x, cond, t), loaded.module(x, cond, t))

@@ -107,7 +107,9 @@ def eager_network_from_script(
 
 
 def load_with_eager(path: Path, device: torch.device) -> tuple[LoadedModel, nn.Module]:
-    """(TorchScript model, eager network) from an exported ``.ts`` or a training ``.pt``."""
+    """(TorchScript model, eager network) from an exported ``.ts`` or a training ``.pt``.
+    A routed ``.ts`` (``inference.route_from_frames``) gives its full-buffer network, the
+    one that runs once a buffer is full, as a plain model: one network to time."""
     if path.suffix == ".pt":
         from radar_diffusion_ros.runtime.export import load_checkpoint_network
 
@@ -116,4 +118,6 @@ def load_with_eager(path: Path, device: torch.device) -> tuple[LoadedModel, nn.M
         meta = {"kind": cfg.model.kind, "step": int(state.get("step", 0)), "weights": "ema"}
         return LoadedModel(module=scripted, config=cfg, meta=meta, path=path), eager
     loaded = load_model(path)
+    if loaded.full_buffer is not None:
+        loaded = loaded.full_buffer
     return loaded, eager_network_from_script(loaded.module, loaded.config.model)

@@ -345,6 +345,8 @@ def run_benchmark(
         "machine": machine,
         "model": {
             "path": str(path),
+            # a routed file is timed through its full-buffer network (load_with_eager)
+            "network": loaded.part or "the model's one network",
             "meta": loaded.meta,
             "model": dataclasses.asdict(cfg.model),
             "inference": dataclasses.asdict(cfg.inference),
