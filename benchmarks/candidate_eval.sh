@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # A training candidate beside the shipped default, at the default's own operating point.
 #   [SIM=data/rcs] [SCALES="0.7 0.8 0.9 1.0"] benchmarks/candidate_eval.sh CHECKPOINT OUT
+# SHIPPED: the model to compare with (default: the shipped default; stage 5, the last
+# one-network default: git show 01d2f9a:models/radar_diffusion_astyx_fast.ts > FILE).
 # Exports CHECKPOINT with the whole inference section of models/radar_diffusion_astyx_fast.ts
 # (export --inference-from: its thresholds, far-range keys, step ranking and confidence
 # table). Then it evaluates both on the validation sets: simulated low mount at 1, 2 and 5
@@ -14,7 +16,7 @@
 set -euo pipefail
 ckpt=$1
 out=$2
-shipped=models/radar_diffusion_astyx_fast.ts
+shipped=${SHIPPED:-models/radar_diffusion_astyx_fast.ts}  # the default to compare with
 sim=${SIM:-data/sim5}
 mkdir -p "$out"
 cand="$out/candidate.ts"

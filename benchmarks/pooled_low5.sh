@@ -2,6 +2,8 @@
 # A training candidate against the shipped default on the low-mount 5-frame sets, pooled
 # over whole clips: the first test of the 5-frame rules in docs/tuning/.
 #   benchmarks/pooled_low5.sh CHECKPOINT OUT
+# SHIPPED: the model to compare with (default: the shipped default; stage 5, the last
+# one-network default: git show 01d2f9a:models/radar_diffusion_astyx_fast.ts > FILE).
 # Exports CHECKPOINT with the inference section of models/radar_diffusion_astyx_fast.ts, then
 # evaluates both, with raw radar and the classical rows, on data/sim5/val_low, check_low and
 # check3_low (5 frames; one occupancy threshold per row, 0.222-0.322, for both models), and
@@ -9,7 +11,7 @@
 set -euo pipefail
 ckpt=$1
 out=$2
-shipped=models/radar_diffusion_astyx_fast.ts
+shipped=${SHIPPED:-models/radar_diffusion_astyx_fast.ts}  # the default to compare with
 mkdir -p "$out"
 radar-diffusion export "$ckpt" "$out/candidate.ts" --inference-from "$shipped"
 runs=()

@@ -194,3 +194,18 @@ def test_the_benchmark_times_a_routed_files_full_buffer_network(pair):
     t = torch.full((1,), 50.0)
     x = torch.rand(1, 1, 64, 64)
     torch.testing.assert_close(eager(x, cond, t), loaded.module(x, cond, t))
+
+
+def test_export_inference_from_a_routed_file_takes_its_base_operating_point(pair, tmp_path):
+    from test_mount_channel import mounted_pairs
+
+    from radar_diffusion_ros.lab.training.train import fit
+
+    _, _, routed = pair
+    cfg = mount_config(str(tmp_path / "run"), ("range", "mount"), iterations=2, ckpt_every=2)
+    ckpt = fit(cfg, mounted_pairs(4), progress=False).last_checkpoint
+    out = tmp_path / "again.ts"
+    assert main(["export", str(ckpt), str(out), "--inference-from", str(routed)]) == 0
+    inference = load_model(out).config.inference  # loads: no route claimed without a network
+    assert inference.route_from_frames == 0
+    assert inference.occupancy_threshold == pytest.approx(0.04)  # the base's, not the full's

@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="MODEL",
         help="start from the whole inference section of this model file (its steps, "
         "thresholds, far-range keys, step ranking, confidence table...), e.g. to put new "
-        "weights at the shipped model's operating point; the flags below override its keys",
+        "weights at the shipped model's operating point (a routed file: its base network's, "
+        "without the route); the flags below override its keys",
     )
     p.add_argument("--steps", type=int, default=None, help="default sampling steps to embed")
     p.add_argument("--threshold", type=float, default=None, help="default output threshold")
@@ -165,6 +166,9 @@ def run(args: argparse.Namespace) -> int:
     inference = {}
     if args.inference_from:  # ModelError (one line) if it is no model file
         inference = asdict(load_model(args.inference_from).config.inference)
+        # a routed file's operating point is its base network's; the route belongs to that
+        # file (its second network), not to the operating point, so it is not carried over
+        inference["route_from_frames"] = 0
     inference |= {
         k: v
         for k, v in (
