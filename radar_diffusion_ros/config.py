@@ -423,11 +423,6 @@ class InferenceConfig:
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
-        _check(
-            self.route_from_frames >= 0,
-            f"{path}.route_from_frames must be 0 (one network) or a frame count, got "
-            f"{self.route_from_frames}",
-        )
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")
         _check(0 < self.occupancy_threshold < 1, f"{path}.occupancy_threshold must be in (0, 1)")
         _check(
@@ -625,3 +620,10 @@ class Config:
         cfg = dataclasses.replace(self, **sections)
         cfg.validate()
         return cfg
+
+    def without_route(self) -> Config:
+        """This config as one network's: ``inference.route_from_frames`` 0. A route belongs
+        to a model file that carries the second network (``radar-diffusion route``), not to a
+        network's graph or operating point."""
+        inference = dataclasses.replace(self.inference, route_from_frames=0)
+        return dataclasses.replace(self, inference=inference)

@@ -165,10 +165,8 @@ def run(args: argparse.Namespace) -> int:
 
     inference = {}
     if args.inference_from:  # ModelError (one line) if it is no model file
-        inference = asdict(load_model(args.inference_from).config.inference)
-        # a routed file's operating point is its base network's; the route belongs to that
-        # file (its second network), not to the operating point, so it is not carried over
-        inference["route_from_frames"] = 0
+        # a routed file's operating point is its base network's, without the route
+        inference = asdict(load_model(args.inference_from).config.without_route().inference)
     inference |= {
         k: v
         for k, v in (

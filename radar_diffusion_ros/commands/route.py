@@ -33,11 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from radar_diffusion_ros.runtime.export import load_model, route_models
 
-    frames = args.from_frames
-    if frames is None:
-        frames = load_model(args.base).config.bev.num_frames
-    path = route_models(args.base, args.full, args.output, frames)
+    path = route_models(args.base, args.full, args.output, args.from_frames)
     routed = load_model(path)  # what a reader sees: checked as the node will load it
+    frames = routed.config.inference.route_from_frames
     inner = routed.full_buffer
     channels = ", ".join(inner.config.model.input_channels) if inner else "-"
     print(

@@ -180,11 +180,11 @@ class ModelSource:
             meta = dict(self.scripted.meta) if self.scripted is not None else {}
             meta.pop("format_version", None)
             with tempfile.TemporaryDirectory(prefix="rd_onnx_") as tmp:
-                # one graph is one network: a routed file's outer config loses its route
-                inf = dataclasses.replace(self.config.inference, route_from_frames=0)
-                config = dataclasses.replace(self.config, inference=inf)
-                path = export_onnx_model(
-                    self.eager_network(), config, Path(tmp) / "model.onnx", meta=meta
+                path = export_onnx_model(  # one graph is one network
+                    self.eager_network(),
+                    self.config.without_route(),
+                    Path(tmp) / "model.onnx",
+                    meta=meta,
                 )
                 if cached is not None:
                     with contextlib.suppress(OSError):  # a read-only cache only costs time

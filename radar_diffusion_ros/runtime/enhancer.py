@@ -309,8 +309,8 @@ class Enhancer:
         s = settings or self._settings
         if s.occupancy_threshold is not None:
             return s.occupancy_threshold
-        if self.route(frames) is not self:
-            return self.route(frames).occupancy_threshold_for(radar_height, s, frames)
+        if (route := self.route(frames)) is not self:
+            return route.occupancy_threshold_for(radar_height, s, frames)
         h = self.config.bev.mount(radar_height)
         return self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
 
@@ -327,10 +327,8 @@ class Enhancer:
         with range by the mount's far factor, and the occupancy a kept radar pixel needs;
         scalars or (H, W) images (``core.generate.operating_point``). ``inference``: another
         operating point than the model's (evaluate's sweeps)."""
-        if self.route(frames) is not self:
-            return self.route(frames).operating_point_for(
-                radar_height, frames, threshold, inference
-            )
+        if (route := self.route(frames)) is not self:
+            return route.operating_point_for(radar_height, frames, threshold, inference)
         inf = self.config.inference if inference is None else inference
         if threshold is None:
             threshold = self.occupancy_threshold_for(radar_height, None, frames)
@@ -417,8 +415,8 @@ class Enhancer:
         ``frames`` and ``attributes`` as for :meth:`enhance_bev` (a routed model: the
         network for ``frames``, whose channels ``attributes`` must hold)."""
         s = settings or self._settings
-        if self.route(frames) is not self:
-            return self.route(frames).predict(mu, s, radar_height, frames, attributes)
+        if (route := self.route(frames)) is not self:
+            return route.predict(mu, s, radar_height, frames, attributes)
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         attrs = None
         if attributes is not None and self.uses_point_images:
@@ -464,8 +462,7 @@ class Enhancer:
         ``inference``: another operating point than the model's (evaluate's sweeps);
         ``frames``: the radar frames the input aggregated (a routed model composes at the
         operating point of the network that made ``height``; None: a full buffer)."""
-        if self.route(frames) is not self:
-            route = self.route(frames)
+        if (route := self.route(frames)) is not self:
             return route.compose(height, occupancy, threshold, radar, radar_height, inference)
         inf = self.config.inference if inference is None else inference
         thr, floor = self.operating_point_for(radar_height, None, threshold, inf)
@@ -492,8 +489,8 @@ class Enhancer:
         ``attributes``: (4, H, W) uint8 images of its points (``core.bev.POINT_CHANNELS``),
         ``runtime.pipeline.radar_inputs``; None: unknown)."""
         s = settings or self._settings
-        if self.route(frames) is not self:
-            return self.route(frames).enhance_bev(mu, s, radar_height, frames, attributes)
+        if (route := self.route(frames)) is not self:
+            return route.enhance_bev(mu, s, radar_height, frames, attributes)
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
         return self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s))
@@ -537,8 +534,8 @@ class Enhancer:
             if c.ndim != 2 or c.shape[1] < 3:
                 raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
         frames = min(len(clouds), self.num_frames)
-        if self.route(frames) is not self:  # a routed model's full-buffer network
-            return self.route(frames).enhance(clouds, poses, radar_height, s)
+        if (route := self.route(frames)) is not self:  # a routed model's full-buffer network
+            return route.enhance(clouds, poses, radar_height, s)
         try:
             bev_cfg = self.bev_geometry(radar_height)
         except ConfigError as exc:

@@ -158,16 +158,21 @@ def check_route(base: Config, full: Config) -> None:
         raise ModelError("the full-buffer network routes again (inference.route_from_frames)")
 
 
-def route_models(base: str | Path, full: str | Path, out: str | Path, from_frames: int) -> Path:
+def route_models(
+    base: str | Path, full: str | Path, out: str | Path, from_frames: int | None = None
+) -> Path:
     """Write ``out``: the model file ``base`` (network, weights and config as they are)
     carrying the model file ``full`` whole, which runs instead from ``from_frames``
-    aggregated radar frames on (``inference.route_from_frames``). ModelError if either is
-    unusable or routed already, or if they do not fit together (:func:`check_route`)."""
+    aggregated radar frames on (``inference.route_from_frames``; None: a full
+    ``bev.num_frames`` buffer). ModelError if either is unusable or routed already, or if
+    they do not fit together (:func:`check_route`)."""
     base_model, full_model = load_model(base), load_model(full)
     for m in (base_model, full_model):
         if m.full_buffer is not None:
             raise ModelError(f"{m.path}: routed already; route two plain model files")
     check_route(base_model.config, full_model.config)
+    if from_frames is None:
+        from_frames = base_model.config.bev.num_frames
     inference = dataclasses.replace(base_model.config.inference, route_from_frames=from_frames)
     config = dataclasses.replace(base_model.config, inference=inference)
     try:
