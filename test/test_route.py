@@ -25,10 +25,14 @@ BASE_CHANNELS = ("range", "mount", "history")
 FULL_CHANNELS = ("range", "mount", "history", "hits", "recency")
 
 
-def _model(tmp_path: Path, name: str, channels: tuple[str, ...], seed: int, p: float) -> Path:
+def _model(
+    tmp_path: Path, name: str, channels: tuple[str, ...], seed: int, p: float, nf: int = 0
+) -> Path:
     """An exported random network (weights jittered so no output layer is all zero) at the
-    occupancy threshold ``p`` for every mount and frame count."""
+    occupancy threshold ``p`` for every mount and frame count; ``nf`` > 0 sets its width."""
     cfg = mount_config(str(tmp_path / name), channels)
+    if nf:
+        cfg = cfg.replace(model=dataclasses.replace(cfg.model, nf=nf))
     cfg = cfg.replace(inference=dataclasses.replace(cfg.inference, occupancy_threshold=p))
     torch.manual_seed(seed)
     net = build_network(cfg.model)
@@ -107,6 +111,22 @@ def test_a_full_buffer_runs_the_full_buffer_network_at_its_own_operating_point(p
     )
     h1, _ = enh.predict(mu, frames=1, radar_height=0.47)
     np.testing.assert_array_equal(h1, plain.predict(mu, frames=1, radar_height=0.47)[0])
+
+
+def test_the_two_networks_may_differ_in_width(pair, tmp_path):
+    """Stage 7 routes a wider base (nf 18) to a narrower full-buffer network (nf 16): only
+    the BEV, SDE, ground and kind must agree."""
+    base, full, _ = pair
+    width = load_model(base).config.model.nf
+    wide = _model(tmp_path, "wide", BASE_CHANNELS, 3, 0.04, nf=width + 4)
+    routed = route_models(wide, full, tmp_path / "wide_routed.ts", 5)
+    enh = Enhancer.from_file(routed)
+    assert enh.config.model.nf == width + 4 and enh.full_buffer.config.model.nf == width
+    for n, other in ((2, Enhancer.from_file(wide)), (5, Enhancer.from_file(full))):
+        clouds, poses = _clouds(n, seed=20 + n)
+        a, b = enh.enhance(clouds, poses, 0.47), other.enhance(clouds, poses, 0.47)
+        assert len(a.points) > 20
+        np.testing.assert_array_equal(a.points, b.points)
 
 
 def test_the_file_describes_both_networks_and_a_plain_reader_still_sees_the_base(pair):
