@@ -7,6 +7,8 @@
 # Needs the simulated sets of models/README.md (data/sim5, data/sim_open, data/sim_delft) and
 # data/astyx; the View-of-Delft guard needs ../shared/data/vod_example_set. Never touches the
 # reserved Astyx frames (400-545): the card's held-out run is its own command.
+# ONLY="val_low_1 astyx ...": run only those rows (e.g. the rows a new base network changes;
+# a routed file's full-buffer rows are its full-buffer network's, bit for bit).
 set -euo pipefail
 models=("${@:1:$#-1}")
 out=${!#}
@@ -14,6 +16,9 @@ mkdir -p "$out"
 ev() {  # name, evaluate arguments
     local name=$1
     shift
+    if [ -n "${ONLY:-}" ] && [[ " $ONLY " != *" $name "* ]]; then
+        return 0
+    fi
     echo "== $name $(date +%T)"
     radar-diffusion evaluate --model "${models[@]}" --threads 2 --figures 2 "$@" --out "$out/$name" \
         > "$out/$name.log" 2>&1
@@ -30,11 +35,13 @@ if [ -d data/sim5/check3_low ]; then  # made 2026-12-23 after stage 5 shipped
     ev check3_low_5 --dataset data/sim5/check3_low --history 5
 fi
 # The low-mount 5-frame sets pooled, the interval over whole clips (a clip's frames share a street)
-pooled=("$out/val_low_5" "$out/check_low_5")
-if [ -d "$out/check3_low_5" ]; then pooled+=("$out/check3_low_5"); fi
-python benchmarks/clip_pooled.py "${pooled[@]}" > "$out/pooled_low_5.md"
-echo "== pooled_low_5"
-grep "^| model" "$out/pooled_low_5.md" | cut -d'|' -f2-5
+if [ -d "$out/val_low_5" ] && [ -d "$out/check_low_5" ]; then
+    pooled=("$out/val_low_5" "$out/check_low_5")
+    if [ -d "$out/check3_low_5" ]; then pooled+=("$out/check3_low_5"); fi
+    python benchmarks/clip_pooled.py "${pooled[@]}" > "$out/pooled_low_5.md"
+    echo "== pooled_low_5"
+    grep "^| model" "$out/pooled_low_5.md" | cut -d'|' -f2-5
+fi
 ev val_low_3 --dataset data/sim5/val_low --history 3 --every 4
 ev val_low_1 --dataset data/sim5/val_low --history 1 --every 4
 ev val_high_5 --dataset data/sim5/val_high --history 5
