@@ -21,5 +21,7 @@ for row in val_low:1 val_low:3 val_high:1 val_high:3; do
         --out "$out/$name" > "$out/$name.log" 2>&1
     echo "== $name (reference: docs/eval_fast9/$name.md)"
     grep "^| model" "docs/eval_fast9/$name.md" | head -1 | cut -d'|' -f2,3,5,11
-    grep "^| model" "$out/$name/summary.md" | grep " p x" | cut -d'|' -f2,3,5,11
+    # the means table only (the paired rows below it start the same way)
+    grep "^| model" "$out/$name/summary.md" | grep " p x" | head -"$(wc -w <<< "$scales")" \
+        | cut -d'|' -f2,3,5,11
 done
