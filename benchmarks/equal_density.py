@@ -47,26 +47,32 @@ def at_points(sweep: list[tuple[str, float, float, float]], n: float) -> tuple[f
     raise ValueError(f"{n:.0f} points is outside the sweep's {pts[0][3]:.0f}-{pts[-1][3]:.0f}")
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def sweep_and_reference(doc: str) -> tuple[Path, list[tuple[str, float, float, float]], Path]:
+    """The command line of a tool that reads a candidate's threshold-scale sweep beside the
+    default's run of the same frames: ``(sweep path, its "p xS" model rows, reference path)``."""
+    p = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     p.add_argument("sweep", type=Path, help="summary.md of the candidate's threshold-scale sweep")
     p.add_argument("reference", type=Path, help="summary.md whose first model row is the default")
     args = p.parse_args()
-    sweep = [r for r in model_means(args.sweep) if " p x" in r[0]]
+    return args.sweep, [r for r in model_means(args.sweep) if " p x" in r[0]], args.reference
+
+
+def main() -> int:
+    sweep_path, sweep, reference = sweep_and_reference(__doc__)
     if len(sweep) < 2:
-        print(f"{args.sweep}: fewer than two threshold-scale rows", file=sys.stderr)
+        print(f"{sweep_path}: fewer than two threshold-scale rows", file=sys.stderr)
         return 1
-    _, cd, ucd, n = model_means(args.reference)[0]
+    _, cd, ucd, n = model_means(reference)[0]
     print("| set | default | candidate at the default's points | CD, UCD change |")
     print("|---|---|---|---|")
     try:
         cd_c, ucd_c = at_points(sweep, n)
     except ValueError as exc:
-        print(f"| {args.sweep.parent.name} | {cd:.3f} / {ucd:.3f}, {n:.0f} points | {exc} | |")
+        print(f"| {sweep_path.parent.name} | {cd:.3f} / {ucd:.3f}, {n:.0f} points | {exc} | |")
         return 0
     change = f"{100 * (cd_c / cd - 1):+.1f} %, {100 * (ucd_c / ucd - 1):+.1f} %"
     print(
-        f"| {args.sweep.parent.name} | {cd:.3f} / {ucd:.3f}, {n:.0f} points | "
+        f"| {sweep_path.parent.name} | {cd:.3f} / {ucd:.3f}, {n:.0f} points | "
         f"{cd_c:.3f} / {ucd_c:.3f} | {change} |"
     )
     return 0

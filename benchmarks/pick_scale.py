@@ -11,11 +11,9 @@ row is the default. Prints one table row; exit status 1 when no scale keeps the 
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
-from equal_density import model_means  # one reading of an evaluate summary's model rows
+from equal_density import model_means, sweep_and_reference  # one reading of the summaries
 
 
 def pick(
@@ -27,17 +25,13 @@ def pick(
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("sweep", type=Path, help="summary.md of the candidate's threshold-scale sweep")
-    p.add_argument("reference", type=Path, help="summary.md whose first model row is the default")
-    args = p.parse_args()
-    sweep = [r for r in model_means(args.sweep) if " p x" in r[0]]
+    sweep_path, sweep, reference = sweep_and_reference(__doc__)
     if not sweep:
-        print(f"{args.sweep}: no threshold-scale rows", file=sys.stderr)
+        print(f"{sweep_path}: no threshold-scale rows", file=sys.stderr)
         return 1
-    _, cd, ucd, _ = model_means(args.reference)[0]
+    _, cd, ucd, _ = model_means(reference)[0]
     best = pick(sweep, ucd)
-    row = f"| {args.sweep.parent.name} | default {cd:.3f} / {ucd:.3f} |"
+    row = f"| {sweep_path.parent.name} | default {cd:.3f} / {ucd:.3f} |"
     if best is None:
         print(f"{row} no scale keeps UCD <= {ucd:.3f} |")
         return 1

@@ -11,11 +11,12 @@ import pytest
 HEADER = "| method | CD 2D | MHD 2D | UCD 2D | points | frames |\n|---|---|---|---|---|---|\n"
 
 
-def _tool(monkeypatch):
+def _tool(monkeypatch, name: str = "equal_density"):
+    """The module ``benchmarks/<name>.py``, importing its neighbours (card_table, ...) as
+    ``python benchmarks/<name>.py`` does."""
     folder = Path(__file__).parents[1] / "benchmarks"
-    monkeypatch.syspath_prepend(str(folder))  # as `python benchmarks/...` runs it: card_table
-    path = folder / "equal_density.py"
-    spec = importlib.util.spec_from_file_location("equal_density", path)
+    monkeypatch.syspath_prepend(str(folder))
+    spec = importlib.util.spec_from_file_location(name, folder / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

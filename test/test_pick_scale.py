@@ -2,21 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
-from test_equal_density import _summary
-
-
-def _tool(monkeypatch):
-    folder = Path(__file__).parents[1] / "benchmarks"
-    monkeypatch.syspath_prepend(str(folder))  # as `python benchmarks/...` runs it
-    spec = importlib.util.spec_from_file_location("pick_scale", folder / "pick_scale.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
+from test_equal_density import _summary, _tool
 
 SWEEP = [
     ("model c 1 steps p x1", 0.52, 0.23, 5800),
@@ -26,21 +15,23 @@ SWEEP = [
 ]
 
 
-def test_the_lowest_cd_inside_the_ucd_bound_is_picked(tmp_path, capsys, monkeypatch):
-    tool = _tool(monkeypatch)
-    sweep = _summary(tmp_path / "val_low_1" / "summary.md", SWEEP)
-    ref = _summary(tmp_path / "ref.md", [("model default 1 steps", 0.494, 0.293, 4807)])
+def _run(tmp_path: Path, row: str, default: tuple[float, float], capsys, monkeypatch):
+    """pick_scale's command line on SWEEP as row ``row``, against a default's CD / UCD:
+    (exit status, what it printed)."""
+    tool = _tool(monkeypatch, "pick_scale")
+    sweep = _summary(tmp_path / row / "summary.md", SWEEP)
+    ref = _summary(tmp_path / "ref.md", [("model default 1 steps", *default, 5000)])
     monkeypatch.setattr(sys, "argv", ["pick_scale.py", str(sweep), str(ref)])
-    assert tool.main() == 0
-    assert "| val_low_1 | default 0.494 / 0.293 | x1.4: 0.490 / 0.290, 4300 points |" in (
-        capsys.readouterr().out
-    )
+    return tool.main(), capsys.readouterr().out
+
+
+def test_the_lowest_cd_inside_the_ucd_bound_is_picked(tmp_path, capsys, monkeypatch):
+    status, out = _run(tmp_path, "val_low_1", (0.494, 0.293), capsys, monkeypatch)
+    assert status == 0
+    assert "| val_low_1 | default 0.494 / 0.293 | x1.4: 0.490 / 0.290, 4300 points |" in out
 
 
 def test_no_scale_inside_the_bound_says_so_and_fails(tmp_path, capsys, monkeypatch):
-    tool = _tool(monkeypatch)
-    sweep = _summary(tmp_path / "val_high_1" / "summary.md", SWEEP)
-    ref = _summary(tmp_path / "ref.md", [("model default 1 steps", 1.0, 0.2, 5000)])
-    monkeypatch.setattr(sys, "argv", ["pick_scale.py", str(sweep), str(ref)])
-    assert tool.main() == 1
-    assert "no scale keeps UCD <= 0.200" in capsys.readouterr().out
+    status, out = _run(tmp_path, "val_high_1", (1.0, 0.2), capsys, monkeypatch)
+    assert status == 1
+    assert "no scale keeps UCD <= 0.200" in out
