@@ -420,6 +420,17 @@ class InferenceConfig:
     # (docs/tuning/buffer_hits_2026-12-24.md), and the buffer's fill is known before each
     # call, so each frame still costs one network. 0: one network. 2 .. bev.num_frames.
     route_from_frames: int = 0
+    # > 0: the routed network also runs every input from a radar at least this high (m above
+    # the ground), whatever its frame count, and may itself be a file routed by frames (one
+    # level: ``radar-diffusion route --from-mount``). Why: a base network can win on one rig
+    # and lose on another (docs/tuning/mount_route_2026-12-24.md), and the mount, like the
+    # fill, is known before each call. 0: no mount route.
+    route_from_mount: float = 0.0
+
+    @property
+    def routed(self) -> bool:
+        """Whether this file carries a second network (by frame count, mount or both)."""
+        return bool(self.route_from_frames or self.route_from_mount)
 
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
@@ -582,6 +593,11 @@ class Config:
             f"inference.route_from_frames must be 0 or in 2..bev.num_frames = "
             f"{self.bev.num_frames}, got {route}",
         )
+        mount = self.inference.route_from_mount
+        _check(
+            math.isfinite(mount) and mount >= 0,
+            f"inference.route_from_mount must be >= 0 m (0: no mount route), got {mount}",
+        )
         rows = self.inference.occupancy_threshold_by_mount
         _check(
             not rows or len(rows[0]) <= 1 + max(2, self.bev.num_frames),
@@ -622,8 +638,8 @@ class Config:
         return cfg
 
     def without_route(self) -> Config:
-        """This config as one network's: ``inference.route_from_frames`` 0. A route belongs
+        """This config as one network's: no ``inference.route_from_*``. A route belongs
         to a model file that carries the second network (``radar-diffusion route``), not to a
         network's graph or operating point."""
-        inference = dataclasses.replace(self.inference, route_from_frames=0)
+        inference = dataclasses.replace(self.inference, route_from_frames=0, route_from_mount=0.0)
         return dataclasses.replace(self, inference=inference)

@@ -1,5 +1,6 @@
-"""Routed model files (``radar-diffusion route``, ``inference.route_from_frames``): one file,
-two networks, the one for full buffers picked by the frame count before any backend runs."""
+"""Routed model files (``radar-diffusion route``, ``inference.route_from_frames`` and
+``route_from_mount``): one file, two networks (three under a mount route), the one to run
+picked by the frame count and the mount before any backend runs."""
 
 from __future__ import annotations
 
@@ -168,7 +169,9 @@ def test_route_command_writes_a_file_the_enhancer_loads(pair, tmp_path, capsys):
     base, full, _ = pair
     out = tmp_path / "cli.ts"
     assert main(["route", str(base), str(full), str(out), "--from-frames", "3"]) == 0
-    assert "1-2 frames run" in capsys.readouterr().out
+    assert "1-2 frames: the base network; 3+ frames: the full-buffer network" in (
+        capsys.readouterr().out
+    )
     enh = Enhancer.from_file(out)
     assert (
         enh.route(2) is enh
@@ -189,17 +192,17 @@ def test_each_network_gets_its_own_onnx_cache_entry(pair):
     assert outer is not None and inner is not None and outer != inner
 
 
-def test_node_diagnostics_say_which_network_runs_at_which_fill():
+def test_node_diagnostics_say_which_network_runs_at_which_fill(pair):
     pytest.importorskip("rclpy")
     from types import SimpleNamespace as NS
 
     from radar_diffusion_ros.ros.node import EnhancerNode
 
-    routed = NS(_enh=NS(route_from_frames=5))
+    routed = NS(_enh=Enhancer.from_file(pair[2]))
     assert EnhancerNode._route_text(routed) == (
-        "1-4 frames: the base network; 5+: the full-buffer network"
+        "1-4 frames: the base network; 5+ frames: the full-buffer network"
     )
-    assert EnhancerNode._route_text(NS(_enh=NS(route_from_frames=0))) == "one network"
+    assert EnhancerNode._route_text(NS(_enh=Enhancer.from_file(pair[0]))) == "one network"
     assert EnhancerNode._route_text(NS(_enh=object())) == "one network"  # an injected stand-in
 
 
@@ -229,3 +232,88 @@ def test_export_inference_from_a_routed_file_takes_its_base_operating_point(pair
     inference = load_model(out).config.inference  # loads: no route claimed without a network
     assert inference.route_from_frames == 0
     assert inference.occupancy_threshold == pytest.approx(0.04)  # the base's, not the full's
+
+
+@pytest.fixture(scope="module")
+def mount_routed(pair, tmp_path_factory) -> tuple[Path, Path]:
+    """A low-mount base routed by mount to the routed file of ``pair``: three networks."""
+    tmp = tmp_path_factory.mktemp("mount_route")
+    low = _model(tmp, "low", BASE_CHANNELS, 3, 0.03)
+    return low, route_models(low, pair[2], tmp / "mount_routed.ts", 5, from_mount=1.0)
+
+
+@pytest.fixture(scope="module")
+def mount_enhancers(pair, mount_routed) -> dict[str, Enhancer]:
+    """The mount-routed file and its three networks as plain files, loaded once."""
+    files = {"low": mount_routed[0], "base": pair[0], "full": pair[1], "routed": mount_routed[1]}
+    return {k: Enhancer.from_file(v) for k, v in files.items()}
+
+
+@pytest.mark.parametrize(
+    ("height", "frames", "which"),
+    [(0.47, 1, "low"), (0.47, 4, "low"), (0.47, 5, "full"), (0.99, 3, "low"),
+     (1.0, 2, "base"), (1.55, 1, "base"), (1.55, 4, "base"), (1.55, 5, "full")],
+)  # fmt: skip
+def test_a_mount_route_runs_each_network_where_it_was_chosen(
+    mount_enhancers, height, frames, which
+):
+    enh, plain = mount_enhancers["routed"], mount_enhancers[which]
+    clouds, poses = _clouds(frames, seed=30 + frames)
+    a, b = enh.enhance(clouds, poses, height), plain.enhance(clouds, poses, height)
+    assert len(a.points) > 20
+    np.testing.assert_array_equal(a.bev_float, b.bev_float)
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_array_equal(a.confidence, b.confidence)
+    p = {"low": 0.03, "base": 0.04, "full": 0.05}[which]
+    assert enh.occupancy_threshold_for(height, None, frames) == pytest.approx(p)
+    mu = a.radar_bev  # the lower-level calls route by frames and mount alike
+    h, o = enh.predict(mu, frames=frames, radar_height=height)
+    np.testing.assert_array_equal(h, plain.predict(mu, frames=frames, radar_height=height)[0])
+    np.testing.assert_array_equal(
+        enh.compose(h, o, None, mu, height, frames=frames),
+        plain.compose(h, o, p, mu, height),
+    )
+
+
+def test_a_mount_routed_file_describes_its_three_networks(mount_routed, capsys):
+    from radar_diffusion_ros.runtime.backends import onnx_cache_path
+    from radar_diffusion_ros.runtime.eager import load_with_eager
+
+    _, routed = mount_routed
+    model = load_model(routed)
+    assert model.config.inference.route_from_mount == 1.0
+    parts = [model.part, model.full_buffer.part, model.full_buffer.full_buffer.part]
+    assert parts == ["", "full_buffer", "full_buffer.full_buffer"]
+    caches = {onnx_cache_path(model.path, part) for part in parts}
+    assert len(caches) == 3 and None not in caches
+    enh = Enhancer.from_file(routed)
+    assert len(enh.networks) == 3
+    assert enh.input_channels == FULL_CHANNELS
+    assert enh.route_text() == (
+        "1-4 frames below 1 m: the base network; 5+ frames or a radar 1 m or higher: the "
+        "full-buffer file (1-4 frames: its base network; 5+ frames: its full-buffer network)"
+    )
+    loaded, _ = load_with_eager(routed, torch.device("cpu"))  # the benchmark's: a full buffer
+    assert loaded.part == "full_buffer.full_buffer"
+    assert loaded.config.model.input_channels == FULL_CHANNELS
+
+
+def test_bad_mount_routes_are_refused_with_a_reason(pair, mount_routed, tmp_path):
+    _, full, routed = pair
+    low, by_mount = mount_routed
+    with pytest.raises(ModelError, match="only a mount route"):
+        route_models(low, routed, tmp_path / "x.ts", 5)  # frames under frames
+    with pytest.raises(ModelError, match="routes by mount again"):
+        route_models(low, by_mount, tmp_path / "x.ts", 5, from_mount=0.5)
+    with pytest.raises(ModelError, match="route_from_mount must be >= 0"):
+        route_models(low, full, tmp_path / "x.ts", 5, from_mount=-1.0)
+    with pytest.raises(ModelError, match="neither a frame count nor a mount"):
+        route_models(low, full, tmp_path / "x.ts", 0)
+    assert not (tmp_path / "x.ts").exists()
+    # mount only: every fill below 1 m runs the base
+    only = route_models(low, full, tmp_path / "only.ts", 0, from_mount=1.0)
+    enh = Enhancer.from_file(only)
+    assert enh.route(5, 0.47) is enh and enh.route(1, 1.2) is enh.full_buffer
+    assert enh.route_text() == (
+        "any fill below 1 m: the base network; a radar 1 m or higher: the full-buffer network"
+    )

@@ -146,8 +146,10 @@ class EnhancerNode(Node):
         enh = Enhancer.from_file(
             path, device=p["device"], seed=int(p["seed"]), backend=p["backend"], threads=threads
         )
-        for net in enh.networks:
-            role = "" if net is enh else f"from {enh.route_from_frames} frames on, "
+        if enh.full_buffer is not None:
+            self.get_logger().info(f"routed model: {enh.route_text()}")
+        for i, net in enumerate(enh.networks):
+            role = "" if net is enh else f"network {i + 1} of {len(enh.networks)}, "
             self.get_logger().info(f"{role}backend {net.backend_name}: {net.backend_why}")
             if net.backend_warning:
                 self.get_logger().warning(f"{role}backend: {net.backend_warning}")
@@ -391,11 +393,9 @@ class EnhancerNode(Node):
         }
 
     def _route_text(self) -> str:
-        """Which network runs at which buffer fill (a routed model, ``Enhancer.route``)."""
-        route = int(getattr(self._enh, "route_from_frames", 0) or 0)
-        if not route:
-            return "one network"
-        return f"1-{route - 1} frames: the base network; {route}+: the full-buffer network"
+        """Which network runs for which input (a routed model, ``Enhancer.route``)."""
+        describe = getattr(self._enh, "route_text", None)
+        return describe() if callable(describe) else "one network"  # or an injected stand-in
 
     def _inputs_missing(self, ing: Any) -> str:
         """The radar attributes the model reads that the newest cloud lacked ("" if none)."""

@@ -7,7 +7,9 @@ tools and the CLI all call this class as it is.
 
 A routed model file (``inference.route_from_frames``) holds a second network for full
 buffers; the Enhancer builds a second Enhancer for it and hands every call whose input
-aggregates that many frames to it (:meth:`Enhancer.route`), before any backend runs.
+aggregates that many frames to it (:meth:`Enhancer.route`), before any backend runs. A mount
+route (``inference.route_from_mount``) hands it every call from a high radar too, and its
+file may then be routed by frames in turn.
 """
 
 from __future__ import annotations
@@ -196,12 +198,14 @@ class Enhancer:
             SamplingSettings(steps, seed, threshold, occupancy_threshold, evidence_radius)
         )
         self.route_from_frames = inf.route_from_frames
+        self.route_from_mount = inf.route_from_mount
         self.full_buffer: Enhancer | None = None
-        if self.route_from_frames:
+        if inf.routed:
             if model.full_buffer is None:
                 raise ModelError(
                     f"{model.path}: inference.route_from_frames is {self.route_from_frames} "
-                    "but the model carries no full-buffer network"
+                    f"and route_from_mount {self.route_from_mount} but the model carries no "
+                    "full-buffer network"
                 )
             # The same runtime, threads and self-check; the base's sampler, so a call's
             # settings (checked here) mean the same on both networks.
@@ -228,19 +232,43 @@ class Enhancer:
         model = load_model(path or default_model_path(), device=dev)
         return cls(model, device=str(dev), backend=backend, **kwargs)
 
-    def route(self, frames: int | None = None) -> Enhancer:
+    def route(self, frames: int | None = None, radar_height: float | None = None) -> Enhancer:
         """The Enhancer whose network takes an input aggregating ``frames`` radar frames
-        (None: a full buffer): the full-buffer one of a routed model from
-        ``inference.route_from_frames`` frames on, else this one."""
+        (None: a full buffer) from a radar ``radar_height`` m above the ground (None: the
+        model's default mount): a routed model's full-buffer one (routed in turn) from
+        ``inference.route_from_frames`` frames on or from ``route_from_mount`` m up, else
+        this one."""
         if self.full_buffer is None:
             return self
         n = self.num_frames if frames is None else min(int(frames), self.num_frames)
-        return self.full_buffer if n >= self.route_from_frames else self
+        by_frames = bool(self.route_from_frames) and n >= self.route_from_frames
+        by_mount = bool(self.route_from_mount) and (
+            self.config.bev.mount(radar_height) >= self.route_from_mount
+        )
+        return self.full_buffer.route(frames, radar_height) if by_frames or by_mount else self
 
     @property
     def networks(self) -> tuple[Enhancer, ...]:
-        """Every network's Enhancer: this one, then the full-buffer one of a routed model."""
-        return (self,) if self.full_buffer is None else (self, self.full_buffer)
+        """Every network's Enhancer: this one, then those of a routed model's full-buffer
+        file."""
+        return (self,) if self.full_buffer is None else (self, *self.full_buffer.networks)
+
+    def route_text(self) -> str:
+        """Which network runs for which input, in words (the node's diagnostics)."""
+        if self.full_buffer is None:
+            return "one network"
+        inner = self.full_buffer.route_text()
+        other = "the full-buffer network"
+        if inner != "one network":
+            other = f"the full-buffer file ({inner.replace('the ', 'its ')})"
+        parts = []
+        if self.route_from_frames:
+            parts.append(f"{self.route_from_frames}+ frames")
+        if self.route_from_mount:
+            parts.append(f"a radar {self.route_from_mount:g} m or higher")
+        frames = f"1-{self.route_from_frames - 1} frames" if self.route_from_frames else "any fill"
+        below = f" below {self.route_from_mount:g} m" if self.route_from_mount else ""
+        return f"{frames}{below}: the base network; {' or '.join(parts)}: {other}"
 
     @property
     def max_steps(self) -> int:
@@ -309,7 +337,7 @@ class Enhancer:
         s = settings or self._settings
         if s.occupancy_threshold is not None:
             return s.occupancy_threshold
-        if (route := self.route(frames)) is not self:
+        if (route := self.route(frames, radar_height)) is not self:
             return route.occupancy_threshold_for(radar_height, s, frames)
         h = self.config.bev.mount(radar_height)
         return self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
@@ -327,7 +355,7 @@ class Enhancer:
         with range by the mount's far factor, and the occupancy a kept radar pixel needs;
         scalars or (H, W) images (``core.generate.operating_point``). ``inference``: another
         operating point than the model's (evaluate's sweeps)."""
-        if (route := self.route(frames)) is not self:
+        if (route := self.route(frames, radar_height)) is not self:
             return route.operating_point_for(radar_height, frames, threshold, inference)
         inf = self.config.inference if inference is None else inference
         if threshold is None:
@@ -415,7 +443,7 @@ class Enhancer:
         ``frames`` and ``attributes`` as for :meth:`enhance_bev` (a routed model: the
         network for ``frames``, whose channels ``attributes`` must hold)."""
         s = settings or self._settings
-        if (route := self.route(frames)) is not self:
+        if (route := self.route(frames, radar_height)) is not self:
             return route.predict(mu, s, radar_height, frames, attributes)
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         attrs = None
@@ -462,10 +490,12 @@ class Enhancer:
         ``inference``: another operating point than the model's (evaluate's sweeps);
         ``frames``: the radar frames the input aggregated (a routed model composes at the
         operating point of the network that made ``height``; None: a full buffer)."""
-        if (route := self.route(frames)) is not self:
-            return route.compose(height, occupancy, threshold, radar, radar_height, inference)
+        if (route := self.route(frames, radar_height)) is not self:
+            return route.compose(
+                height, occupancy, threshold, radar, radar_height, inference, frames
+            )
         inf = self.config.inference if inference is None else inference
-        thr, floor = self.operating_point_for(radar_height, None, threshold, inf)
+        thr, floor = self.operating_point_for(radar_height, frames, threshold, inf)
         keep = near = None
         if radar is not None and inf.keep_radar:
             keep = np.asarray(radar, dtype=np.float32) / 255.0
@@ -489,11 +519,11 @@ class Enhancer:
         ``attributes``: (4, H, W) uint8 images of its points (``core.bev.POINT_CHANNELS``),
         ``runtime.pipeline.radar_inputs``; None: unknown)."""
         s = settings or self._settings
-        if (route := self.route(frames)) is not self:
+        if (route := self.route(frames, radar_height)) is not self:
             return route.enhance_bev(mu, s, radar_height, frames, attributes)
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
-        return self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s))
+        return self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s), frames)
 
     def decode_with_confidence(
         self, out: np.ndarray, occupancy: np.ndarray | None, bev_cfg: BEVConfig, threshold: float
@@ -534,7 +564,7 @@ class Enhancer:
             if c.ndim != 2 or c.shape[1] < 3:
                 raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
         frames = min(len(clouds), self.num_frames)
-        if (route := self.route(frames)) is not self:  # a routed model's full-buffer network
+        if (route := self.route(frames, radar_height)) is not self:  # another network of the file
             return route.enhance(clouds, poses, radar_height, s)
         try:
             bev_cfg = self.bev_geometry(radar_height)
@@ -550,7 +580,7 @@ class Enhancer:
         t2 = time.perf_counter()
         height, occupancy = self.predict(mu, s, radar_height, frames, attrs)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
-        out = self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s))
+        out = self.compose(height, occupancy, thr, mu, radar_height, self.inference_for(s), frames)
         t3 = time.perf_counter()
         points, confidence = self.decode_with_confidence(out, occupancy, bev_cfg, s.threshold)
         bev = np.rint(out * 255.0).astype(np.uint8)

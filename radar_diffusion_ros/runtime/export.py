@@ -6,9 +6,10 @@ An exported file is a frozen TorchScript network plus two extra files inside the
 mismatched file fails with one clear message instead of producing nonsense.
 
 A routed file (:func:`route_models`, ``inference.route_from_frames``) carries a second such
-file whole, ``radar_diffusion/full_buffer.ts``: the network for full buffers, with its own
-config. Its outer network, config and weights stay those of the base model, so a reader that
-knows no routes still loads the base model as it was.
+file whole, ``radar_diffusion/full_buffer.ts``: the network for full buffers (with
+``inference.route_from_mount``, also for high mounts, and then maybe routed by frames
+itself), with its own config. Its outer network, config and weights stay those of the base
+model, so a reader that knows no routes still loads the base model as it was.
 """
 
 from __future__ import annotations
@@ -50,8 +51,9 @@ _FULL = FULL_BUFFER_KEY = "radar_diffusion/full_buffer.ts"
 @dataclass(frozen=True)
 class LoadedModel:
     """A loaded network and the configuration it was trained with; ``full_buffer``: the
-    network a routed file runs from ``config.inference.route_from_frames`` frames on;
-    ``part``: which network of the file at ``path`` this is ("" the outer one)."""
+    network a routed file runs from ``config.inference.route_from_frames`` frames on (and
+    from ``route_from_mount`` m up); ``part``: which network of the file at ``path`` this is
+    ("" the outer one, "full_buffer", "full_buffer.full_buffer")."""
 
     module: torch.jit.ScriptModule
     config: Config
@@ -98,20 +100,33 @@ def load_model(
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")
-    model, full = _load_one(path, str(path), device, expect_kind, expect_bev)
-    route = model.config.inference.route_from_frames
-    if not route and not full:
+    return _load_tree(path, str(path), device, expect_kind, expect_bev, "")
+
+
+def _load_tree(
+    path: Path,
+    source: str | io.BytesIO,
+    device: str | torch.device,
+    expect_kind: str | None,
+    expect_bev: BEVConfig | None,
+    part: str,
+) -> LoadedModel:
+    """One network of the file at ``path`` with the routed network it carries, if any (a
+    mount route's may itself be routed by frames: :func:`check_route`)."""
+    model, full = _load_one(path, source, device, expect_kind, expect_bev)
+    model = dataclasses.replace(model, part=part)
+    inf = model.config.inference
+    if not inf.routed and not full:
         return model
-    if not route or not full:
+    if not inf.routed or not full:
         has = "a full-buffer network" if full else "no full-buffer network"
         raise ModelError(
-            f"{path}: inference.route_from_frames is {route} but the file has {has} "
-            f"({_FULL}); rebuild it with `radar-diffusion route`"
+            f"{path}: inference.route_from_frames is {inf.route_from_frames} and "
+            f"route_from_mount {inf.route_from_mount} but the file has {has} ({_FULL}); "
+            "rebuild it with `radar-diffusion route`"
         )
-    inner, nested = _load_one(path, io.BytesIO(full), device, expect_kind, expect_bev)
-    if nested:
-        raise ModelError(f"{path}: its full-buffer network carries another one")
-    inner = dataclasses.replace(inner, part="full_buffer")
+    inner_part = f"{part}.full_buffer" if part else "full_buffer"
+    inner = _load_tree(path, io.BytesIO(full), device, expect_kind, expect_bev, inner_part)
     try:
         check_route(model.config, inner.config)
     except ModelError as exc:
@@ -143,9 +158,10 @@ def _load_one(
 
 
 def check_route(base: Config, full: Config) -> None:
-    """ModelError unless ``full`` can take over from ``base`` for full buffers: the same BEV
-    window, SDE, ground handling and model kind (the Enhancer feeds both the same
-    rasterised input and sampling settings), and no route of its own."""
+    """ModelError unless ``full`` can take over from ``base`` (with its route set): the same
+    BEV window, SDE, ground handling and model kind (the Enhancer feeds both the same
+    rasterised input and sampling settings), and no route of its own, except a route by
+    frames under a mount route."""
     for name in ("bev", "sde", "ground"):
         if getattr(base, name) != getattr(full, name):
             raise ModelError(f"the full-buffer network's {name} section differs from the base's")
@@ -154,31 +170,50 @@ def check_route(base: Config, full: Config) -> None:
             f"the full-buffer network is a {full.model.kind!r} model, the base a "
             f"{base.model.kind!r} one"
         )
-    if full.inference.route_from_frames:
-        raise ModelError("the full-buffer network routes again (inference.route_from_frames)")
+    if full.inference.route_from_mount:
+        raise ModelError("the full-buffer network routes by mount again (route_from_mount)")
+    if full.inference.route_from_frames and not base.inference.route_from_mount:
+        raise ModelError(
+            "the full-buffer network routes again (inference.route_from_frames); only a "
+            "mount route may carry a file routed by frames"
+        )
 
 
 def route_models(
-    base: str | Path, full: str | Path, out: str | Path, from_frames: int | None = None
+    base: str | Path,
+    full: str | Path,
+    out: str | Path,
+    from_frames: int | None = None,
+    from_mount: float = 0.0,
 ) -> Path:
     """Write ``out``: the model file ``base`` (network, weights and config as they are)
     carrying the model file ``full`` whole, which runs instead from ``from_frames``
     aggregated radar frames on (``inference.route_from_frames``; None: a full
-    ``bev.num_frames`` buffer). ModelError if either is unusable or routed already, or if
-    they do not fit together (:func:`check_route`)."""
+    ``bev.num_frames`` buffer; 0: never by frames) and, with ``from_mount`` > 0, for every
+    radar at least that high (``inference.route_from_mount``; ``full`` may then be routed by
+    frames itself). ModelError if ``base`` is routed already, or if they do not fit together
+    (:func:`check_route`)."""
     base_model, full_model = load_model(base), load_model(full)
-    for m in (base_model, full_model):
-        if m.full_buffer is not None:
-            raise ModelError(f"{m.path}: routed already; route two plain model files")
-    check_route(base_model.config, full_model.config)
+    if base_model.full_buffer is not None:
+        raise ModelError(f"{base_model.path}: routed already; the base must be a plain model file")
     if from_frames is None:
         from_frames = base_model.config.bev.num_frames
-    inference = dataclasses.replace(base_model.config.inference, route_from_frames=from_frames)
+    inference = dataclasses.replace(
+        base_model.config.inference, route_from_frames=from_frames, route_from_mount=from_mount
+    )
     config = dataclasses.replace(base_model.config, inference=inference)
     try:
         config.validate()
+        if not inference.routed:
+            raise ConfigError("neither a frame count nor a mount to route from")
     except ConfigError as exc:
         raise ModelError(f"cannot route: {exc}") from None
+    if full_model.full_buffer is not None and not from_mount:
+        raise ModelError(
+            f"{full_model.path}: routed already; only a mount route (--from-mount) may carry "
+            "a file routed by frames"
+        )
+    check_route(config, full_model.config)
     meta = {
         **base_model.meta,
         "full_buffer": {

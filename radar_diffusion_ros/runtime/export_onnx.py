@@ -340,9 +340,9 @@ def load_onnx_model(
     config, meta = validate_embedded(
         path, props[CONFIG_KEY], props[META_KEY], expect_kind, expect_bev
     )
-    if config.inference.route_from_frames:  # one graph per file: routes live in .ts files
+    if config.inference.routed:  # one graph per file: routes live in .ts files
         raise ModelError(
-            f"{path}: inference.route_from_frames needs a second network, which ONNX files "
+            f"{path}: inference.route_from_* needs a second network, which ONNX files "
             "do not carry; route TorchScript files (`radar-diffusion route`)"
         )
     graph_inputs = [i.name for i in model.graph.input]
