@@ -111,11 +111,22 @@ def _load_tree(
     expect_bev: BEVConfig | None,
     part: str,
 ) -> LoadedModel:
-    """One network of the file at ``path`` with the routed network it carries, if any (a
-    mount route's may itself be routed by frames: :func:`check_route`)."""
-    model, full = _load_one(path, source, device, expect_kind, expect_bev)
-    model = dataclasses.replace(model, part=part)
-    inf = model.config.inference
+    """One network of the file at ``path`` (read from ``source``; ``part`` names it) with
+    the routed network it carries, if any (a mount route's may itself be routed by frames:
+    :func:`check_route`)."""
+    extra = {_CONFIG: "", _META: "", _FULL: ""}
+    try:
+        module = torch.jit.load(source, map_location=device, _extra_files=extra)
+    except Exception as exc:
+        raise ModelError(
+            f"{path}: not a readable TorchScript model ({exc.__class__.__name__})"
+        ) from exc
+    if not extra[_CONFIG] or not extra[_META]:
+        raise ModelError(f"{path}: TorchScript file without an embedded radar_diffusion config")
+    config, meta = validate_embedded(path, extra[_CONFIG], extra[_META], expect_kind, expect_bev)
+    model = LoadedModel(module=module.eval(), config=config, meta=meta, path=path, part=part)
+    full = bytes(extra[_FULL])
+    inf = config.inference
     if not inf.routed and not full:
         return model
     if not inf.routed or not full:
@@ -132,29 +143,6 @@ def _load_tree(
     except ModelError as exc:
         raise ModelError(f"{path}: {exc}") from None
     return dataclasses.replace(model, full_buffer=inner)
-
-
-def _load_one(
-    path: Path,
-    source: str | io.BytesIO,
-    device: str | torch.device,
-    expect_kind: str | None,
-    expect_bev: BEVConfig | None,
-) -> tuple[LoadedModel, bytes]:
-    """One network of the file at ``path`` (read from ``source``) and the bytes of the
-    full-buffer network it carries (b"" if none)."""
-    extra = {_CONFIG: "", _META: "", _FULL: ""}
-    try:
-        module = torch.jit.load(source, map_location=device, _extra_files=extra)
-    except Exception as exc:
-        raise ModelError(
-            f"{path}: not a readable TorchScript model ({exc.__class__.__name__})"
-        ) from exc
-    if not extra[_CONFIG] or not extra[_META]:
-        raise ModelError(f"{path}: TorchScript file without an embedded radar_diffusion config")
-    config, meta = validate_embedded(path, extra[_CONFIG], extra[_META], expect_kind, expect_bev)
-    model = LoadedModel(module=module.eval(), config=config, meta=meta, path=path)
-    return model, bytes(extra[_FULL])
 
 
 def check_route(base: Config, full: Config) -> None:
