@@ -11,7 +11,7 @@
 # (docs/tuning/wide_base_2026-12-24.md, the second rule: its own thresholds by
 # benchmarks/base_threshold_sweeps.sh, the high mount's single frame on Astyx 300-399), and
 # also on Astyx 300-399 with 2 and 4 steps, each within 2 % of its 1 step; then
-# data/sim5/check6_low, with 1 and 2 frames, once.
+# data/sim5/check7_low, with 1 and 2 frames, once.
 set -euo pipefail
 w=runs/wide_lineage
 stage() {  # name, config, init_from ("" for none), extra train arguments
