@@ -45,7 +45,9 @@
     radar_to_base: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # Height of the radar above the ground [m]. Models with a ground-referenced BEV window
     # (bev.z_reference: ground, the default model) cut the same slice of the world on any car
-    # with it; 0: the mount the model was made for (its bev.radar_height).
+    # with it; 0: the mount the model was made for (its bev.radar_height, 0.47 m for the
+    # default). A mount-routed model also picks its network by it (the default: a wider one
+    # for 1-4 frames below 1 m; /diagnostics "route" says which runs where), so set it.
     radar_height: 0.0
 
     # Radar attributes, for models with rcs / doppler input channels: the first field of each
