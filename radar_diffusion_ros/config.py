@@ -432,6 +432,12 @@ class InferenceConfig:
         """Whether this file carries a second network (by frame count, mount or both)."""
         return bool(self.route_from_frames or self.route_from_mount)
 
+    def routes_away(self, frames: int, mount: float) -> bool:
+        """Whether an input aggregating ``frames`` radar frames from a radar ``mount`` m above
+        the ground runs the file's routed network instead of this one (``route_from_*``)."""
+        by_frames = 0 < self.route_from_frames <= frames
+        return by_frames or 0 < self.route_from_mount <= mount
+
     def validate(self, path: str = "inference") -> None:
         _check(self.steps >= 1, f"{path}.steps must be >= 1, got {self.steps}")
         _check(0 < self.threshold <= 255, f"{path}.threshold must be in (0, 255]")

@@ -16,7 +16,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from radar_diffusion_ros.config import Config, ModelConfig
+from radar_diffusion_ros.config import ModelConfig
 from radar_diffusion_ros.errors import ModelError
 from radar_diffusion_ros.runtime.export import LoadedModel, load_model
 
@@ -118,14 +118,8 @@ def load_with_eager(path: Path, device: torch.device) -> tuple[LoadedModel, nn.M
         meta = {"kind": cfg.model.kind, "step": int(state.get("step", 0)), "weights": "ema"}
         return LoadedModel(module=scripted, config=cfg, meta=meta, path=path), eager
     loaded = load_model(path)
-    while loaded.full_buffer is not None and _routes_full_buffer(loaded.config):
+    while loaded.full_buffer is not None and loaded.config.inference.routes_away(
+        loaded.config.bev.num_frames, loaded.config.bev.mount()
+    ):  # a full buffer at the default mount
         loaded = loaded.full_buffer
     return loaded, eager_network_from_script(loaded.module, loaded.config.model)
-
-
-def _routes_full_buffer(config: Config) -> bool:
-    """Whether a routed file hands a full buffer from its default mount to its full-buffer
-    network (as ``Enhancer.route`` decides)."""
-    inf = config.inference
-    frames = 0 < inf.route_from_frames <= config.bev.num_frames
-    return frames or 0 < inf.route_from_mount <= config.bev.mount()

@@ -241,11 +241,9 @@ class Enhancer:
         if self.full_buffer is None:
             return self
         n = self.num_frames if frames is None else min(int(frames), self.num_frames)
-        by_frames = bool(self.route_from_frames) and n >= self.route_from_frames
-        by_mount = bool(self.route_from_mount) and (
-            self.config.bev.mount(radar_height) >= self.route_from_mount
-        )
-        return self.full_buffer.route(frames, radar_height) if by_frames or by_mount else self
+        if self.config.inference.routes_away(n, self.config.bev.mount(radar_height)):
+            return self.full_buffer.route(frames, radar_height)
+        return self
 
     @property
     def networks(self) -> tuple[Enhancer, ...]:

@@ -189,19 +189,14 @@ def route_models(
     inference = dataclasses.replace(
         base_model.config.inference, route_from_frames=from_frames, route_from_mount=from_mount
     )
+    if not inference.routed:
+        raise ModelError("cannot route: neither a frame count nor a mount to route from")
     config = dataclasses.replace(base_model.config, inference=inference)
     try:
         config.validate()
-        if not inference.routed:
-            raise ConfigError("neither a frame count nor a mount to route from")
     except ConfigError as exc:
         raise ModelError(f"cannot route: {exc}") from None
-    if full_model.full_buffer is not None and not from_mount:
-        raise ModelError(
-            f"{full_model.path}: routed already; only a mount route (--from-mount) may carry "
-            "a file routed by frames"
-        )
-    check_route(config, full_model.config)
+    check_route(config, full_model.config)  # a routed FULL only under a mount route
     meta = {
         **base_model.meta,
         "full_buffer": {
