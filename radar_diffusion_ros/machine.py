@@ -1,7 +1,10 @@
 """What the CPU does natively, and what a measurement ran on.
 
-``cpu_capabilities()`` decides precision: bf16 only where the CPU has it in hardware (AMX or
-AVX512-BF16; elsewhere oneDNN emulates it, 10x slower than fp32 on AVX2 and less exact), int8
+``cpu_capabilities()`` decides precision. Training autocasts to bf16 where the CPU has it in
+hardware (AMX or AVX512-BF16; elsewhere oneDNN emulates it, 10x slower than fp32 on AVX2).
+Inference runs bf16 by default only with AMX: on AVX512-BF16 without it (AMD Zen 4) bf16 gains
+1.2-1.4x and OpenVINO's bf16 output leaves the benchmark's 2-grey-level tolerance
+(``docs/benchmark/avx512bf16_fast10``), so exact fp32 is the better default there. int8
 exact only with VNNI (without it 8-bit dot products saturate, so weights are quantised to 7
 bits). ``ONEDNN_MAX_CPU_ISA`` caps what counts as native, as it caps oneDNN inside torch, so
 one variable emulates an AVX2 machine for the whole project. ``machine_info`` is the record
@@ -21,7 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["CpuCapabilities", "cpu_capabilities", "machine_info", "native_bf16"]
+__all__ = ["CpuCapabilities", "bf16_inference", "cpu_capabilities", "machine_info", "native_bf16"]
 
 # oneDNN's ISA names in ascending order (ONEDNN_MAX_CPU_ISA takes one of them).
 _ISA_ORDER = (
@@ -91,6 +94,11 @@ class CpuCapabilities:
         return any(f in self.flags for f in _BF16_FLAGS) and self._allowed("AVX512_CORE_BF16")
 
     @property
+    def amx(self) -> bool:
+        """AMX-BF16 tiles: the CPUs where bf16 inference is the default (module docstring)."""
+        return "amx_bf16" in self.flags and self._allowed("AVX512_CORE_AMX")
+
+    @property
     def vnni(self) -> bool:
         """8-bit dot products without saturation (AVX512-VNNI, AVX-VNNI or AMX-INT8)."""
         if "avx_vnni" in self.flags and self._allowed("AVX2_VNNI"):
@@ -114,6 +122,8 @@ class CpuCapabilities:
         """One line for logs: the CPU, its ISA and what it does natively."""
         cap = f", capped by ONEDNN_MAX_CPU_ISA={self.isa_cap}" if self.isa_cap else ""
         bf16 = "native bf16" if self.native_bf16 else "no native bf16"
+        if self.amx:
+            bf16 += ", AMX"
         int8 = "VNNI int8" if self.vnni else "no VNNI"
         return f"{self.model} ({self.isa}{cap}; {bf16}, {int8})"
 
@@ -141,6 +151,14 @@ def native_bf16(device: torch.device | str = "cpu") -> bool:
     return device.type == "cpu" and cpu_capabilities().native_bf16
 
 
+def bf16_inference(device: torch.device | str = "cpu") -> bool:
+    """True where a model that allows bf16 runs it by default: CUDA with bf16, CPUs with AMX."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return bool(torch.cuda.is_bf16_supported())
+    return device.type == "cpu" and cpu_capabilities().amx
+
+
 def machine_info(device: torch.device) -> dict[str, Any]:
     """What the numbers were measured on."""
     try:
@@ -153,6 +171,7 @@ def machine_info(device: torch.device) -> dict[str, Any]:
         "cpu_isa": (caps := cpu_capabilities()).isa,
         "onednn_max_cpu_isa": caps.isa_cap,
         "native_bf16": caps.native_bf16,
+        "amx": caps.amx,
         "vnni": caps.vnni,
         "logical_cores": os.cpu_count(),
         "cpu_affinity": affinity,

@@ -262,11 +262,14 @@ def test_export_command_writes_onnx(tmp_path):
 
 AMX = CpuCapabilities("test Xeon", frozenset({"avx2", "avx512f", "avx512_vnni", "amx_bf16"}))
 AVX2 = CpuCapabilities("test EPYC", frozenset({"avx2"}))
+ZEN4 = CpuCapabilities(
+    "test EPYC Zen 4", frozenset({"avx2", "avx512f", "avx512_bf16", "avx512_vnni"})
+)
 
 
-@pytest.fixture(params=[AMX, AVX2], ids=["amx", "avx2"])
+@pytest.fixture(params=[AMX, AVX2, ZEN4], ids=["amx", "avx2", "avx512-bf16"])
 def cpu(request, monkeypatch):
-    """Each test runs as if on an AMX Xeon and on an AVX2-only EPYC."""
+    """Each test runs as if on an AMX Xeon, an AVX2-only EPYC and an AVX512-BF16 EPYC."""
     from radar_diffusion_ros.runtime import backends
 
     monkeypatch.setattr(backends, "cpu_capabilities", lambda: request.param)
@@ -281,15 +284,19 @@ def test_cpu_capabilities_follow_flags_and_the_isa_cap():
     assert "capped by ONEDNN_MAX_CPU_ISA=AVX2" in capped.describe()
     assert CpuCapabilities(AMX.model, AMX.flags, "AVX512_CORE_VNNI").vnni
     assert not CpuCapabilities(AMX.model, AMX.flags, "AVX512_CORE_VNNI").native_bf16
+    assert AMX.amx and not AVX2.amx and not capped.amx
+    # bf16 in hardware (training autocasts there) but no AMX (inference stays fp32)
+    assert ZEN4.native_bf16 and ZEN4.vnni and not ZEN4.amx and ZEN4.isa == "AVX512_CORE_BF16"
+    assert "AMX" in AMX.describe() and "AMX" not in ZEN4.describe()
 
 
-def test_preferred_backend_runs_bf16_only_where_native(tmp_path, cpu):
+def test_preferred_backend_runs_bf16_only_with_amx(tmp_path, cpu):
     cfg = _config(tmp_path, "diffusion")
     assert cfg.inference.bf16
-    if cpu.native_bf16:
+    if cpu.amx:
         assert preferred_backend(cfg, ["torchscript", "openvino-bf16"]) == "openvino-bf16"
         assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript-bf16"
-    else:  # emulated bf16 is slower than fp32 and further from it: never chosen
+    else:  # emulated bf16 is slower than fp32; AVX512-BF16 alone gains little: fp32
         assert preferred_backend(cfg, list(BACKENDS)) == "openvino"
         assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript"
     why = choose_backend(cfg, ["torchscript"])[1]
@@ -309,7 +316,7 @@ def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch, cpu):
 
     cfg = _config(tmp_path, "range")
     assert cfg.inference.bf16
-    ts_name = "torchscript-bf16" if cpu.native_bf16 else "torchscript"
+    ts_name = "torchscript-bf16" if cpu.amx else "torchscript"
     loaded = load_model(export_model(_random_network(cfg), cfg, tmp_path / "m.ts"))
     choice = open_network(loaded, "torchscript")
     assert choice.net is loaded.module and choice.name == ts_name and choice.warning is None

@@ -18,7 +18,7 @@ from radar_diffusion_ros.config import BEVConfig, Config, InferenceConfig
 from radar_diffusion_ros.core.bev import POINT_CHANNELS, extra_channels, far_ramp
 from radar_diffusion_ros.core.samplers import get_sampler, make_denoiser
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
-from radar_diffusion_ros.machine import native_bf16
+from radar_diffusion_ros.machine import bf16_inference
 
 __all__ = [
     "compose_bev",
@@ -121,8 +121,8 @@ def _generate_once(
     attributes: Tensor | None,
 ) -> tuple[Tensor, Tensor | None]:
     """One :func:`generate` pass (no mirror)."""
-    if bf16 is None:  # the model's wish, where the device does bf16 natively
-        bf16 = bool(cfg.inference.bf16) and native_bf16(mu.device)
+    if bf16 is None:  # the model's wish, where the product runs bf16 (machine.bf16_inference)
+        bf16 = bool(cfg.inference.bf16) and bf16_inference(mu.device)
     cond = with_extra_channels(mu, cfg, radar_height, frames, attributes)
     amp = torch.autocast(mu.device.type, dtype=torch.bfloat16, enabled=bf16)
     occupancy: Tensor | None = None

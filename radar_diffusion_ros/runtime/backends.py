@@ -20,14 +20,14 @@ name                      what runs
 ``eager-bf16``            the same under bf16 autocast
 ``torchscript``           the TorchScript module as loaded, fp32
 ``torchscript-bf16``      the same under bf16 autocast (the portable path where the CPU
-                          has native bf16 and the model's ``inference.bf16`` allows it)
+                          has AMX and the model's ``inference.bf16`` allows it)
 ``compile``               ``torch.compile`` (inductor, weight freezing) of the eager network
 ``compile-bf16``          the same under bf16 autocast
 ``ort``                   onnxruntime CPU, fp32, all graph optimisations
 ``ort-int8``              onnxruntime, static int8 (QDQ, per-channel weights; 7-bit weights
                           without VNNI), calibrated on inputs the caller gives
 ``openvino``              OpenVINO CPU, ``INFERENCE_PRECISION_HINT`` f32
-``openvino-bf16``         OpenVINO CPU, bf16 inference precision (AMX / AVX512-BF16 CPUs)
+``openvino-bf16``         OpenVINO CPU, bf16 inference precision (the default on AMX CPUs)
 ``openvino-int8``         OpenVINO CPU after NNCF post-training int8 quantisation (needs
                           ``nncf`` and calibration inputs)
 ========================  =================================================================
@@ -60,7 +60,7 @@ from radar_diffusion_ros.config import Config
 from radar_diffusion_ros.core.generate import with_extra_channels
 from radar_diffusion_ros.errors import InputError, ModelError
 from radar_diffusion_ros.io_utils import atomic_write_bytes
-from radar_diffusion_ros.machine import cpu_capabilities, native_bf16
+from radar_diffusion_ros.machine import bf16_inference, cpu_capabilities
 from radar_diffusion_ros.runtime.backend_base import (
     Backend,
     CompiledBackend,
@@ -243,18 +243,21 @@ def preferred_backend(config: Config, available: Sequence[str] | None = None) ->
 def choose_backend(config: Config, available: Sequence[str] | None = None) -> tuple[str, str]:
     """``(backend name, why)``, from what this CPU does natively and what is installed.
 
-    bf16 only where the model allows it (``inference.bf16``) and the CPU has it in hardware
-    (AMX / AVX512-BF16): emulated bf16 is ~10x slower than fp32 on AVX2 and further from
-    it. OpenVINO (``openvino-bf16`` or f32 ``openvino``) where installed, the fastest correct
+    bf16 only where the model allows it (``inference.bf16``) and the CPU has AMX: emulated
+    bf16 is ~10x slower than fp32 on AVX2, and AVX512-BF16 without AMX gains 1.2-1.4x at
+    the cost of leaving the benchmark's tolerance (:mod:`radar_diffusion_ros.machine`).
+    OpenVINO (``openvino-bf16`` or f32 ``openvino``) where installed, the fastest correct
     runtime measured (``docs/backends.md``); else the TorchScript module.
     """
     names = available_backends() if available is None else list(available)
     caps = cpu_capabilities()
     bf16 = runs_bf16(config)
-    if config.inference.bf16 and not bf16:
+    if config.inference.bf16 and not bf16 and caps.native_bf16:
+        precision = f"fp32: bf16 without AMX gains little and is less exact on {caps.describe()}"
+    elif config.inference.bf16 and not bf16:
         precision = f"fp32: no native bf16 on {caps.describe()}"
     elif bf16:
-        precision = f"bf16: native on {caps.describe()}"
+        precision = f"bf16: AMX on {caps.describe()}"
     else:
         precision = "fp32: the model's inference.bf16 is false"
     want = "openvino-bf16" if bf16 else "openvino"
@@ -264,17 +267,17 @@ def choose_backend(config: Config, available: Sequence[str] | None = None) -> tu
 
 
 def runs_bf16(config: Config, device: str = "cpu") -> bool:
-    """The one precision rule: bf16 where the model allows it (``inference.bf16``) and the
-    device has it natively (CPU: AMX / AVX512-BF16, :func:`machine.cpu_capabilities`)."""
+    """The one inference precision rule: bf16 where the model allows it (``inference.bf16``)
+    and :func:`machine.bf16_inference` says the device runs it by default (CPU: AMX)."""
     if not config.inference.bf16:
         return False
     if device != "cpu":
-        return native_bf16(device)
-    return cpu_capabilities().native_bf16
+        return bf16_inference(device)
+    return cpu_capabilities().amx  # machine.bf16_inference's CPU rule (read here: tests set it)
 
 
 def torchscript_name(config: Config, device: str = "cpu") -> str:
-    """The TorchScript backend a model runs as: bf16 autocast only where native."""
+    """The TorchScript backend a model runs as: bf16 autocast only where :func:`runs_bf16`."""
     return "torchscript-bf16" if runs_bf16(config, device) else "torchscript"
 
 
