@@ -143,7 +143,7 @@ class OnnxRuntimeBackend(_OnnxBackend):
 
 class OpenVINOBackend(_OnnxBackend):
     """OpenVINO's CPU plugin: ``precision`` ``f32`` or ``bf16`` (the
-    ``INFERENCE_PRECISION_HINT``; bf16 runs on AMX / AVX512-BF16), latency hint, one
+    ``INFERENCE_PRECISION_HINT``; bf16 runs natively on AMX / AVX512-BF16), latency hint, one
     stream, ``threads`` inference threads. ``int8``: NNCF post-training quantisation of the
     graph first (calibrated on ``calibration``); needs the ``nncf`` package."""
 
