@@ -11,8 +11,8 @@
     # models/radarhd_tiny.ts the RadarHD-style baseline (models/README.md).
     model_path: ""
     device: auto            # auto | cpu | cuda
-    backend: auto           # auto: from what the CPU does natively: bf16 only with AMX
-                            # (machine.py), OpenVINO where installed, else TorchScript; checked
+    backend: auto           # auto: fp32 on every CPU (bf16 only by name, e.g.
+                            # openvino-bf16: machine.py), OpenVINO where installed; checked
                             # against fp32 at start-up (a backend that fails is not used);
                             # torchscript; docs/backends.md
     torch_threads: 0        # inference threads (torch and the backend); 0: torch's default

@@ -2,9 +2,11 @@
 
 ``cpu_capabilities()`` decides precision. Training autocasts to bf16 where the CPU has it in
 hardware (AMX or AVX512-BF16; elsewhere oneDNN emulates it, 10x slower than fp32 on AVX2).
-Inference runs bf16 by default only with AMX: on AVX512-BF16 without it (AMD Zen 4) bf16 gains
-1.2-1.4x and OpenVINO's bf16 output leaves the benchmark's 2-grey-level tolerance
-(``docs/benchmark/avx512bf16_fast10``), so exact fp32 is the better default there. int8
+Inference runs fp32 by default on every CPU: bf16 is 1.2-3x faster there, but its output
+left the benchmark's 2-grey-level tolerance on both kinds measured (AMX,
+``docs/benchmark/forward_s8.json``: 4.0; AVX512-BF16, ``docs/benchmark/avx512bf16_fast10``:
+3.03), so it is a backend asked for by name and the model card's figures hold on every CPU.
+int8
 exact only with VNNI (without it 8-bit dot products saturate, so weights are quantised to 7
 bits). ``ONEDNN_MAX_CPU_ISA`` caps what counts as native, as it caps oneDNN inside torch, so
 one variable emulates an AVX2 machine for the whole project. ``machine_info`` is the record
@@ -95,7 +97,7 @@ class CpuCapabilities:
 
     @property
     def amx(self) -> bool:
-        """AMX-BF16 tiles: the CPUs where bf16 inference is the default (module docstring)."""
+        """AMX-BF16 tiles (bf16 and int8 matrix maths several times faster than AVX-512)."""
         return "amx_bf16" in self.flags and self._allowed("AVX512_CORE_AMX")
 
     @property
@@ -152,11 +154,10 @@ def native_bf16(device: torch.device | str = "cpu") -> bool:
 
 
 def bf16_inference(device: torch.device | str = "cpu") -> bool:
-    """True where a model that allows bf16 runs it by default: CUDA with bf16, CPUs with AMX."""
+    """True where a model that allows bf16 runs it by default: CUDA with bf16. Never on a CPU
+    (module docstring): there bf16 is a backend asked for by name."""
     device = torch.device(device)
-    if device.type == "cuda":
-        return bool(torch.cuda.is_bf16_supported())
-    return device.type == "cpu" and cpu_capabilities().amx
+    return device.type == "cuda" and bool(torch.cuda.is_bf16_supported())
 
 
 def machine_info(device: torch.device) -> dict[str, Any]:

@@ -285,29 +285,29 @@ def test_cpu_capabilities_follow_flags_and_the_isa_cap():
     assert CpuCapabilities(AMX.model, AMX.flags, "AVX512_CORE_VNNI").vnni
     assert not CpuCapabilities(AMX.model, AMX.flags, "AVX512_CORE_VNNI").native_bf16
     assert AMX.amx and not AVX2.amx and not capped.amx
-    # bf16 in hardware (training autocasts there) but no AMX (inference stays fp32)
+    # bf16 in hardware (training autocasts there) without AMX
     assert ZEN4.native_bf16 and ZEN4.vnni and not ZEN4.amx and ZEN4.isa == "AVX512_CORE_BF16"
     assert "AMX" in AMX.describe() and "AMX" not in ZEN4.describe()
 
 
-def test_preferred_backend_runs_bf16_only_with_amx(tmp_path, cpu):
+def test_preferred_backend_is_fp32_on_every_cpu(tmp_path, cpu):
+    """Emulated bf16 is slower than fp32; native bf16 (AMX, AVX512-BF16) is faster but
+    outside the benchmark's tolerance: a CPU runs fp32 unless bf16 is asked for by name."""
     cfg = _config(tmp_path, "diffusion")
     assert cfg.inference.bf16
-    if cpu.amx:
-        assert preferred_backend(cfg, ["torchscript", "openvino-bf16"]) == "openvino-bf16"
-        assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript-bf16"
-    else:  # emulated bf16 is slower than fp32; AVX512-BF16 alone gains little: fp32
-        assert preferred_backend(cfg, list(BACKENDS)) == "openvino"
-        assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript"
+    assert preferred_backend(cfg, list(BACKENDS)) == "openvino"
+    assert preferred_backend(cfg, ["torchscript", "openvino-bf16"]) == "torchscript"
+    assert preferred_backend(cfg, ["torchscript", "torchscript-bf16"]) == "torchscript"
     why = choose_backend(cfg, ["torchscript"])[1]
     assert cpu.model in why and ("native" in why)
+    assert ("openvino-bf16 asks for it" in why) == cpu.native_bf16
     fp32 = Config.from_dict({**cfg.to_dict(), "inference": {"steps": 2, "bf16": False}})
     assert preferred_backend(fp32, list(BACKENDS)) == "openvino"
     assert preferred_backend(fp32, ["torchscript", "torchscript-bf16"]) == "torchscript"
 
 
 def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch, cpu):
-    """What the Enhancer runs: TorchScript when asked (bf16 only where native), the
+    """What the Enhancer runs: TorchScript when asked (fp32: bf16 only by name), the
     preferred backend with ``auto`` (TorchScript with a warning when it cannot be built), an
     error for a named one that fails."""
     from radar_diffusion_ros.runtime import backends
@@ -316,7 +316,7 @@ def test_open_network_picks_falls_back_and_refuses(tmp_path, monkeypatch, cpu):
 
     cfg = _config(tmp_path, "range")
     assert cfg.inference.bf16
-    ts_name = "torchscript-bf16" if cpu.amx else "torchscript"
+    ts_name = "torchscript"  # bf16 only by name on a CPU
     loaded = load_model(export_model(_random_network(cfg), cfg, tmp_path / "m.ts"))
     choice = open_network(loaded, "torchscript")
     assert choice.net is loaded.module and choice.name == ts_name and choice.warning is None

@@ -61,7 +61,7 @@ PARAMETERS: dict[str, tuple[Any, str, bool, dict[str, Any]]] = {
     "device": ("auto", "auto, cpu or cuda", True, {}),
     "backend": (
         "auto",
-        "network runtime: auto (from the CPU: bf16 only with AMX, OpenVINO where installed, "
+        "network runtime: auto (from the CPU: fp32, bf16 only by name, OpenVINO where installed, "
         "else the TorchScript module; self-checked against fp32 at start-up), torchscript, or "
         "a name of docs/backends.md",
         True,

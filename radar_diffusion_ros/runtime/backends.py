@@ -19,15 +19,16 @@ name                      what runs
 ``eager``                 the eager ``nn.Module`` (rebuilt from the model), fp32: reference
 ``eager-bf16``            the same under bf16 autocast
 ``torchscript``           the TorchScript module as loaded, fp32
-``torchscript-bf16``      the same under bf16 autocast (the portable path where the CPU
-                          has AMX and the model's ``inference.bf16`` allows it)
+``torchscript-bf16``      the same under bf16 autocast (asked for by name on a CPU; the
+                          default on a CUDA device with bf16)
 ``compile``               ``torch.compile`` (inductor, weight freezing) of the eager network
 ``compile-bf16``          the same under bf16 autocast
 ``ort``                   onnxruntime CPU, fp32, all graph optimisations
 ``ort-int8``              onnxruntime, static int8 (QDQ, per-channel weights; 7-bit weights
                           without VNNI), calibrated on inputs the caller gives
 ``openvino``              OpenVINO CPU, ``INFERENCE_PRECISION_HINT`` f32
-``openvino-bf16``         OpenVINO CPU, bf16 inference precision (the default on AMX CPUs)
+``openvino-bf16``         OpenVINO CPU, bf16 inference precision (by name: 1.2-3x faster
+                          than f32 on AMX / AVX512-BF16, outside the benchmark's tolerance)
 ``openvino-int8``         OpenVINO CPU after NNCF post-training int8 quantisation (needs
                           ``nncf`` and calibration inputs)
 ========================  =================================================================
@@ -243,21 +244,24 @@ def preferred_backend(config: Config, available: Sequence[str] | None = None) ->
 def choose_backend(config: Config, available: Sequence[str] | None = None) -> tuple[str, str]:
     """``(backend name, why)``, from what this CPU does natively and what is installed.
 
-    bf16 only where the model allows it (``inference.bf16``) and the CPU has AMX: emulated
-    bf16 is ~10x slower than fp32 on AVX2, and AVX512-BF16 without AMX gains 1.2-1.4x at
-    the cost of leaving the benchmark's tolerance (:mod:`radar_diffusion_ros.machine`).
-    OpenVINO (``openvino-bf16`` or f32 ``openvino``) where installed, the fastest correct
-    runtime measured (``docs/backends.md``); else the TorchScript module.
+    fp32 on every CPU (:mod:`radar_diffusion_ros.machine`): emulated bf16 is ~10x slower
+    than fp32 on AVX2, and native bf16 (AMX, AVX512-BF16), though faster, leaves the
+    benchmark's tolerance, so it runs only when asked for by name. OpenVINO f32 where
+    installed, the fastest correct runtime measured (``docs/backends.md``); else the
+    TorchScript module.
     """
     names = available_backends() if available is None else list(available)
     caps = cpu_capabilities()
     bf16 = runs_bf16(config)
     if config.inference.bf16 and not bf16 and caps.native_bf16:
-        precision = f"fp32: bf16 without AMX gains little and is less exact on {caps.describe()}"
+        precision = (
+            f"fp32: bf16 is native on {caps.describe()} but outside the benchmark's tolerance "
+            "(backend openvino-bf16 asks for it)"
+        )
     elif config.inference.bf16 and not bf16:
         precision = f"fp32: no native bf16 on {caps.describe()}"
     elif bf16:
-        precision = f"bf16: AMX on {caps.describe()}"
+        precision = f"bf16: native on {caps.describe()}"
     else:
         precision = "fp32: the model's inference.bf16 is false"
     want = "openvino-bf16" if bf16 else "openvino"
@@ -268,12 +272,8 @@ def choose_backend(config: Config, available: Sequence[str] | None = None) -> tu
 
 def runs_bf16(config: Config, device: str = "cpu") -> bool:
     """The one inference precision rule: bf16 where the model allows it (``inference.bf16``)
-    and :func:`machine.bf16_inference` says the device runs it by default (CPU: AMX)."""
-    if not config.inference.bf16:
-        return False
-    if device != "cpu":
-        return bf16_inference(device)
-    return cpu_capabilities().amx  # machine.bf16_inference's CPU rule (read here: tests set it)
+    and :func:`machine.bf16_inference` says the device runs it by default (never a CPU)."""
+    return bool(config.inference.bf16) and bf16_inference(device)
 
 
 def torchscript_name(config: Config, device: str = "cpu") -> str:
