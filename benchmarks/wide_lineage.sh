@@ -12,6 +12,8 @@
 # benchmarks/base_threshold_sweeps.sh, the high mount's single frame on Astyx 300-399), and
 # also on Astyx 300-399 with 2 and 4 steps, each within 2 % of its 1 step; then
 # data/sim5/check7_low, with 1 and 2 frames, once.
+# Run and read on 2026-12-24 (45 min in bf16 on an AVX512-BF16 EPYC): it fails at both
+# mounts, docs/tuning/arm_w_2026-12-24.md; check7_low was not read.
 set -euo pipefail
 w=runs/wide_lineage
 stage() {  # name, config, init_from ("" for none), extra train arguments
