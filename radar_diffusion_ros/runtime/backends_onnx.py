@@ -143,7 +143,7 @@ class OnnxRuntimeBackend(_OnnxBackend):
 
 class OpenVINOBackend(_OnnxBackend):
     """OpenVINO's CPU plugin: ``precision`` ``f32`` or ``bf16`` (the
-    ``INFERENCE_PRECISION_HINT``; bf16 runs natively on AMX / AVX512-BF16), latency hint, one
+    ``INFERENCE_PRECISION_HINT``; bf16 where native, f32 elsewhere), latency hint, one
     stream, ``threads`` inference threads. ``int8``: NNCF post-training quantisation of the
     graph first (calibrated on ``calibration``); needs the ``nncf`` package."""
 
@@ -168,8 +168,11 @@ class OpenVINOBackend(_OnnxBackend):
         self._model = self._core.read_model(onnx_model.data)
         if int8:
             self._model = self._quantise(_required(calibration))
+        # bf16 asked for where it is not native (or ONEDNN_MAX_CPU_ISA caps it away): f32, as
+        # OpenVINO itself does on an AVX2 CPU; under the cap it would fail to compile instead.
+        hint = precision if precision == "f32" or cpu_capabilities().native_bf16 else "f32"
         self.properties = {
-            "INFERENCE_PRECISION_HINT": precision,
+            "INFERENCE_PRECISION_HINT": hint,
             "INFERENCE_NUM_THREADS": self.threads,
             "NUM_STREAMS": 1,
             "PERFORMANCE_HINT": "LATENCY",
