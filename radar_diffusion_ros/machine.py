@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["CpuCapabilities", "bf16_inference", "cpu_capabilities", "machine_info", "native_bf16"]
+__all__ = ["CpuCapabilities", "bf16_inference", "cpu_capabilities", "machine_info"]
 
 # oneDNN's ISA names in ascending order (ONEDNN_MAX_CPU_ISA takes one of them).
 _ISA_ORDER = (
@@ -109,7 +109,7 @@ class CpuCapabilities:
     @property
     def isa(self) -> str:
         """The widest ISA in use, as oneDNN names it (after the cap)."""
-        if "amx_bf16" in self.flags and self._allowed("AVX512_CORE_AMX"):
+        if self.amx:
             return "AVX512_CORE_AMX"
         if "avx512_bf16" in self.flags and self._allowed("AVX512_CORE_BF16"):
             return "AVX512_CORE_BF16"
@@ -142,14 +142,6 @@ def _capabilities(cap: str | None) -> CpuCapabilities:
 def cpu_capabilities() -> CpuCapabilities:
     """This machine's CPU (read once; the cap is read from the environment at each call)."""
     return _capabilities(_isa_cap())
-
-
-def native_bf16(device: torch.device | str = "cpu") -> bool:
-    """True where bf16 autocast on ``device`` runs in hardware (CPU: AMX / AVX512-BF16)."""
-    device = torch.device(device)
-    if device.type == "cuda":
-        return bool(torch.cuda.is_bf16_supported())
-    return device.type == "cpu" and cpu_capabilities().native_bf16
 
 
 def bf16_inference(device: torch.device | str = "cpu") -> bool:

@@ -252,22 +252,18 @@ def choose_backend(config: Config, available: Sequence[str] | None = None) -> tu
     """
     names = available_backends() if available is None else list(available)
     caps = cpu_capabilities()
-    bf16 = runs_bf16(config)
-    if config.inference.bf16 and not bf16 and caps.native_bf16:
+    if not config.inference.bf16:
+        precision = "fp32: the model's inference.bf16 is false"
+    elif caps.native_bf16:
         precision = (
             f"fp32: bf16 is native on {caps.describe()} but outside the benchmark's tolerance "
             "(backend openvino-bf16 asks for it)"
         )
-    elif config.inference.bf16 and not bf16:
-        precision = f"fp32: no native bf16 on {caps.describe()}"
-    elif bf16:
-        precision = f"bf16: native on {caps.describe()}"
     else:
-        precision = "fp32: the model's inference.bf16 is false"
-    want = "openvino-bf16" if bf16 else "openvino"
-    if want in names:
-        return want, f"{precision}; OpenVINO installed"
-    return ("torchscript-bf16" if bf16 else "torchscript"), f"{precision}; OpenVINO not installed"
+        precision = f"fp32: no native bf16 on {caps.describe()}"
+    if "openvino" in names:
+        return "openvino", f"{precision}; OpenVINO installed"
+    return "torchscript", f"{precision}; OpenVINO not installed"
 
 
 def runs_bf16(config: Config, device: str = "cpu") -> bool:

@@ -353,7 +353,7 @@ def run_benchmark(
             "enhancer_default_variant": default_variant,
             "enhancer_default_why": default_why,
             "enhancer_default_note": "Enhancer.from_file (backend auto) runs "
-            "backends.choose_backend: bf16 only where the CPU has it natively, OpenVINO where "
+            "backends.choose_backend: fp32 on every CPU (bf16 only by name), OpenVINO where "
             "installed, else the loaded TorchScript",
             "network_gflop": network_gflop(eager, cfg),
         },
