@@ -137,6 +137,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         "num_frames): 1 scores single snapshots, as a node sees them at start-up",
     )
     p.add_argument(
+        "--drives",
+        action="store_true",
+        help="with an Astyx --dataset: its frames as the real drives they come from (runs, "
+        "LiDAR-odometry poses checked by the Doppler, the node's buffer rules; `radar-diffusion "
+        "drives` reports them); summary.md adds a table per buffer fill",
+    )
+    p.add_argument(
+        "--newest-alone",
+        action="store_true",
+        help="also score each model fed the newest frame of its buffer alone",
+    )
+    p.add_argument(
         "--without-attributes",
         action="store_true",
         help="with --dataset: feed x, y, z only, as a radar driver without RCS and Doppler "
@@ -209,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
         evaluate_dataset,
         frames_to_score,
         model_methods,
+        newest_alone,
         reference_config,
         summary_table,
         write_cdf_plot,
@@ -216,7 +229,12 @@ def run(args: argparse.Namespace) -> int:
         write_reliability,
         write_tradeoff_plot,
     )
-    from radar_diffusion_ros.lab.per_frame import TopDownRecorder, comparison_pairs, paired_table
+    from radar_diffusion_ros.lab.per_frame import (
+        TopDownRecorder,
+        comparison_pairs,
+        fill_table,
+        paired_table,
+    )
     from radar_diffusion_ros.lab.training.pairs import with_history
     from radar_diffusion_ros.runtime.enhancer import Enhancer
 
@@ -264,6 +282,8 @@ def run(args: argparse.Namespace) -> int:
                 args.evidence_radii,
                 args.keep_radar_radii,
             )
+            if args.newest_alone:
+                these.update(newest_alone(these))
             methods.update(these)
             if enh.config.model.has_occupancy:
                 with_confidence.update(dict.fromkeys(these, enh.config.inference))
@@ -303,7 +323,12 @@ def run(args: argparse.Namespace) -> int:
         source = args.bag
     else:
         ds = open_dataset(
-            args.dataset, frames=args.frames, split=args.split, radar_height=args.radar_height
+            args.dataset,
+            frames=args.frames,
+            split=args.split,
+            radar_height=args.radar_height,
+            drives=args.drives,
+            num_frames=cfg.bev.num_frames,
         )
         total = len(frames_to_score(len(ds), args.every, args.limit))
         topdown = TopDownRecorder(args.figures, total)
@@ -318,12 +343,19 @@ def run(args: argparse.Namespace) -> int:
         )
         source = args.dataset + (f" frames {args.frames}" if args.frames else "")
         source += f", {cfg.bev.num_frames}-frame radar history"
+        source += " (real drives: the node's buffer rules)" if args.drives else ""
         if args.without_attributes:
             source += ", x, y, z only (no RCS or Doppler)"
     out = Path(args.out)
     write_csv(rows, out / "per_frame.csv")
     table = summary_table(rows)
     text = f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n"
+    by_fill = fill_table(rows) if args.drives else ""
+    if by_fill:
+        text += (
+            "\n## By buffer fill\n\n2D CD / UCD over the frames with that many in the "
+            f"buffer.\n\n{by_fill}\n"
+        )
     methods_run = list(dict.fromkeys(r["method"] for r in rows))
     pairs = comparison_pairs(methods_run, ["radar", *CLASSICAL])
     if pairs:
@@ -342,6 +374,8 @@ def run(args: argparse.Namespace) -> int:
         written.append(picture.name)
     written += [p.name for p in write_reliability(recorder, out, frames={r["frame"] for r in rows})]
     print(table)
+    if by_fill:
+        print(by_fill)
     print(f"wrote {out}/" + ", ".join(written))
     return 0
 

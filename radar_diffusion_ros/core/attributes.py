@@ -63,7 +63,7 @@ BUFFER_SCALE = 5
 _FLOOR = 0.1  # smallest value of a known attribute: 0 stays "blank or unknown"
 
 
-def _wrap(v: np.ndarray, ambiguity: float) -> np.ndarray:
+def wrap_velocity(v: np.ndarray, ambiguity: float) -> np.ndarray:
     """``v`` folded into [-ambiguity / 2, ambiguity / 2) (no folding for ambiguity <= 0)."""
     if ambiguity <= 0:
         return v
@@ -95,16 +95,18 @@ def ego_velocity_from_doppler(
     gx = np.arange(-max_speed, max_speed + 1e-9, coarse)
     gy = np.arange(-max_speed / 4, max_speed / 4 + 1e-9, coarse)
     hyp = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
-    res = _wrap(v[pick][None, :] + hyp @ u[pick].T, ambiguity)  # v_r + u . v_ego per hypothesis
+    res = wrap_velocity(
+        v[pick][None, :] + hyp @ u[pick].T, ambiguity
+    )  # v_r + u . v_ego per hypothesis
     best = hyp[np.argmax((np.abs(res) < coarse).sum(axis=1))]
     for tol in (coarse, inlier, inlier):  # refine: LSQ on the inliers, unwrapped around best
-        res = _wrap(v + u @ best, ambiguity)
+        res = wrap_velocity(v + u @ best, ambiguity)
         keep = np.abs(res) < tol
         if keep.sum() < min_inliers:
             return None
         target = u[keep] @ best - res[keep]  # -(v_r unwrapped near the model) = u . v_ego
         best, *_ = np.linalg.lstsq(u[keep], target, rcond=None)
-    share = float((np.abs(_wrap(v + u @ best, ambiguity)) < inlier).mean())
+    share = float((np.abs(wrap_velocity(v + u @ best, ambiguity)) < inlier).mean())
     if share < 0.3:
         return None
     return np.array([best[0], best[1], 0.0])
@@ -117,7 +119,7 @@ def compensate_doppler(
     xyz = np.asarray(xyz, np.float64)
     r = np.maximum(np.linalg.norm(xyz, axis=1), 1e-6)
     out = np.asarray(v_r, np.float64) + (xyz / r[:, None]) @ np.asarray(ego_velocity, np.float64)
-    return _wrap(out, ambiguity).astype(np.float32)
+    return wrap_velocity(out, ambiguity).astype(np.float32)
 
 
 def radar_attributes(cloud: np.ndarray, ambiguity: float = 0.0) -> np.ndarray:

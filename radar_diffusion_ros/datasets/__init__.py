@@ -63,10 +63,15 @@ def open_dataset(
     split: str | None = None,
     with_lidar: bool = True,
     radar_height: float | None = None,
+    drives: bool = False,
+    num_frames: int = 5,
 ) -> Dataset:
     """The reader for ``root`` (detected), restricted to ``frames`` (``(A, B)`` or ``"A:B"``).
 
-    ``radar_height`` overrides the dataset's mount height (m above the ground).
+    ``radar_height`` overrides the dataset's mount height (m above the ground). ``drives``:
+    Astyx HiRes2019 as the drives it was recorded from (runs, LiDAR-odometry poses and the
+    histories of a ``num_frames`` buffer, :class:`~.astyx_drives.AstyxDrives`) instead of
+    single snapshots.
     """
     if isinstance(frames, str):
         frames = parse_frames(frames)
@@ -77,7 +82,17 @@ def open_dataset(
         if split is not None:
             raise InputError("Astyx HiRes2019 has no split files: select frames with --frames")
         height = ASTYX_RADAR_HEIGHT if radar_height is None else radar_height
+        if drives:
+            from radar_diffusion_ros.datasets.astyx_drives import AstyxDrives
+
+            return AstyxDrives(
+                root, frames=frames, with_lidar=with_lidar, radar_height=height,
+                num_frames=num_frames, progress=True,
+            )  # fmt: skip
         return AstyxDataset(root, frames=frames, with_lidar=with_lidar, radar_height=height)
+    if drives:
+        raise InputError("drives are read from Astyx HiRes2019 folders; a View-of-Delft "
+                         "layout has its own poses and sequences")  # fmt: skip
     from radar_diffusion_ros.datasets.vod import VoDDataset
 
     return VoDDataset(

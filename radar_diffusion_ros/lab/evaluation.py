@@ -37,6 +37,7 @@ __all__ = [
     "evaluate_dataset",
     "frames_to_score",
     "model_methods",
+    "newest_alone",
     "reference_config",
     "summary_table",
     "write_cdf_plot",
@@ -216,6 +217,21 @@ def model_methods(
     return methods
 
 
+def newest_alone(methods: dict[str, Method]) -> dict[str, Method]:
+    """Each method fed the newest frame of the buffer alone (``<label>, newest frame
+    alone``): what the same model makes of a frame without its history."""
+
+    def alone(method: Method) -> Method:
+        def call(s: Sample) -> Any:
+            one = dataclasses.replace(s, frame_id=s.frame_id + "#1", clouds=s.clouds[-1:],
+                                      poses=s.poses[-1:])  # fmt: skip
+            return method(one)
+
+        return call
+
+    return {f"{label}, newest frame alone": alone(m) for label, m in methods.items()}
+
+
 def _operating_point(
     inference: Any,
     far: float | None,
@@ -300,6 +316,7 @@ def evaluate_dataset(
             row: dict[str, Any] = {
                 "frame": frame.frame_id,
                 "sequence": frame.sequence,
+                "fill": len(hist),  # frames in the buffer
                 "method": name,
                 "points": len(pts),
                 "latency_ms": seconds * 1000.0,

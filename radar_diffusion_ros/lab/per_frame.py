@@ -18,7 +18,47 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Paired", "TopDownRecorder", "comparison_pairs", "paired", "paired_table"]
+__all__ = [
+    "FILL_GROUPS",
+    "Paired",
+    "TopDownRecorder",
+    "comparison_pairs",
+    "fill_table",
+    "paired",
+    "paired_table",
+]
+
+# Buffer fills reported apart: a frame alone, 2, 3, 4-5, and every frame with a history.
+FILL_GROUPS: dict[str, tuple[int, int]] = {
+    "1": (1, 1),
+    "2": (2, 2),
+    "3": (3, 3),
+    "4-5": (4, 5),
+    "2+": (2, 99),
+}
+
+
+def fill_table(rows: list[dict[str, Any]], metrics: Sequence[str] = ("cd_2d", "ucd_2d")) -> str:
+    """Markdown: per method, ``metrics`` means (CD / UCD) over the frames of each buffer fill
+    (:data:`FILL_GROUPS`), with the frame count of each group in the header. Rows without a
+    ``fill`` (a bag) give an empty string."""
+    if not rows or "fill" not in rows[0]:
+        return ""
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    groups = {g: [r for r in rows if lo <= r["fill"] <= hi] for g, (lo, hi) in FILL_GROUPS.items()}
+    n = {g: len({r["frame"] for r in rs}) for g, rs in groups.items()}
+    head = ["method"] + [f"{g} frames ({n[g]})" for g in groups if n[g]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in methods:
+        cells = [m]
+        for g, rs in groups.items():
+            if not n[g]:
+                continue
+            these = [r for r in rs if r["method"] == m]
+            means = [np.nanmean([r[k] for r in these]) if these else math.nan for k in metrics]
+            cells.append(" / ".join(f"{v:.3f}" for v in means))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 @dataclass(frozen=True)
