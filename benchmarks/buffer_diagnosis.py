@@ -40,7 +40,7 @@ MOVING = 0.5  # m/s over the ground
 def run_points(enh: Enhancer, pts: np.ndarray, height: float, frames: int, thr_frames: int):
     """The enhancer's path on given aggregated points, declared as ``frames`` frames, decoded
     at the threshold of ``thr_frames`` frames."""
-    net = enh.route(frames, height)
+    net = enh.select(frames, height)
     bev = net.bev_geometry(height)
     mu = rasterise(pts, bev)
     attrs = net._point_images(pts, bev) if net.uses_point_images else None
@@ -110,7 +110,7 @@ def main() -> None:
                     "points": len(pts),
                     "cd_2d": m["cd"],
                     "ucd_2d": m["ucd"],
-                }  # fmt: skip
+                }
             )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,7 @@
-"""Routed model files (``radar-diffusion route``, ``inference.route_from_frames`` and
-``route_from_mount``): one file, two networks (three under a mount route), the one to run
-picked by the frame count and the mount before any backend runs."""
+"""Model files of several networks (``radar-diffusion route``): one file, two networks (three
+under a mount route) and one flat table, the network to run picked by the frame count and
+the mount before any backend runs; files of the earlier nested layout load as the same
+table."""
 
 from __future__ import annotations
 
@@ -67,8 +68,9 @@ def _clouds(n: int, seed: int = 0) -> tuple[list[np.ndarray], list[np.ndarray]]:
 def test_below_the_switch_the_routed_file_is_the_base_model_bit_for_bit(pair):
     base, _, routed = pair
     enh, plain = Enhancer.from_file(routed), Enhancer.from_file(base)
-    assert enh.route_from_frames == 5 and enh.full_buffer is not None
-    assert enh.full_buffer.config.model.input_channels == FULL_CHANNELS
+    assert len(enh.networks) == 2 and [r.network for r in enh.table] == [0, 1]
+    assert enh.table[1].frames == (5, 5) and enh.table[0].frames == (1, 4)
+    assert enh.networks[1].config.model.input_channels == FULL_CHANNELS
     assert enh.input_channels == FULL_CHANNELS  # what the node checks the clouds for
     for n in (1, 2, 3, 4):
         clouds, poses = _clouds(n, seed=n)
@@ -122,7 +124,7 @@ def test_the_two_networks_may_differ_in_width(pair, tmp_path):
     wide = _model(tmp_path, "wide", BASE_CHANNELS, 3, 0.04, nf=width + 4)
     routed = route_models(wide, full, tmp_path / "wide_routed.ts", 5)
     enh = Enhancer.from_file(routed)
-    assert enh.config.model.nf == width + 4 and enh.full_buffer.config.model.nf == width
+    assert enh.config.model.nf == width + 4 and enh.networks[1].config.model.nf == width
     for n, other in ((2, Enhancer.from_file(wide)), (5, Enhancer.from_file(full))):
         clouds, poses = _clouds(n, seed=20 + n)
         a, b = enh.enhance(clouds, poses, 0.47), other.enhance(clouds, poses, 0.47)
@@ -133,10 +135,10 @@ def test_the_two_networks_may_differ_in_width(pair, tmp_path):
 def test_the_file_describes_both_networks_and_a_plain_reader_still_sees_the_base(pair):
     base, _, routed = pair
     model = load_model(routed)
-    assert model.config.inference.route_from_frames == 5
-    assert model.meta["full_buffer"] == {"kind": "diffusion", "step": 2}
-    assert model.full_buffer is not None and model.full_buffer.part == "full_buffer"
-    assert model.full_buffer.full_buffer is None
+    assert model.config.inference.route_from_frames == 0  # the table, not the config, routes
+    assert [r["network"] for r in model.meta["networks"]] == [0, 1]
+    assert len(model.networks) == 2 and model.networks[1].part == "1"
+    assert model.networks[1].meta["step"] == 2 and not model.networks[1].networks
     # the outer network and weights are the base's, unchanged
     torch.jit.load(str(routed))  # any TorchScript reader
     one = load_model(base).module.state_dict()
@@ -146,9 +148,9 @@ def test_the_file_describes_both_networks_and_a_plain_reader_still_sees_the_base
 
 def test_bad_routes_are_refused_with_a_reason(pair, tmp_path):
     base, full, routed = pair
-    with pytest.raises(ModelError, match="routed already"):
+    with pytest.raises(ModelError, match="several networks already"):
         route_models(routed, full, tmp_path / "x.ts", 5)
-    with pytest.raises(ModelError, match=r"route_from_frames must be 0 or in 2\.\.bev\.num_frames"):
+    with pytest.raises(ModelError, match=r"from_frames must be 0 or 2\.\.5"):
         route_models(base, full, tmp_path / "x.ts", 6)
     cfg = load_model(base).config
     other = cfg.replace(bev=dataclasses.replace(cfg.bev, x_range=(0.0, 15.0)))  # another window
@@ -169,17 +171,18 @@ def test_route_command_writes_a_file_the_enhancer_loads(pair, tmp_path, capsys):
     base, full, _ = pair
     out = tmp_path / "cli.ts"
     assert main(["route", str(base), str(full), str(out), "--from-frames", "3"]) == 0
-    assert "1-2 frames: the base network; 3+ frames: the full-buffer network" in (
+    assert "1-2 frames, any mount: network 0; 3-5 frames, any mount: network 1" in (
         capsys.readouterr().out
     )
     enh = Enhancer.from_file(out)
     assert (
-        enh.route(2) is enh
-        and enh.route(3) is enh.full_buffer
-        and enh.route(None) is enh.full_buffer
+        enh.select(2) is enh
+        and enh.select(3) is enh.networks[1]
+        and enh.select(None) is enh.networks[1]
     )
+    assert enh.network_index(3) == 1 and enh.network_index(1) == 0
     assert main(["route", str(out), str(full), str(tmp_path / "again.ts")]) == 2
-    assert "routed already" in capsys.readouterr().err
+    assert "several networks already" in capsys.readouterr().err
 
 
 def test_each_network_gets_its_own_onnx_cache_entry(pair):
@@ -188,7 +191,7 @@ def test_each_network_gets_its_own_onnx_cache_entry(pair):
     _, _, routed = pair
     model = load_model(routed)
     outer = onnx_cache_path(model.path, model.part)
-    inner = onnx_cache_path(model.full_buffer.path, model.full_buffer.part)
+    inner = onnx_cache_path(model.networks[1].path, model.networks[1].part)
     assert outer is not None and inner is not None and outer != inner
 
 
@@ -200,7 +203,7 @@ def test_node_diagnostics_say_which_network_runs_at_which_fill(pair):
 
     routed = NS(_enh=Enhancer.from_file(pair[2]))
     assert EnhancerNode._route_text(routed) == (
-        "1-4 frames: the base network; 5+ frames: the full-buffer network"
+        "1-4 frames, any mount: network 0; 5 frames, any mount: network 1"
     )
     assert EnhancerNode._route_text(NS(_enh=Enhancer.from_file(pair[0]))) == "one network"
     assert EnhancerNode._route_text(NS(_enh=object())) == "one network"  # an injected stand-in
@@ -211,7 +214,7 @@ def test_the_benchmark_times_a_routed_files_full_buffer_network(pair):
 
     _, _, routed = pair
     loaded, eager = load_with_eager(routed, torch.device("cpu"))
-    assert loaded.part == "full_buffer" and loaded.full_buffer is None
+    assert loaded.part == "1" and not loaded.networks
     assert loaded.config.model.input_channels == FULL_CHANNELS
     cond = torch.rand(1, 1 + len(FULL_CHANNELS), 64, 64)
     t = torch.full((1,), 50.0)
@@ -281,31 +284,28 @@ def test_a_mount_routed_file_describes_its_three_networks(mount_routed, capsys):
 
     _, routed = mount_routed
     model = load_model(routed)
-    assert model.config.inference.route_from_mount == 1.0
-    parts = [model.part, model.full_buffer.part, model.full_buffer.full_buffer.part]
-    assert parts == ["", "full_buffer", "full_buffer.full_buffer"]
+    parts = [m.part for m in model.networks]
+    assert parts == ["", "1", "2"]
     caches = {onnx_cache_path(model.path, part) for part in parts}
     assert len(caches) == 3 and None not in caches
     enh = Enhancer.from_file(routed)
     assert len(enh.networks) == 3
     assert enh.input_channels == FULL_CHANNELS
     assert enh.route_text() == (
-        "1-4 frames below 1 m: the base network; 5+ frames or a radar 1 m or higher: the "
-        "full-buffer file (1-4 frames: its base network; 5+ frames: its full-buffer network)"
+        "1-4 frames, below 1 m: network 0; 5 frames, below 1 m: network 2; "
+        "1-4 frames, from 1 m: network 1; 5 frames, from 1 m: network 2"
     )
     loaded, _ = load_with_eager(routed, torch.device("cpu"))  # the benchmark's: a full buffer
-    assert loaded.part == "full_buffer.full_buffer"
+    assert loaded.part == "2"
     assert loaded.config.model.input_channels == FULL_CHANNELS
 
 
 def test_bad_mount_routes_are_refused_with_a_reason(pair, mount_routed, tmp_path):
     _, full, routed = pair
-    low, by_mount = mount_routed
+    low, _ = mount_routed
     with pytest.raises(ModelError, match="only a mount route"):
         route_models(low, routed, tmp_path / "x.ts", 5)  # frames under frames
-    with pytest.raises(ModelError, match="routes by mount again"):
-        route_models(low, by_mount, tmp_path / "x.ts", 5, from_mount=0.5)
-    with pytest.raises(ModelError, match="route_from_mount must be >= 0"):
+    with pytest.raises(ModelError, match="from_mount must be >= 0"):
         route_models(low, full, tmp_path / "x.ts", 5, from_mount=-1.0)
     with pytest.raises(ModelError, match="neither a frame count nor a mount"):
         route_models(low, full, tmp_path / "x.ts", 0)
@@ -313,10 +313,8 @@ def test_bad_mount_routes_are_refused_with_a_reason(pair, mount_routed, tmp_path
     # mount only: every fill below 1 m runs the base
     only = route_models(low, full, tmp_path / "only.ts", 0, from_mount=1.0)
     enh = Enhancer.from_file(only)
-    assert enh.route(5, 0.47) is enh and enh.route(1, 1.2) is enh.full_buffer
-    assert enh.route_text() == (
-        "any fill below 1 m: the base network; a radar 1 m or higher: the full-buffer network"
-    )
+    assert enh.select(5, 0.47) is enh and enh.select(1, 1.2) is enh.networks[1]
+    assert enh.route_text() == ("1-5 frames, below 1 m: network 0; 1-5 frames, from 1 m: network 1")
 
 
 @pytest.mark.parametrize(
@@ -348,3 +346,46 @@ def test_bad_threshold_scales_are_refused_with_a_reason(mount_enhancers):
         with pytest.raises(InputError, match=r"scale .* must be in \(0, 10\]"):
             enh.with_settings(occupancy_threshold_scale=bad)
     assert enh.occupancy_threshold_scale == 1.0  # the refused value changed nothing
+
+
+def _nested(base: Path, full: Path, out: Path, from_frames: int) -> Path:
+    """A file of the earlier nested layout: the base's module and config with
+    ``inference.route_from_frames``, the full model file whole inside."""
+    import json
+
+    from radar_diffusion_ros.runtime.export import CONFIG_KEY, FULL_BUFFER_KEY, META_KEY
+
+    model = load_model(base)
+    cfg = model.config.replace(
+        inference=dataclasses.replace(model.config.inference, route_from_frames=from_frames)
+    )
+    extra = {CONFIG_KEY: cfg.to_json(), META_KEY: json.dumps(model.meta),
+             FULL_BUFFER_KEY: full.read_bytes()}  # fmt: skip
+    torch.jit.save(model.module, str(out), _extra_files=extra)
+    return out
+
+
+def test_a_file_of_the_nested_layout_loads_as_the_same_table(pair, tmp_path):
+    base, full, routed = pair
+    old = Enhancer.from_file(_nested(base, full, tmp_path / "nested.ts", 5))
+    new = Enhancer.from_file(routed)
+    assert old.table == new.table and len(old.networks) == 2
+    assert old.config.inference.route_from_frames == 0  # converted: no network routes itself
+    for n in (1, 4, 5):
+        clouds, poses = _clouds(n, seed=60 + n)
+        a, b = old.enhance(clouds, poses, 0.47), new.enhance(clouds, poses, 0.47)
+        assert len(a.points) > 20 and a.network == b.network == (n == 5)
+        np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_the_shipped_default_loads_as_a_table_of_its_three_networks():
+    from radar_diffusion_ros.runtime.enhancer import default_model_path
+
+    model = load_model(default_model_path())
+    assert len(model.networks) >= 3
+    assert all(not m.config.inference.routed for m in model.networks)
+    from radar_diffusion_ros.runtime.network_table import select
+
+    for mount in (0.47, 1.55):
+        for n in range(1, 6):
+            assert 0 <= select(model.table, n, mount).network < len(model.networks)

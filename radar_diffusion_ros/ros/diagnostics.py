@@ -30,6 +30,7 @@ class NodeStats:
         self.stages = StageTimes()  # per frame: the worker's stages and the inputs' receive
         self.last_steps = 0
         self.last_frames = 0
+        self.last_network = 0  # which network of the model file ran the last frame
         self.last_output = time.monotonic()  # start-up counts as the last output
 
     def add(self, key: str, n: int = 1) -> None:

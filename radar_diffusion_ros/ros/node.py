@@ -149,10 +149,10 @@ class EnhancerNode(Node):
         enh = Enhancer.from_file(
             path, device=p["device"], seed=int(p["seed"]), backend=p["backend"], threads=threads
         )
-        if enh.full_buffer is not None:
-            self.get_logger().info(f"routed model: {enh.route_text()}")
+        if enh.networks[1:]:
+            self.get_logger().info(f"networks: {enh.route_text()}")
         for i, net in enumerate(enh.networks):
-            role = "" if net is enh else f"network {i + 1} of {len(enh.networks)}, "
+            role = "" if net is enh else f"network {i} of {len(enh.networks)}, "
             self.get_logger().info(f"{role}backend {net.backend_name}: {net.backend_why}")
             if net.backend_warning:
                 self.get_logger().warning(f"{role}backend: {net.backend_warning}")
@@ -313,6 +313,7 @@ class EnhancerNode(Node):
             stats.timings = dict(result.timings)
             stats.last_steps = steps
             stats.last_frames = len(batch.clouds)
+            stats.last_network = result.network
         self._governor.update(latency, wanted, lambda n: self._valid_steps(settings, n))
         if not self.context.ok():  # shutting down: the publishers' context is gone
             return
@@ -358,6 +359,7 @@ class EnhancerNode(Node):
                 "sampling_steps": int(self._enh.steps),
                 "last_sampling_steps": s.last_steps,
                 "last_frames_aggregated": s.last_frames,
+                "last_network": s.last_network,
                 "max_steps": int(self._enh.max_steps),
                 **self._operating_point(s.last_frames),
                 "latency_ms_median": 1e3 * lat[len(lat) // 2] if lat else float("nan"),
@@ -407,7 +409,7 @@ class EnhancerNode(Node):
         }
 
     def _route_text(self) -> str:
-        """Which network runs for which input (a routed model, ``Enhancer.route``)."""
+        """Which network runs for which input (the model file's table, ``Enhancer.select``)."""
         describe = getattr(self._enh, "route_text", None)
         return describe() if callable(describe) else "one network"  # or an injected stand-in
 

@@ -108,7 +108,7 @@ def eager_network_from_script(
 
 def load_with_eager(path: Path, device: torch.device) -> tuple[LoadedModel, nn.Module]:
     """(TorchScript model, eager network) from an exported ``.ts`` or a training ``.pt``.
-    A routed ``.ts`` (``inference.route_from_*``) gives the network that runs once a buffer
+    A ``.ts`` of several networks gives the network that runs once a buffer
     is full at the default mount, as a plain model: one network to time."""
     if path.suffix == ".pt":
         from radar_diffusion_ros.runtime.export import load_checkpoint_network
@@ -118,8 +118,9 @@ def load_with_eager(path: Path, device: torch.device) -> tuple[LoadedModel, nn.M
         meta = {"kind": cfg.model.kind, "step": int(state.get("step", 0)), "weights": "ema"}
         return LoadedModel(module=scripted, config=cfg, meta=meta, path=path), eager
     loaded = load_model(path)
-    while loaded.full_buffer is not None and loaded.config.inference.routes_away(
-        loaded.config.bev.num_frames, loaded.config.bev.mount()
-    ):  # a full buffer at the default mount
-        loaded = loaded.full_buffer
+    if loaded.table:  # a full buffer at the default mount
+        from radar_diffusion_ros.runtime.network_table import select
+
+        cfg = loaded.config
+        loaded = loaded.networks[select(loaded.table, cfg.bev.num_frames, cfg.bev.mount()).network]
     return loaded, eager_network_from_script(loaded.module, loaded.config.model)

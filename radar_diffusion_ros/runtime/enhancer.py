@@ -5,11 +5,10 @@ frame, rasterise them into the BEV ``mu``, run the reverse SDE from ``mu + lambd
 chosen number of steps, and turn the generated BEV back into 3D points. The node, the bag
 tools and the CLI all call this class as it is.
 
-A routed model file (``inference.route_from_frames``) holds a second network for full
-buffers; the Enhancer builds a second Enhancer for it and hands every call whose input
-aggregates that many frames to it (:meth:`Enhancer.route`), before any backend runs. A mount
-route (``inference.route_from_mount``) hands it every call from a high radar too, and its
-file may then be routed by frames in turn.
+A model file may hold several networks and the table of which runs for which buffer fill
+and mount (:mod:`runtime.network_table`); the Enhancer builds one Enhancer per network and
+hands each call to the one the table picks (:meth:`Enhancer.select`), before any backend
+runs.
 """
 
 from __future__ import annotations
@@ -44,6 +43,7 @@ from radar_diffusion_ros.core.generate import (
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
 from radar_diffusion_ros.runtime.export import LoadedModel, load_model
+from radar_diffusion_ros.runtime.network_table import select, table_text
 from radar_diffusion_ros.runtime.pipeline import radar_input_points
 
 __all__ = [
@@ -149,6 +149,7 @@ class EnhancedFrame:
     # the occupancy probability (both (H, W) float32), to decode at other thresholds.
     height: np.ndarray | None = None
     occupancy: np.ndarray | None = None
+    network: int = 0  # which network of the model file ran (its table, Enhancer.select)
 
     def with_confidence(self) -> np.ndarray:
         """(K, 5) float32 x, y, z, value, confidence: ``topics.ENHANCED_FIELDS``, what the
@@ -228,26 +229,21 @@ class Enhancer:
                 occupancy_threshold_scale,
             )
         )
-        self.route_from_frames = inf.route_from_frames
-        self.route_from_mount = inf.route_from_mount
-        self.full_buffer: Enhancer | None = None
-        if inf.routed:
-            if model.full_buffer is None:
-                raise ModelError(
-                    f"{model.path}: inference.route_from_frames is {self.route_from_frames} "
-                    f"and route_from_mount {self.route_from_mount} but the model carries no "
-                    "full-buffer network"
-                )
-            # The same runtime, threads and self-check; the base's sampler, so a call's
-            # settings (checked here) mean the same on both networks.
-            self.full_buffer = Enhancer(
-                model.full_buffer,
-                device=str(self.device),
-                sampler=self.sampler,
-                backend=backend,
-                threads=threads,
-                self_check=self_check,
-            )
+        # A file of several networks: one Enhancer per network (the same runtime, threads
+        # and self-check; this one's sampler, so a call's settings mean the same on all)
+        # and the flat table that picks one per call.
+        self.table = model.table
+        self.networks: tuple[Enhancer, ...] = (self,)
+        if model.networks[1:]:
+            plain = dataclasses.replace(model, networks=(), table=())
+            others = tuple(
+                Enhancer(m, device=str(self.device), sampler=self.sampler, backend=backend,
+                         threads=threads, self_check=self_check)
+                for m in model.networks[1:]
+            )  # fmt: skip
+            self.model = plain
+            self.networks = (self, *others)
+        self._selected: dict[tuple[int, float], int] = {}
 
     @classmethod
     def from_file(
@@ -263,41 +259,26 @@ class Enhancer:
         model = load_model(path or default_model_path(), device=dev)
         return cls(model, device=str(dev), backend=backend, **kwargs)
 
-    def route(self, frames: int | None = None, radar_height: float | None = None) -> Enhancer:
-        """The Enhancer whose network takes an input aggregating ``frames`` radar frames
+    def select(self, frames: int | None = None, radar_height: float | None = None) -> Enhancer:
+        """The Enhancer of the network that runs an input aggregating ``frames`` radar frames
         (None: a full buffer) from a radar ``radar_height`` m above the ground (None: the
-        model's default mount): a routed model's full-buffer one (routed in turn) from
-        ``inference.route_from_frames`` frames on or from ``route_from_mount`` m up, else
-        this one."""
-        if self.full_buffer is None:
+        model's default mount): one lookup in the file's table (remembered: a node's mount
+        never changes), this one for a file of one network."""
+        if not self.table:
             return self
-        n = self.num_frames if frames is None else min(int(frames), self.num_frames)
-        if self.config.inference.routes_away(n, self.config.bev.mount(radar_height)):
-            return self.full_buffer.route(frames, radar_height)
-        return self
+        n = self.num_frames if frames is None else max(1, min(int(frames), self.num_frames))
+        key = (n, self.config.bev.mount(radar_height))
+        if (k := self._selected.get(key)) is None:
+            k = self._selected[key] = select(self.table, *key).network
+        return self.networks[k]
 
-    @property
-    def networks(self) -> tuple[Enhancer, ...]:
-        """Every network's Enhancer: this one, then those of a routed model's full-buffer
-        file."""
-        return (self,) if self.full_buffer is None else (self, *self.full_buffer.networks)
+    def network_index(self, frames: int | None = None, radar_height: float | None = None) -> int:
+        """Which network of the file :meth:`select` picks (0: the outer one)."""
+        return self.networks.index(self.select(frames, radar_height))
 
     def route_text(self) -> str:
         """Which network runs for which input, in words (the node's diagnostics)."""
-        if self.full_buffer is None:
-            return "one network"
-        inner = self.full_buffer.route_text()
-        other = "the full-buffer network"
-        if inner != "one network":
-            other = f"the full-buffer file ({inner.replace('the ', 'its ')})"
-        parts = []
-        if self.route_from_frames:
-            parts.append(f"{self.route_from_frames}+ frames")
-        if self.route_from_mount:
-            parts.append(f"a radar {self.route_from_mount:g} m or higher")
-        frames = f"1-{self.route_from_frames - 1} frames" if self.route_from_frames else "any fill"
-        below = f" below {self.route_from_mount:g} m" if self.route_from_mount else ""
-        return f"{frames}{below}: the base network; {' or '.join(parts)}: {other}"
+        return table_text(self.table) if self.table else "one network"
 
     @property
     def max_steps(self) -> int:
@@ -374,7 +355,7 @@ class Enhancer:
         s = settings or self._settings
         if s.occupancy_threshold is not None:
             p = s.occupancy_threshold
-        elif (route := self.route(frames, radar_height)) is not self:
+        elif (route := self.select(frames, radar_height)) is not self:
             return route.occupancy_threshold_for(radar_height, s, frames)  # scaled there, once
         else:
             h = self.config.bev.mount(radar_height)
@@ -394,7 +375,7 @@ class Enhancer:
         with range by the mount's far factor, and the occupancy a kept radar pixel needs;
         scalars or (H, W) images (``core.generate.operating_point``). ``inference``: another
         operating point than the model's (evaluate's sweeps)."""
-        if (route := self.route(frames, radar_height)) is not self:
+        if (route := self.select(frames, radar_height)) is not self:
             return route.operating_point_for(radar_height, frames, threshold, inference)
         inf = self.config.inference if inference is None else inference
         if threshold is None:
@@ -466,8 +447,8 @@ class Enhancer:
         cloud = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
         for _ in range(max(runs, 0)):
             self.enhance([cloud], [np.eye(4)])
-        if self.full_buffer is not None:
-            self.full_buffer.warm_up(runs)
+        for other in self.networks[1:]:
+            other.warm_up(runs)
 
     def predict(
         self,
@@ -483,7 +464,7 @@ class Enhancer:
         ``frames`` and ``attributes`` as for :meth:`enhance_bev` (a routed model: the
         network for ``frames``, whose channels ``attributes`` must hold)."""
         s = settings or self._settings
-        if (route := self.route(frames, radar_height)) is not self:
+        if (route := self.select(frames, radar_height)) is not self:
             return route.predict(mu, s, radar_height, frames, attributes)
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         attrs = None
@@ -531,7 +512,7 @@ class Enhancer:
         ``inference``: another operating point than the model's (evaluate's sweeps);
         ``frames``: the radar frames the input aggregated (a routed model composes at the
         operating point of the network that made ``height``; None: a full buffer)."""
-        if (route := self.route(frames, radar_height)) is not self:
+        if (route := self.select(frames, radar_height)) is not self:
             return route.compose(
                 height, occupancy, threshold, radar, radar_height, inference, frames
             )
@@ -561,7 +542,7 @@ class Enhancer:
         ``attributes``: (4, H, W) uint8 images of its points (``core.bev.POINT_CHANNELS``),
         ``runtime.pipeline.radar_inputs``; None: unknown)."""
         s = settings or self._settings
-        if (route := self.route(frames, radar_height)) is not self:
+        if (route := self.select(frames, radar_height)) is not self:
             return route.enhance_bev(mu, s, radar_height, frames, attributes)
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
@@ -606,8 +587,9 @@ class Enhancer:
             if c.ndim != 2 or c.shape[1] < 3:
                 raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
         frames = min(len(clouds), self.num_frames)
-        if (route := self.route(frames, radar_height)) is not self:  # another network of the file
-            return route.enhance(clouds, poses, radar_height, s)
+        if (route := self.select(frames, radar_height)) is not self:  # another network of the file
+            out = route.enhance(clouds, poses, radar_height, s)
+            return dataclasses.replace(out, network=self.networks.index(route))
         try:
             bev_cfg = self.bev_geometry(radar_height)
         except ConfigError as exc:

@@ -5,11 +5,13 @@ An exported file is a frozen TorchScript network plus two extra files inside the
 (format version, model kind, training step). Loading validates both, so a wrong, corrupt or
 mismatched file fails with one clear message instead of producing nonsense.
 
-A routed file (:func:`route_models`, ``inference.route_from_frames``) carries a second such
-file whole, ``radar_diffusion/full_buffer.ts``: the network for full buffers (with
-``inference.route_from_mount``, also for high mounts, and then maybe routed by frames
-itself), with its own config. Its outer network, config and weights stay those of the base
-model, so a reader that knows no routes still loads the base model as it was.
+A file with several networks (:func:`write_networks`) carries each further one as such a
+file whole, ``radar_diffusion/network_<k>.ts`` with its own config and operating point, and
+the table of which runs for which buffer fill and mount in its meta (``networks``,
+:mod:`runtime.network_table`). Its outer network, config and weights are network 0's, so a
+reader that knows no tables still loads one network as it was. Files of the earlier nested
+layout (``radar_diffusion/full_buffer.ts``, ``inference.route_from_*``) load as the same
+table.
 """
 
 from __future__ import annotations
@@ -27,11 +29,21 @@ import torch
 from radar_diffusion_ros.config import BEVConfig, Config
 from radar_diffusion_ros.errors import ConfigError, ModelError
 from radar_diffusion_ros.io_utils import atomic_path
+from radar_diffusion_ros.runtime.network_table import (
+    NetworkRoute,
+    check_table,
+    select,
+    table_from_function,
+    table_from_json,
+    table_from_nested,
+    table_to_json,
+)
 
 __all__ = [
     "CONFIG_KEY",
     "FORMAT_VERSION",
     "FULL_BUFFER_KEY",
+    "MAX_NETWORKS",
     "META_KEY",
     "LoadedModel",
     "check_route",
@@ -40,27 +52,42 @@ __all__ = [
     "load_model",
     "route_models",
     "validate_embedded",
+    "write_networks",
 ]
 
 FORMAT_VERSION = 1
 _CONFIG = CONFIG_KEY = "radar_diffusion/config.json"
 _META = META_KEY = "radar_diffusion/meta.json"
-_FULL = FULL_BUFFER_KEY = "radar_diffusion/full_buffer.ts"
+_FULL = FULL_BUFFER_KEY = "radar_diffusion/full_buffer.ts"  # the earlier nested layout
+MAX_NETWORKS = 8
+_NETWORK = "radar_diffusion/network_{}.ts"
 
 
 @dataclass(frozen=True)
 class LoadedModel:
-    """A loaded network and the configuration it was trained with; ``full_buffer``: the
-    network a routed file runs from ``config.inference.route_from_frames`` frames on (and
-    from ``route_from_mount`` m up); ``part``: which network of the file at ``path`` this is
-    ("" the outer one, "full_buffer", "full_buffer.full_buffer")."""
+    """A loaded network and the configuration it was trained with. A file of several
+    networks loads as its network 0 with ``networks`` (all of them, network 0 first, each a
+    plain LoadedModel) and ``table`` (which runs where, :mod:`runtime.network_table`);
+    ``part``: which network of the file at ``path`` this is ("" the outer one, "1", ...)."""
 
     module: torch.jit.ScriptModule
     config: Config
     meta: dict[str, Any]
     path: Path
-    full_buffer: LoadedModel | None = None
+    networks: tuple[LoadedModel, ...] = ()
+    table: tuple[NetworkRoute, ...] = ()
     part: str = ""
+
+    def network(self, part: str) -> LoadedModel:
+        """The network ``part`` of this file: "" or "0" the outer one, "k" network k, or a
+        nested file's names ("full_buffer", "full_buffer.full_buffer")."""
+        k = {"": 0, "full_buffer": 1, "full_buffer.full_buffer": 2}.get(part)
+        if k is None and part.isdigit():
+            k = int(part)
+        nets = self.networks or (self,)
+        if k is None or not 0 <= k < len(nets):
+            raise ModelError(f"{self.path}: no network {part!r} (it has {len(nets)})")
+        return nets[k]
 
 
 def export_model(
@@ -96,25 +123,78 @@ def load_model(
     expect_kind: str | None = None,
     expect_bev: BEVConfig | None = None,
 ) -> LoadedModel:
-    """Load an exported model; raise :class:`ModelError` with the reason when it is unusable."""
+    """Load an exported model; raise :class:`ModelError` with the reason when it is unusable.
+    A file of several networks (or of the earlier nested layout) comes with its ``networks``
+    and ``table``, checked: every fill at every mount has a network, and every network shares
+    network 0's BEV window, SDE, ground handling and model kind."""
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")
-    return _load_tree(path, str(path), device, expect_kind, expect_bev, "")
+    model, extra = _load_one(path, str(path), device, expect_kind, expect_bev, "")
+    rows = model.meta.get("networks")
+    if rows is not None:  # the flat layout
+        table = table_from_json(rows, str(path))
+        nets = [model]
+        for k in range(1, MAX_NETWORKS):
+            if not extra[_NETWORK.format(k)]:
+                break
+            inner, _ = _load_one(path, io.BytesIO(bytes(extra[_NETWORK.format(k)])), device,
+                                 expect_kind, expect_bev, str(k))  # fmt: skip
+            nets.append(inner)
+        return _with_table(model, nets, table)
+    if not model.config.inference.routed and not extra[_FULL]:
+        return model
+    chain, routes = [model], []
+    while True:  # the nested layout: each routed file carries the next one whole
+        inf = chain[-1].config.inference
+        if not inf.routed:
+            break
+        full = bytes(extra[_FULL])
+        if not full:
+            raise ModelError(
+                f"{path}: inference.route_from_frames is {inf.route_from_frames} and "
+                f"route_from_mount {inf.route_from_mount} but the file has no full-buffer "
+                f"network ({_FULL}); rebuild it with `radar-diffusion route`"
+            )
+        routes.append((inf.route_from_frames, inf.route_from_mount))
+        inner, extra = _load_one(path, io.BytesIO(full), device, expect_kind, expect_bev,
+                                 str(len(chain)))  # fmt: skip
+        chain.append(inner)
+    if extra[_FULL]:
+        raise ModelError(f"{path}: a full-buffer network ({_FULL}) but no inference.route_from_*")
+    table = table_from_nested(routes, model.config.bev.num_frames)
+    plain = [dataclasses.replace(m, config=m.config.without_route()) for m in chain]
+    return _with_table(plain[0], plain, table)
 
 
-def _load_tree(
+def _with_table(
+    model: LoadedModel, nets: list[LoadedModel], table: tuple[NetworkRoute, ...]
+) -> LoadedModel:
+    for other in nets[1:]:
+        try:
+            check_route(nets[0].config, other.config)
+        except ModelError as exc:
+            raise ModelError(f"{model.path}: network {other.part}: {exc}") from None
+    try:
+        check_table(table, len(nets), model.config.bev.num_frames)
+    except ModelError as exc:
+        raise ModelError(f"{model.path}: {exc}") from None
+    first = nets[0]
+    return dataclasses.replace(first, networks=(first, *nets[1:]), table=table)
+
+
+def _load_one(
     path: Path,
     source: str | io.BytesIO,
     device: str | torch.device,
     expect_kind: str | None,
     expect_bev: BEVConfig | None,
     part: str,
-) -> LoadedModel:
-    """One network of the file at ``path`` (read from ``source``; ``part`` names it) with
-    the routed network it carries, if any (a mount route's may itself be routed by frames:
-    :func:`check_route`)."""
-    extra = {_CONFIG: "", _META: "", _FULL: ""}
+) -> tuple[LoadedModel, dict[str, Any]]:
+    """One network of the file at ``path`` (read from ``source``; ``part`` names it) and the
+    extra files beside it (the networks it carries)."""
+    extra: dict[str, Any] = {_CONFIG: "", _META: "", _FULL: ""}
+    extra.update({_NETWORK.format(k): "" for k in range(1, MAX_NETWORKS)})
     try:
         module = torch.jit.load(source, map_location=device, _extra_files=extra)
     except Exception as exc:
@@ -124,47 +204,55 @@ def _load_tree(
     if not extra[_CONFIG] or not extra[_META]:
         raise ModelError(f"{path}: TorchScript file without an embedded radar_diffusion config")
     config, meta = validate_embedded(path, extra[_CONFIG], extra[_META], expect_kind, expect_bev)
-    model = LoadedModel(module=module.eval(), config=config, meta=meta, path=path, part=part)
-    full = bytes(extra[_FULL])
-    inf = config.inference
-    if not inf.routed and not full:
-        return model
-    if not inf.routed or not full:
-        has = "a full-buffer network" if full else "no full-buffer network"
-        raise ModelError(
-            f"{path}: inference.route_from_frames is {inf.route_from_frames} and "
-            f"route_from_mount {inf.route_from_mount} but the file has {has} ({_FULL}); "
-            "rebuild it with `radar-diffusion route`"
-        )
-    inner_part = f"{part}.full_buffer" if part else "full_buffer"
-    inner = _load_tree(path, io.BytesIO(full), device, expect_kind, expect_bev, inner_part)
-    try:
-        check_route(model.config, inner.config)
-    except ModelError as exc:
-        raise ModelError(f"{path}: {exc}") from None
-    return dataclasses.replace(model, full_buffer=inner)
+    return LoadedModel(module=module.eval(), config=config, meta=meta, path=path, part=part), extra
 
 
-def check_route(base: Config, full: Config) -> None:
-    """ModelError unless ``full`` can take over from ``base`` (with its route set): the same
-    BEV window, SDE, ground handling and model kind (the Enhancer feeds both the same
-    rasterised input and sampling settings), and no route of its own, except a route by
-    frames under a mount route."""
+def check_route(base: Config, other: Config) -> None:
+    """ModelError unless network ``other`` can share a file with ``base``: the same BEV
+    window, SDE, ground handling and model kind (the Enhancer feeds every network the same
+    rasterised input and sampling settings)."""
     for name in ("bev", "sde", "ground"):
-        if getattr(base, name) != getattr(full, name):
-            raise ModelError(f"the full-buffer network's {name} section differs from the base's")
-    if base.model.kind != full.model.kind:
-        raise ModelError(
-            f"the full-buffer network is a {full.model.kind!r} model, the base a "
-            f"{base.model.kind!r} one"
-        )
-    if full.inference.route_from_mount:
-        raise ModelError("the full-buffer network routes by mount again (route_from_mount)")
-    if full.inference.route_from_frames and not base.inference.route_from_mount:
-        raise ModelError(
-            "the full-buffer network routes again (inference.route_from_frames); only a "
-            "mount route may carry a file routed by frames"
-        )
+        if getattr(base, name) != getattr(other, name):
+            raise ModelError(f"its {name} section differs from network 0's")
+    if base.model.kind != other.model.kind:
+        raise ModelError(f"it is a {other.model.kind!r} model, network 0 a {base.model.kind!r} one")
+
+
+def _plain_bytes(model: LoadedModel) -> bytes:
+    """``model`` as a plain model file (its module, config and meta), in memory."""
+    meta = {k: v for k, v in model.meta.items() if k != "networks"}
+    buf = io.BytesIO()
+    extra = {
+        _CONFIG: model.config.without_route().to_json(),
+        _META: json.dumps(meta, sort_keys=True),
+    }
+    torch.jit.save(model.module, buf, _extra_files=extra)
+    return buf.getvalue()
+
+
+def write_networks(
+    networks: list[LoadedModel], table: tuple[NetworkRoute, ...], out: str | Path
+) -> Path:
+    """Write ``out``: one model file holding ``networks`` (network 0 outside, the others as
+    plain model files inside) and ``table``, checked as :func:`load_model` checks it."""
+    if not 1 <= len(networks) <= MAX_NETWORKS:
+        raise ModelError(f"a model file holds 1..{MAX_NETWORKS} networks, got {len(networks)}")
+    if any(m.networks[1:] for m in networks):
+        raise ModelError("each network must be one network, not a file of several")
+    first = networks[0]
+    _with_table(first, list(networks), tuple(table))  # ModelError before anything is written
+    meta = {**{k: v for k, v in first.meta.items() if k != "full_buffer"},
+            "networks": table_to_json(table)}  # fmt: skip
+    extra = {
+        _CONFIG: first.config.without_route().to_json(),
+        _META: json.dumps(meta, sort_keys=True),
+    }
+    for k, m in enumerate(networks[1:], start=1):
+        extra[_NETWORK.format(k)] = _plain_bytes(m)
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        torch.jit.save(first.module, str(tmp), _extra_files=extra)
+    return out
 
 
 def route_models(
@@ -174,44 +262,36 @@ def route_models(
     from_frames: int | None = None,
     from_mount: float = 0.0,
 ) -> Path:
-    """Write ``out``: the model file ``base`` (network, weights and config as they are)
-    carrying the model file ``full`` whole, which runs instead from ``from_frames``
-    aggregated radar frames on (``inference.route_from_frames``; None: a full
-    ``bev.num_frames`` buffer; 0: never by frames) and, with ``from_mount`` > 0, for every
-    radar at least that high (``inference.route_from_mount``; ``full`` may then be routed by
-    frames itself). ModelError if ``base`` is routed already, or if they do not fit together
-    (:func:`check_route`)."""
+    """Write ``out``: the networks of ``base`` (one network) and of ``full`` (one, or a file
+    of several), the latter running from ``from_frames`` aggregated radar frames on (None: a
+    full ``bev.num_frames`` buffer; 0: never by frames) and, with ``from_mount`` > 0, for
+    every radar at least that high, where ``full``'s own table then applies. ModelError if
+    ``base`` holds several networks, or if they do not fit together."""
     base_model, full_model = load_model(base), load_model(full)
-    if base_model.full_buffer is not None:
-        raise ModelError(f"{base_model.path}: routed already; the base must be a plain model file")
+    if base_model.networks[1:]:
+        raise ModelError(f"{base_model.path}: several networks already; the base must be one")
+    n = base_model.config.bev.num_frames
     if from_frames is None:
-        from_frames = base_model.config.bev.num_frames
-    inference = dataclasses.replace(
-        base_model.config.inference, route_from_frames=from_frames, route_from_mount=from_mount
-    )
-    if not inference.routed:
+        from_frames = n
+    if not (from_frames or from_mount):
         raise ModelError("cannot route: neither a frame count nor a mount to route from")
-    config = dataclasses.replace(base_model.config, inference=inference)
-    try:
-        config.validate()
-    except ConfigError as exc:
-        raise ModelError(f"cannot route: {exc}") from None
-    check_route(config, full_model.config)  # a routed FULL only under a mount route
-    meta = {
-        **base_model.meta,
-        "full_buffer": {
-            k: full_model.meta.get(k) for k in ("kind", "step") if k in full_model.meta
-        },
-    }
-    extra = {
-        _CONFIG: config.to_json(),
-        _META: json.dumps(meta, sort_keys=True),
-        _FULL: Path(full).read_bytes(),
-    }
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        torch.jit.save(base_model.module, str(tmp), _extra_files=extra)
-    return out
+    if from_frames and not 2 <= from_frames <= n:
+        raise ModelError(f"cannot route: from_frames must be 0 or 2..{n}, got {from_frames}")
+    if from_mount < 0:
+        raise ModelError(f"cannot route: from_mount must be >= 0 m, got {from_mount}")
+    inner = full_model.networks or (full_model,)
+    inner_table = full_model.table or (NetworkRoute(0, (1, n), (0.0, float("inf"))),)
+    if full_model.networks[1:] and not from_mount:
+        raise ModelError("cannot route: only a mount route may carry a file of several networks")
+
+    def network(frames: int, mount: float) -> int:
+        if (0 < from_frames <= frames) or (0 < from_mount <= mount):
+            return 1 + select(inner_table, frames, mount).network
+        return 0
+
+    cuts = [from_mount, *(m for r in inner_table for m in r.mount if 0 < m < float("inf"))]
+    table = table_from_function(network, n, [c for c in cuts if c > 0])
+    return write_networks([base_model, *inner], table, out)
 
 
 def validate_embedded(

@@ -73,12 +73,16 @@ class BEVPairs:
         )
 
 
-def build_pairs(dataset: Dataset, cfg: Config, progress: bool = True) -> BEVPairs:
-    """Rasterise every frame that has a LiDAR scan and a pose into a (mu, x0) pair."""
+def build_pairs(
+    dataset: Dataset, cfg: Config, progress: bool = True, indices: list[int] | None = None
+) -> BEVPairs:
+    """Rasterise every frame (of ``indices``, default all) that has a LiDAR scan and a pose
+    into a (mu, x0) pair."""
     from tqdm import tqdm
 
     mus, attrs, x0s, ids, mounts, counts = [], [], [], [], [], []
-    for i in tqdm(range(len(dataset)), desc="BEV pairs", unit="frame", disable=not progress):
+    todo = range(len(dataset)) if indices is None else indices
+    for i in tqdm(todo, desc="BEV pairs", unit="frame", disable=not progress):
         hist = dataset.history(i, cfg.bev.num_frames)
         frame = dataset[i]
         if frame.lidar is None or frame.pose is None:
@@ -107,6 +111,7 @@ def _cache_key(dataset: Dataset, source: str, cfg: Config) -> str:
         "bev": asdict(cfg.bev),
         "ground": asdict(cfg.ground),
         "source": source,
+        "drives": getattr(getattr(dataset, "settings", None), "key", lambda: None)(),
         "frames": dataset.frame_ids if hasattr(dataset, "frame_ids") else len(dataset),
         "n": len(files),
         "mtime": max((f.stat().st_mtime_ns for f in files), default=0),
@@ -123,10 +128,14 @@ def with_history(cfg: Config, frames: int, what: str) -> Config:
     return cfg if frames == n else replace(cfg, bev=replace(cfg.bev, num_frames=frames))
 
 
+DRIVES = "drives"  # ``SOURCE@drives``: Astyx frames with 2+ in the node's buffer (real drives)
+
+
 def split_history(source: str, cfg: Config) -> tuple[str, Config]:
-    """``SOURCE@N`` -> (SOURCE, ``cfg`` with N radar frames per pair); no suffix -> ``cfg``."""
+    """``SOURCE@N`` -> (SOURCE, ``cfg`` with N radar frames per pair); no suffix (or
+    ``@drives``, read by :func:`load_or_build_pairs`) -> ``cfg``."""
     spec, sep, n = source.rpartition("@")
-    if not sep or "/" in n:  # no suffix (an '@' inside the path itself is left alone)
+    if not sep or "/" in n or n == DRIVES:  # an '@' inside the path itself is left alone
         return source, cfg
     what = f"{source}: the @N suffix"
     if not n.isdigit():
@@ -139,12 +148,21 @@ def load_or_build_pairs(
 ) -> BEVPairs:
     """Pairs of a dataset folder (``PATH`` or ``PATH#A:B`` for frames A..B-1; a ``@N``
     suffix rasterises N radar frames per pair instead of ``bev.num_frames``, e.g. single
-    snapshots with ``@1``), from the cache when it matches, else built and cached."""
+    snapshots with ``@1``; ``@drives``: an Astyx folder's frames with 2+ frames in the node's
+    buffer, as the real drives hold them, ``datasets.astyx_drives``), from the cache when it
+    matches, else built and cached."""
     from radar_diffusion_ros.datasets import open_dataset, split_source
 
     spec, cfg = split_history(str(source), cfg)
-    path, frames = split_source(spec)
-    dataset = open_dataset(path, frames=frames, split=split)
+    drives = spec.endswith("@" + DRIVES)
+    path, frames = split_source(spec.removesuffix("@" + DRIVES))
+    dataset = open_dataset(path, frames=frames, split=split, drives=drives,
+                           num_frames=cfg.bev.num_frames)  # fmt: skip
+    # a drive's frames with a history: their single-frame pairs are the plain source's
+    indices = None
+    if drives:
+        n = cfg.bev.num_frames
+        indices = [i for i in range(len(dataset)) if len(dataset.history(i, n)) > 1]
     cache_dir = Path(cache_dir)
     key = _cache_key(dataset, str(source), cfg)
     tag = f"{frames[0]}-{frames[1]}" if frames else (split or "all")
@@ -155,7 +173,7 @@ def load_or_build_pairs(
             if "attrs" in z and z["attrs"].shape[1] == len(POINT_CHANNELS):
                 ids = [str(s) for s in z["frame_ids"]]
                 return BEVPairs(z["mu"], z["x0"], ids, z["radar_height"], z["frames"], z["attrs"])
-    pairs = build_pairs(dataset, cfg)
+    pairs = build_pairs(dataset, cfg, indices=indices)
     with atomic_path(path_npz) as tmp:
         np.savez_compressed(
             tmp,

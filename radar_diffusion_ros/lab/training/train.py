@@ -199,6 +199,9 @@ def _init_from(
     prefix of them: the added channels start with zero weights, so the network starts out
     computing what it computed), and/or with attention where this one has none (a smaller,
     faster network that keeps every other weight)."""
+    model_file, _, part = str(path).partition("#")
+    if model_file.endswith(".ts"):
+        return _init_from_model_file(net, ema, cfg, Path(model_file), part)
     if not path.is_file():
         raise TrainingError(f"train.init_from: no checkpoint at {path}")
     state = torch.load(path, map_location=device, weights_only=False)
@@ -231,6 +234,33 @@ def _init_from(
     net.load_state_dict(state)
     ema.module.load_state_dict(net.state_dict())
     return grew
+
+
+def _init_from_model_file(
+    net: torch.nn.Module, ema: Any, cfg: Config, path: Path, part: str
+) -> dict[str, int]:
+    """Start ``net`` and its EMA from one network of an exported model file
+    (``MODEL.ts#PART``, PART as :meth:`LoadedModel.network`: "" the outer network, "1",
+    ...), rebuilt from its frozen graph (``runtime.eager``); its model section must be this
+    one's, so a shipped network is fine-tuned without its training checkpoint."""
+    from radar_diffusion_ros.errors import ModelError
+    from radar_diffusion_ros.runtime.eager import eager_network_from_script
+    from radar_diffusion_ros.runtime.export import load_model
+
+    try:
+        loaded = load_model(path)
+        loaded = loaded.network(part)
+    except ModelError as exc:
+        raise TrainingError(f"train.init_from: {exc}") from None
+    if loaded.config.model != cfg.model:
+        raise TrainingError(
+            f"train.init_from: network {part or 'outer'!r} of {path} has another model "
+            f"section ({loaded.config.model}); set this config's model to it"
+        )
+    eager = eager_network_from_script(loaded.module, loaded.config.model)
+    net.load_state_dict(eager.state_dict())
+    ema.module.load_state_dict(net.state_dict())
+    return {}
 
 
 def scale_column_updates(
