@@ -199,3 +199,20 @@ def test_real_astyx_drives_of_the_validation_block():
         for a, b in itertools.pairwise(r):
             assert 0 < ds.stamp(b) - ds.stamp(a) <= 1.0
     assert max(len(ds.history(i, 5)) for i in range(len(ds))) >= 4
+
+
+def test_drives_command_reports_runs_fills_and_agreement(tmp_path, capsys):
+    from radar_diffusion_ros.cli import main
+
+    stamps = [10.0, 10.3, 10.5, 10.8, 11.0, 13.0]
+    root = write_drive(tmp_path / "astyx", [6.0] * 6, stamps)
+    out = tmp_path / "report"
+    assert main(["drives", str(root), "--out", str(out)]) == 0
+    text = (out / "drives.md").read_text()
+    assert "1 runs of 2+ frames holding 5 frames" in text
+    assert "frames per buffer fill: 1: 2, 2: 1, 3: 1, 4: 1, 5: 1" in text
+    assert (out / "steps.png").is_file()
+    rows = (out / "steps.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4  # the 2 s gap is no step
+    assert main(["drives", str(tmp_path), "--out", str(out)]) == 2  # not an Astyx folder
+    assert "Astyx" in capsys.readouterr().err

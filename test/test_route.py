@@ -389,3 +389,22 @@ def test_the_shipped_default_loads_as_a_table_of_its_three_networks():
     for mount in (0.47, 1.55):
         for n in range(1, 6):
             assert 0 <= select(model.table, n, mount).network < len(model.networks)
+
+
+def test_route_command_writes_a_table_row_by_row(pair, tmp_path, capsys):
+    base, full, routed = pair
+    out = tmp_path / "rows.ts"
+    rows = [f"{routed}#1:5:0-1:full buffer", f"{base}:1-4:0-1", f"{full}:1-5:1-:high mount"]
+    assert main(["route", str(out), *[a for r in rows for a in ("--network", r)]]) == 0
+    assert "5 frames, below 1 m: network 0 (full buffer)" in capsys.readouterr().out
+    enh, other = Enhancer.from_file(out), Enhancer.from_file(full)
+    assert len(enh.networks) == 3 and enh.network_index(2, 1.55) == 2
+    clouds, poses = _clouds(5, seed=70)
+    np.testing.assert_array_equal(
+        enh.enhance(clouds, poses, 0.47).points, other.enhance(clouds, poses, 0.47).points
+    )
+    gap = ["--network", f"{base}:1-4:0-1"]  # no row for 5 frames: refused, nothing written
+    assert main(["route", str(tmp_path / "gap.ts"), *gap]) == 2
+    assert "no network for 5 frames" in capsys.readouterr().err
+    assert not (tmp_path / "gap.ts").exists()
+    assert main(["route", str(tmp_path / "bad.ts"), "--network", f"{base}:x"]) == 2
