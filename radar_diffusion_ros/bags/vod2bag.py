@@ -14,22 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from radar_diffusion_ros.bags.messages import cloud_message, header_message
+from radar_diffusion_ros.bags.drive_topics import DriveWriter
 from radar_diffusion_ros.bags.writing import AtomicBag
 from radar_diffusion_ros.errors import DatasetError, InputError
-from radar_diffusion_ros.topics import (
-    CLOUD_TYPE,
-    LIDAR_FIELDS,
-    LIDAR_TOPIC,
-    ODOM_TOPIC,
-    ODOM_TYPE,
-    RADAR_FIELDS,
-    RADAR_TOPIC,
-    TF_STATIC_TOPIC,
-    TF_TYPE,
-)
+from radar_diffusion_ros.topics import LIDAR_FIELDS, RADAR_FIELDS
 
 __all__ = [
     "BASE_STAMP_NS",
@@ -46,12 +35,6 @@ __all__ = [
 FRAME_PERIOD_NS = 100_000_000  # 10 Hz
 SEQUENCE_GAP_NS = 5_000_000_000  # added at each sequence break
 BASE_STAMP_NS = 1_600_000_000 * 1_000_000_000  # fixed, so conversions are reproducible
-TOPICS = {
-    "radar": (RADAR_TOPIC, CLOUD_TYPE),
-    "lidar": (LIDAR_TOPIC, CLOUD_TYPE),
-    "odom": (ODOM_TOPIC, ODOM_TYPE),
-    "tf_static": (TF_STATIC_TOPIC, TF_TYPE),
-}
 
 
 @dataclass
@@ -95,46 +78,6 @@ def frame_stamps(sequences: np.ndarray) -> np.ndarray:
     )
 
 
-def _pose_parts(ts: Any, M: np.ndarray) -> tuple[Any, Any]:
-    """(Vector3/Point-like translation fields, Quaternion) of a 4x4 rigid transform."""
-    T = ts.types
-    x, y, z, w = Rotation.from_matrix(M[:3, :3]).as_quat()
-    q = T["geometry_msgs/msg/Quaternion"](x=float(x), y=float(y), z=float(z), w=float(w))
-    return M[:3, 3].astype(float), q
-
-
-def _odometry(ts: Any, stamp_ns: int, T_odom_radar: np.ndarray) -> Any:
-    T = ts.types
-    p, q = _pose_parts(ts, T_odom_radar)
-    pose = T["geometry_msgs/msg/Pose"](
-        position=T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]), orientation=q
-    )
-    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-    return T["nav_msgs/msg/Odometry"](
-        header=header_message(ts, stamp_ns, "odom"),
-        child_frame_id="radar",
-        pose=T["geometry_msgs/msg/PoseWithCovariance"](
-            pose=pose, covariance=np.zeros(36, dtype=np.float64)
-        ),
-        twist=T["geometry_msgs/msg/TwistWithCovariance"](
-            twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero),
-            covariance=np.zeros(36, dtype=np.float64),
-        ),
-    )
-
-
-def _tf_static(ts: Any, stamp_ns: int, T_radar_lidar: np.ndarray) -> Any:
-    T = ts.types
-    p, q = _pose_parts(ts, T_radar_lidar)
-    tr = T["geometry_msgs/msg/Transform"](
-        translation=T["geometry_msgs/msg/Vector3"](x=p[0], y=p[1], z=p[2]), rotation=q
-    )
-    stamped = T["geometry_msgs/msg/TransformStamped"](
-        header=header_message(ts, stamp_ns, "radar"), child_frame_id="lidar", transform=tr
-    )
-    return T["tf2_msgs/msg/TFMessage"](transforms=[stamped])
-
-
 def convert_vod_to_bag(
     dataset: Any,
     out: str | Path,
@@ -161,19 +104,11 @@ def convert_vod_to_bag(
     ts = get_typestore(Stores.ROS2_JAZZY)
     seqs = np.array([dataset.sequence(i) for i in idx], dtype=np.int64)
     stamps = frame_stamps(seqs)
-    summary = ConversionSummary(out=out, frames=0, messages={t: 0 for t, _ in TOPICS.values()})
+    summary = ConversionSummary(out=out, frames=0)
     summary.sequences = int(np.unique(seqs).size)
     with bag as writer:
-        conns = {
-            key: writer.add_connection(topic, msgtype, typestore=ts)
-            for key, (topic, msgtype) in TOPICS.items()
-        }
-
-        def put(key: str, stamp: int, msg: Any) -> None:
-            writer.write(conns[key], int(stamp), ts.serialize_cdr(msg, TOPICS[key][1]))
-            summary.messages[TOPICS[key][0]] += 1
-
-        tf_written = False
+        drive = DriveWriter(writer, ts)
+        summary.messages = drive.messages
         bar = tqdm(idx, desc="vod2bag", unit="frame", disable=not progress)
         for k, i in enumerate(bar):
             try:
@@ -188,32 +123,11 @@ def convert_vod_to_bag(
                 if on_skip is not None:
                     on_skip(str(exc))
                 continue
-            stamp = int(stamps[k])
-            if not tf_written:  # once, at the start: the extrinsic is static
-                put("tf_static", stamps[0], _tf_static(ts, int(stamps[0]), T_radar_lidar))
-                tf_written, T_first = True, T_radar_lidar
-            elif not np.allclose(T_radar_lidar, T_first, atol=1e-6):
-                # /tf_static holds one extrinsic: a folder of several rigs (the simulator's
-                # randomised clips) would be scored against the wrong one.
-                raise DatasetError(
-                    f"{dataset!r}: frame {dataset.frame_ids[i]} has another LiDAR-to-radar "
-                    "extrinsic than the first frame (several sensor rigs in one folder); a bag "
-                    "holds one: convert one rig's frames at a time (--frames A:B)"
-                )
-            put(
-                "radar",
-                stamp,
-                cloud_message(ts, header_message(ts, stamp, "radar"), radar, RADAR_FIELDS),
-            )
-            put(
-                "lidar",
-                stamp,
-                cloud_message(ts, header_message(ts, stamp, "lidar"), lidar, LIDAR_FIELDS),
-            )
+            where = f"{dataset!r}: frame {dataset.frame_ids[i]}"
+            drive.extrinsic(int(stamps[0]), T_radar_lidar, where)  # at the start: static
+            drive.frame(int(stamps[k]), radar, RADAR_FIELDS, lidar, pose)
             if pose is None:
                 summary.missing_pose += 1
-            else:
-                put("odom", stamp, _odometry(ts, stamp, pose))
             summary.frames += 1
         bar.close()
         if summary.frames == 0:  # raised inside: the partial bag is discarded
