@@ -408,3 +408,24 @@ def test_route_command_writes_a_table_row_by_row(pair, tmp_path, capsys):
     assert "no network for 5 frames" in capsys.readouterr().err
     assert not (tmp_path / "gap.ts").exists()
     assert main(["route", str(tmp_path / "bad.ts"), "--network", f"{base}:x"]) == 2
+
+
+def test_a_row_may_feed_its_network_the_newest_frame_alone(pair, tmp_path, capsys):
+    base, full, _ = pair
+    out = tmp_path / "newest.ts"
+    rows = [f"{full}:5:0-1", f"{base}:1-4:0-1", f"{base}:1-5:1-:high mount:newest"]
+    assert main(["route", str(out), *[a for r in rows for a in ("--network", r)]]) == 0
+    assert "1-5 frames, from 1 m: network 1, the newest frame alone" in capsys.readouterr().out
+    enh, plain = Enhancer.from_file(out), Enhancer.from_file(base)
+    clouds, poses = _clouds(4, seed=80)
+    a = enh.enhance(clouds, poses, 1.55)
+    b = plain.enhance(clouds[-1:], poses[-1:], 1.55)
+    assert len(a.points) > 20 and a.network == 1
+    np.testing.assert_array_equal(a.points, b.points)  # the history left out, one frame's threshold
+    assert not np.array_equal(a.points, plain.enhance(clouds, poses, 1.55).points)
+    assert enh.occupancy_threshold_for(1.55, None, 4) == plain.occupancy_threshold_for(
+        1.55, None, 1
+    )
+    low = enh.enhance(clouds, poses, 0.47)  # below 1 m the buffer is still used
+    np.testing.assert_array_equal(low.points, plain.enhance(clouds, poses, 0.47).points)
+    assert main(["route", str(tmp_path / "x.ts"), "--network", f"{base}:1-5:0-:x:oldest"]) == 2

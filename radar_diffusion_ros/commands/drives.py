@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
         f"(10th percentile {np.percentile(agree, 10):.2f})"
         if len(kept)
         else "- no steps",
-        f"- steps registered again from the Doppler velocity: "
+        "- steps seeded by the Doppler velocity (a run's first step, or where the "
+        f"constant-velocity guess disagreed with the radar): "
         f"{sum(r['doppler_seeded'] for r in rows)} of {len(rows)}; kept in runs "
         f"{sum(r['doppler_seeded'] for r in kept)}",
         f"- steps within max_frame_age that split a run (too fast, or the radar disagrees): "

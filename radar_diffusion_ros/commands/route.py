@@ -1,7 +1,7 @@
 """`radar-diffusion route`: one model file of several networks and the table that picks one.
 
 radar-diffusion route BASE.ts FULL.ts OUT.ts [--from-frames N] [--from-mount M]
-radar-diffusion route OUT.ts --network FILE[#K]:FRAMES[:MOUNT[:NAME]] ...
+radar-diffusion route OUT.ts --network FILE[#K]:FRAMES[:MOUNT[:NAME[:newest]]] ...
 """
 
 from __future__ import annotations
@@ -48,21 +48,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--network",
         action="append",
         default=[],
-        metavar="FILE[#K]:FRAMES[:MOUNT[:NAME]]",
+        metavar="FILE[#K]:FRAMES[:MOUNT[:NAME[:newest]]]",
         help="a table row: network K (default 0) of FILE runs for FRAMES (e.g. 2-5, or 5) "
         "radar frames from a radar MOUNT m up (e.g. 1-, 0-1; default any), NAME saying what "
-        "it is; repeat per row",
+        "it is; 'newest': fed the buffer's newest frame alone; repeat per row",
     )
     p.set_defaults(func=run)
 
 
-def parse_row(text: str) -> tuple[str, str, tuple[int, int], tuple[float, float], str]:
-    """``FILE[#K]:FRAMES[:MOUNT[:NAME]]`` -> (file, K, frames, mount, name)."""
+def parse_row(text: str) -> tuple[str, str, tuple[int, int], tuple[float, float], str, bool]:
+    """``FILE[#K]:FRAMES[:MOUNT[:NAME[:newest]]]`` -> (file, K, frames, mount, name, newest)."""
     from radar_diffusion_ros.errors import InputError
 
     parts = text.split(":")
-    if len(parts) < 2 or len(parts) > 4:
-        raise InputError(f"--network {text!r}: expected FILE[#K]:FRAMES[:MOUNT[:NAME]]")
+    feed = parts[4] if len(parts) > 4 else ""
+    if len(parts) < 2 or len(parts) > 5 or feed not in ("", "buffer", "newest"):
+        raise InputError(f"--network {text!r}: expected FILE[#K]:FRAMES[:MOUNT[:NAME[:newest]]]")
     path, _, part = parts[0].partition("#")
     try:
         lo, _, hi = parts[1].partition("-")
@@ -71,7 +72,7 @@ def parse_row(text: str) -> tuple[str, str, tuple[int, int], tuple[float, float]
         mount = (float(m0 or 0), float(m1) if m1 else math.inf)
     except ValueError:
         raise InputError(f"--network {text!r}: FRAMES as 2-5 or 5, MOUNT as 1- or 0-1") from None
-    return path, part, frames, mount, parts[3] if len(parts) > 3 else ""
+    return path, part, frames, mount, parts[3] if len(parts) > 3 else "", feed == "newest"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,11 +87,11 @@ def run(args: argparse.Namespace) -> int:
         out = args.files[0]
         networks, index, rows = [], {}, []
         for text in args.network:
-            path, part, frames, mount, name = parse_row(text)
+            path, part, frames, mount, name, newest = parse_row(text)
             if (path, part) not in index:
                 index[path, part] = len(networks)
                 networks.append(load_model(path).network(part))
-            rows.append(NetworkRoute(index[path, part], frames, mount, name))
+            rows.append(NetworkRoute(index[path, part], frames, mount, name, newest))
         path = write_networks(networks, tuple(rows), out)
     else:
         if len(args.files) != 3:

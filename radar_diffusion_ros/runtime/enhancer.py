@@ -243,7 +243,7 @@ class Enhancer:
             )  # fmt: skip
             self.model = plain
             self.networks = (self, *others)
-        self._selected: dict[tuple[int, float], int] = {}
+        self._selected: dict[tuple[int, float], tuple[Enhancer, int]] = {}
 
     @classmethod
     def from_file(
@@ -259,18 +259,26 @@ class Enhancer:
         model = load_model(path or default_model_path(), device=dev)
         return cls(model, device=str(dev), backend=backend, **kwargs)
 
-    def select(self, frames: int | None = None, radar_height: float | None = None) -> Enhancer:
-        """The Enhancer of the network that runs an input aggregating ``frames`` radar frames
+    def pick(
+        self, frames: int | None = None, radar_height: float | None = None
+    ) -> tuple[Enhancer, int]:
+        """``(network, frames it is fed)`` for an input aggregating ``frames`` radar frames
         (None: a full buffer) from a radar ``radar_height`` m above the ground (None: the
-        model's default mount): one lookup in the file's table (remembered: a node's mount
-        never changes), this one for a file of one network."""
-        if not self.table:
-            return self
+        model's default mount): one lookup in the file's table, remembered (a node's mount
+        never changes); a row that feeds the newest frame alone gives 1. A file of one
+        network gives this one."""
         n = self.num_frames if frames is None else max(1, min(int(frames), self.num_frames))
+        if not self.table:
+            return self, n
         key = (n, self.config.bev.mount(radar_height))
-        if (k := self._selected.get(key)) is None:
-            k = self._selected[key] = select(self.table, *key).network
-        return self.networks[k]
+        if (hit := self._selected.get(key)) is None:
+            row = select(self.table, *key)
+            hit = self._selected[key] = (self.networks[row.network], 1 if row.newest else n)
+        return hit
+
+    def select(self, frames: int | None = None, radar_height: float | None = None) -> Enhancer:
+        """The Enhancer of the network that runs such an input (:meth:`pick`)."""
+        return self.pick(frames, radar_height)[0]
 
     def network_index(self, frames: int | None = None, radar_height: float | None = None) -> int:
         """Which network of the file :meth:`select` picks (0: the outer one)."""
@@ -355,9 +363,10 @@ class Enhancer:
         s = settings or self._settings
         if s.occupancy_threshold is not None:
             p = s.occupancy_threshold
-        elif (route := self.select(frames, radar_height)) is not self:
-            return route.occupancy_threshold_for(radar_height, s, frames)  # scaled there, once
+        elif (route := self.pick(frames, radar_height))[0] is not self:
+            return route[0].occupancy_threshold_for(radar_height, s, route[1])  # scaled there
         else:
+            frames = route[1]
             h = self.config.bev.mount(radar_height)
             p = self.config.inference.occupancy_threshold_at(h, frames, self.num_frames)
         return min(p * s.occupancy_threshold_scale, MAX_OCCUPANCY_THRESHOLD)
@@ -375,7 +384,8 @@ class Enhancer:
         with range by the mount's far factor, and the occupancy a kept radar pixel needs;
         scalars or (H, W) images (``core.generate.operating_point``). ``inference``: another
         operating point than the model's (evaluate's sweeps)."""
-        if (route := self.select(frames, radar_height)) is not self:
+        route, frames = self.pick(frames, radar_height)
+        if route is not self:
             return route.operating_point_for(radar_height, frames, threshold, inference)
         inf = self.config.inference if inference is None else inference
         if threshold is None:
@@ -464,7 +474,8 @@ class Enhancer:
         ``frames`` and ``attributes`` as for :meth:`enhance_bev` (a routed model: the
         network for ``frames``, whose channels ``attributes`` must hold)."""
         s = settings or self._settings
-        if (route := self.select(frames, radar_height)) is not self:
+        route, frames = self.pick(frames, radar_height)
+        if route is not self:
             return route.predict(mu, s, radar_height, frames, attributes)
         x = torch.from_numpy(np.ascontiguousarray(mu)).float().div_(255.0)[None, None]
         attrs = None
@@ -512,7 +523,8 @@ class Enhancer:
         ``inference``: another operating point than the model's (evaluate's sweeps);
         ``frames``: the radar frames the input aggregated (a routed model composes at the
         operating point of the network that made ``height``; None: a full buffer)."""
-        if (route := self.select(frames, radar_height)) is not self:
+        route, frames = self.pick(frames, radar_height)
+        if route is not self:
             return route.compose(
                 height, occupancy, threshold, radar, radar_height, inference, frames
             )
@@ -542,7 +554,8 @@ class Enhancer:
         ``attributes``: (4, H, W) uint8 images of its points (``core.bev.POINT_CHANNELS``),
         ``runtime.pipeline.radar_inputs``; None: unknown)."""
         s = settings or self._settings
-        if (route := self.select(frames, radar_height)) is not self:
+        route, frames = self.pick(frames, radar_height)
+        if route is not self:
             return route.enhance_bev(mu, s, radar_height, frames, attributes)
         height, occupancy = self.predict(mu, s, radar_height, frames, attributes)
         thr = self.occupancy_threshold_for(radar_height, s, frames)
@@ -587,7 +600,10 @@ class Enhancer:
             if c.ndim != 2 or c.shape[1] < 3:
                 raise InputError(f"enhance: cloud {i} has shape {c.shape}, expected (N, >=3)")
         frames = min(len(clouds), self.num_frames)
-        if (route := self.select(frames, radar_height)) is not self:  # another network of the file
+        # the network of the file the table picks, fed what its row says
+        route, frames = self.pick(frames, radar_height)
+        clouds, poses = list(clouds)[-frames:], list(poses)[-frames:]
+        if route is not self:
             out = route.enhance(clouds, poses, radar_height, s)
             return dataclasses.replace(out, network=self.networks.index(route))
         try:

@@ -36,12 +36,16 @@ __all__ = [
 class NetworkRoute:
     """Network ``network`` (0: the file's outer one) runs for buffers of ``frames[0]`` to
     ``frames[1]`` radar frames (inclusive) from a radar ``mount[0]`` (inclusive) to
-    ``mount[1]`` (exclusive; inf: no limit) m above the ground. ``name`` says what it is."""
+    ``mount[1]`` (exclusive; inf: no limit) m above the ground. ``name`` says what it is.
+    ``newest``: the network is fed the buffer's newest frame alone (where no network of the
+    file uses the history well: on real Astyx drives every one did worse with it,
+    docs/decisions.md)."""
 
     network: int
     frames: tuple[int, int]
     mount: tuple[float, float]
     name: str = ""
+    newest: bool = False
 
     def holds(self, frames: int, mount: float) -> bool:
         return self.frames[0] <= frames <= self.frames[1] and self.mount[0] <= mount < self.mount[1]
@@ -58,7 +62,9 @@ class NetworkRoute:
             where = f"from {m0:g} m"
         else:
             where = f"{m0:g}-{m1:g} m"
-        return f"{fill}, {where}: network {self.network}" + (f" ({self.name})" if self.name else "")
+        alone = ", the newest frame alone" if self.newest else ""
+        named = f" ({self.name})" if self.name else ""
+        return f"{fill}, {where}: network {self.network}{alone}{named}"
 
 
 def check_table(table: Sequence[NetworkRoute], networks: int, num_frames: int) -> None:
@@ -126,7 +132,7 @@ def table_from_function(
 
 def table_to_json(table: Sequence[NetworkRoute]) -> list[dict[str, Any]]:
     return [
-        {"network": r.network, "frames": list(r.frames), "name": r.name,
+        {"network": r.network, "frames": list(r.frames), "name": r.name, "newest": r.newest,
          "mount": [r.mount[0], None if math.isinf(r.mount[1]) else r.mount[1]]}
         for r in table
     ]  # fmt: skip
@@ -138,7 +144,8 @@ def table_from_json(rows: Any, what: str) -> tuple[NetworkRoute, ...]:
     try:
         return tuple(
             NetworkRoute(int(r["network"]), (int(r["frames"][0]), int(r["frames"][1])),
-                         (float(r["mount"][0]), num(r["mount"][1])), str(r.get("name", "")))
+                         (float(r["mount"][0]), num(r["mount"][1])), str(r.get("name", "")),
+                         bool(r.get("newest", False)))
             for r in rows
         )  # fmt: skip
     except (KeyError, IndexError, TypeError, ValueError) as exc:
