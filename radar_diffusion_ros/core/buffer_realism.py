@@ -5,8 +5,8 @@ simulator's clutter and ghosts behave like real ones over time: the models see t
 ``num_frames`` scans moved into the newest frame, so what matters is how much of a scan
 comes back in the next one after ego-motion, and how much of the buffer is isolated
 (no persistent structure near it). Per frame, in 2D (x, y) and in the frame's own radar
-frame, from its points in the BEV box (:func:`~radar_diffusion_ros.runtime.pipeline.in_bev_box`
-of ``bev.in_radar_frame(radar_height)``):
+frame, from its points in the BEV box and FOV wedge of ``bev.in_radar_frame(radar_height)``
+(``core.bev.pixel_indices`` and ``fov_mask``):
 
 - ``n_box``: points in the box;
 - ``range_median``: median horizontal range sqrt(x^2 + y^2) (m);
@@ -92,10 +92,12 @@ def crop_to_box(
 ) -> np.ndarray:
     """The (N, 3) points of one radar-frame cloud inside the BEV box and FOV wedge of
     ``bev`` at the radar's mount ``radar_height`` (what a BEV of that frame can show)."""
-    from radar_diffusion_ros.runtime.pipeline import in_bev_box
+    from radar_diffusion_ros.core.bev import fov_mask, pixel_indices
 
     p = np.asarray(points, dtype=np.float64)[:, :3]
-    return p[in_bev_box(p, bev.in_radar_frame(radar_height))]
+    cfg = bev.in_radar_frame(radar_height)
+    _, _, inside = pixel_indices(p, cfg)
+    return p[inside & fov_mask(p, cfg)]
 
 
 def _moved_xy(points: np.ndarray, T: np.ndarray) -> np.ndarray:
