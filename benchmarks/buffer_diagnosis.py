@@ -106,6 +106,7 @@ def main() -> None:
                 {
                     "frame": frame.frame_id,
                     "fill": n,
+                    "step_s": float(age[0] / (n - 1)) if n > 1 else 0.0,  # mean step
                     "method": name,
                     "points": len(pts),
                     "cd_2d": m["cd"],
@@ -119,6 +120,17 @@ def main() -> None:
         w.writeheader()
         w.writerows(rows)
     table = fill_table(rows)
+    steps = ""
+    for lo, hi in ((0.0, 0.15), (0.15, 0.25), (0.25, 0.35), (0.35, 9.0)):
+        group = [r for r in rows if r["fill"] > 1 and lo <= r["step_s"] < hi]
+        if group:
+            cells = [
+                f"{m} {np.nanmean([r['cd_2d'] for r in group if r['method'] == m]):.3f} / "
+                f"{np.nanmean([r['ucd_2d'] for r in group if r['method'] == m]):.3f}"
+                for m in ("buffer", "newest alone")
+            ]
+            n_frames = len({r["frame"] for r in group})
+            steps += f"- mean step {lo:g}-{hi:g} s ({n_frames} frames): " + "; ".join(cells) + "\n"
     pts = {m: np.mean([r["points"] for r in rows if r["method"] == m and r["fill"] > 1])
            for m in dict.fromkeys(r["method"] for r in rows)}  # fmt: skip
     text = (
@@ -126,7 +138,8 @@ def main() -> None:
         f"Model {args.model or 'default'}; 2D CD / UCD (m) per buffer fill.\n\n{table}\n\n"
         "Mean points on frames with 2+ in the buffer: "
         + ", ".join(f"{m} {v:.0f}" for m, v in pts.items())
-        + "\n"
+        + "\n\nBy the buffer's mean step between frames (2+ in the buffer), CD / UCD:\n\n"
+        + steps
     )
     (out / "diagnosis.md").write_text(text, encoding="utf-8")
     print(text)

@@ -43,7 +43,7 @@ from radar_diffusion_ros.core.generate import (
 from radar_diffusion_ros.core.sde import MeanRevertingSDE
 from radar_diffusion_ros.errors import ConfigError, InputError, ModelError
 from radar_diffusion_ros.runtime.export import LoadedModel, load_model
-from radar_diffusion_ros.runtime.network_table import select, table_text
+from radar_diffusion_ros.runtime.network_table import NetworkRoute, select, table_text
 from radar_diffusion_ros.runtime.pipeline import radar_input_points
 
 __all__ = [
@@ -243,7 +243,7 @@ class Enhancer:
             )  # fmt: skip
             self.model = plain
             self.networks = (self, *others)
-        self._selected: dict[tuple[int, float], tuple[Enhancer, int]] = {}
+        self._selected: dict[tuple[int, float], NetworkRoute] = {}
 
     @classmethod
     def from_file(
@@ -261,20 +261,19 @@ class Enhancer:
 
     def pick(
         self, frames: int | None = None, radar_height: float | None = None
-    ) -> tuple[Enhancer, int]:
+    ) -> tuple[Enhancer, int | None]:
         """``(network, frames it is fed)`` for an input aggregating ``frames`` radar frames
         (None: a full buffer) from a radar ``radar_height`` m above the ground (None: the
         model's default mount): one lookup in the file's table, remembered (a node's mount
-        never changes); a row that feeds the newest frame alone gives 1. A file of one
-        network gives this one."""
-        n = self.num_frames if frames is None else max(1, min(int(frames), self.num_frames))
+        never changes); a row that feeds the newest frame alone gives 1, any other the
+        ``frames`` asked for (the network checks them). A file of one network gives this one."""
         if not self.table:
-            return self, n
+            return self, frames
+        n = self.num_frames if frames is None else max(1, min(int(frames), self.num_frames))
         key = (n, self.config.bev.mount(radar_height))
-        if (hit := self._selected.get(key)) is None:
-            row = select(self.table, *key)
-            hit = self._selected[key] = (self.networks[row.network], 1 if row.newest else n)
-        return hit
+        if (row := self._selected.get(key)) is None:
+            row = self._selected[key] = select(self.table, *key)
+        return self.networks[row.network], 1 if row.newest else frames
 
     def select(self, frames: int | None = None, radar_height: float | None = None) -> Enhancer:
         """The Enhancer of the network that runs such an input (:meth:`pick`)."""
