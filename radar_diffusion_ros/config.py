@@ -422,13 +422,13 @@ class InferenceConfig:
     # many radar frames, with its own embedded config (the same BEV, SDE, ground and kind;
     # its own input channels and operating point). Why: a network that learns the buffer's
     # channels (hits, recency) gains with a full buffer and loses single frames
-    # (docs/tuning/buffer_hits_2026-12-24.md), and the buffer's fill is known before each
+    # (docs/decisions.md, "Buffer channels"), and the buffer's fill is known before each
     # call, so each frame still costs one network. 0: one network. 2 .. bev.num_frames.
     route_from_frames: int = 0
     # > 0: the routed network also runs every input from a radar at least this high (m above
     # the ground), whatever its frame count, and may itself be a file routed by frames (one
     # level: ``radar-diffusion route --from-mount``). Why: a base network can win on one rig
-    # and lose on another (docs/tuning/mount_route_2026-12-24.md), and the mount, like the
+    # and lose on another (docs/decisions.md, "Route by mount"), and the mount, like the
     # fill, is known before each call. 0: no mount route.
     route_from_mount: float = 0.0
 

@@ -4,8 +4,9 @@
 hardware (AMX or AVX512-BF16; elsewhere oneDNN emulates it, 10x slower than fp32 on AVX2).
 Inference runs fp32 by default on every CPU: bf16 is 1.2-3x faster there, but its output
 left the benchmark's 2-grey-level tolerance on both kinds measured (AMX,
-``docs/benchmark/forward_s8.json``: 4.0; AVX512-BF16, ``docs/benchmark/avx512bf16_fast10``:
-3.03), so it is a backend asked for by name and the model card's figures hold on every CPU. int8
+``git show 2e26798:docs/benchmark/forward_s8.json``: 4.0; AVX512-BF16,
+``git show 53e7ccd:docs/benchmark/avx512bf16_fast10``: 3.03; ``docs/decisions.md``), so it
+is a backend asked for by name and the model card's figures hold on every CPU. int8
 is exact only with VNNI (without it 8-bit dot products saturate, so weights are quantised to 7
 bits). ``ONEDNN_MAX_CPU_ISA`` caps what counts as native, as it caps oneDNN inside torch, so
 one variable emulates an AVX2 machine for the whole project. ``machine_info`` is the record

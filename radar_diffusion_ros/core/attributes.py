@@ -30,7 +30,7 @@ Two more images come from the buffer itself, from which frame each point was mea
   beyond the first over ``BUFFER_SCALE - 1``, and the age of a pixel's newest point over
   ``BUFFER_SCALE - 1`` (0 blank). With one frame both are 0 everywhere, where ``hits``
   (1/5 around every point) and ``recency`` (1) hold the values that mark a likely ghost in a
-  full buffer (``docs/tuning/buffer_hits_2026-12-24.md``).
+  full buffer (``docs/decisions.md``, "Buffer channels").
 
 Pure numpy: no ROS, no file formats.
 """
