@@ -15,7 +15,7 @@ train:
   - data/astyx/dataset_astyx_hires2019#0:300
   - data/sim5/train_high
   val_data: [data/astyx/dataset_astyx_hires2019#300:400@drives]
-  init_from: models/radar_diffusion_astyx_fast.ts#full_buffer
+  init_from: models/radar_diffusion_astyx_fast.ts#2  # the high-mount network
   teacher: null
   teacher_data: []
   out_dir: runs/drives

@@ -429,3 +429,31 @@ def test_a_row_may_feed_its_network_the_newest_frame_alone(pair, tmp_path, capsy
     low = enh.enhance(clouds, poses, 0.47)  # below 1 m the buffer is still used
     np.testing.assert_array_equal(low.points, plain.enhance(clouds, poses, 0.47).points)
     assert main(["route", str(tmp_path / "x.ts"), "--network", f"{base}:1-5:0-:x:oldest"]) == 2
+
+
+def test_training_may_start_from_one_network_of_a_model_file(pair, tmp_path):
+    from test_mount_channel import mounted_pairs
+
+    from radar_diffusion_ros.lab.training.train import TrainingError, fit
+    from radar_diffusion_ros.runtime.eager import eager_network_from_script
+
+    base, full, routed = pair
+    for part, source in (("1", full), ("0", base)):
+        channels = load_model(source).config.model.input_channels
+        start = f"{routed}#{part}"
+        cfg = mount_config(str(tmp_path / f"run{part}"), channels, iterations=1, ckpt_every=1,
+                           init_from=start, lr=1e-12)  # fmt: skip
+        ckpt = fit(cfg, mounted_pairs(4), progress=False).last_checkpoint
+        state = torch.load(ckpt, map_location="cpu", weights_only=False)["net"]
+        want = load_model(source)
+        eager = eager_network_from_script(want.module, want.config.model).state_dict()
+        for k, v in eager.items():  # one step at lr 1e-12: the file's weights
+            torch.testing.assert_close(state[k], v, rtol=0, atol=1e-6)
+    cfg = mount_config(str(tmp_path / "bad"), BASE_CHANNELS, iterations=1, init_from=f"{routed}#5")
+    with pytest.raises(TrainingError, match="no network '5'"):
+        fit(cfg, mounted_pairs(4), progress=False)
+    cfg = mount_config(
+        str(tmp_path / "other"), BASE_CHANNELS, iterations=1, init_from=f"{routed}#1"
+    )
+    with pytest.raises(TrainingError, match="another model section"):
+        fit(cfg, mounted_pairs(4), progress=False)

@@ -79,11 +79,9 @@ class LoadedModel:
     part: str = ""
 
     def network(self, part: str) -> LoadedModel:
-        """The network ``part`` of this file: "" or "0" the outer one, "k" network k, or a
-        nested file's names ("full_buffer", "full_buffer.full_buffer")."""
-        k = {"": 0, "full_buffer": 1, "full_buffer.full_buffer": 2}.get(part)
-        if k is None and part.isdigit():
-            k = int(part)
+        """The network ``part`` of this file: "" or "0" the outer one, "k" network k (a
+        nested file's in the order it nests them)."""
+        k = int(part) if part.isdigit() else 0 if part == "" else None
         nets = self.networks or (self,)
         if k is None or not 0 <= k < len(nets):
             raise ModelError(f"{self.path}: no network {part!r} (it has {len(nets)})")

@@ -240,8 +240,8 @@ def _init_from_model_file(
     net: torch.nn.Module, ema: Any, cfg: Config, path: Path, part: str
 ) -> dict[str, int]:
     """Start ``net`` and its EMA from one network of an exported model file
-    (``MODEL.ts#PART``, PART as :meth:`LoadedModel.network`: "" the outer network, "1",
-    ...), rebuilt from its frozen graph (``runtime.eager``); its model section must be this
+    (``MODEL.ts#K``, :meth:`LoadedModel.network`: network K of the file, "" or 0 the outer
+    one), rebuilt from its frozen graph (``runtime.eager``); its model section must be this
     one's, so a shipped network is fine-tuned without its training checkpoint."""
     from radar_diffusion_ros.errors import ModelError
     from radar_diffusion_ros.runtime.eager import eager_network_from_script
