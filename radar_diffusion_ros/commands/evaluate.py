@@ -136,18 +136,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="radar frames per sample with --dataset, 1 to the model's num_frames (default: "
         "num_frames): 1 scores single snapshots, as a node sees them at start-up",
     )
-    p.add_argument(
-        "--drives",
-        action="store_true",
-        help="with an Astyx --dataset: its frames as the real drives they come from (runs, "
-        "LiDAR-odometry poses checked by the Doppler, the node's buffer rules; `radar-diffusion "
-        "drives` reports them); summary.md adds a table per buffer fill",
-    )
-    p.add_argument(
-        "--newest-alone",
-        action="store_true",
-        help="also score each model fed the newest frame of its buffer alone",
-    )
+    drives = "an Astyx --dataset as real drives (`radar-diffusion drives`): node histories"
+    p.add_argument("--drives", action="store_true", help=drives + "; a table per buffer fill")
+    alone = "also each model on its newest frame alone"
+    p.add_argument("--newest-alone", action="store_true", help=alone)
     p.add_argument(
         "--without-attributes",
         action="store_true",
@@ -351,11 +343,7 @@ def run(args: argparse.Namespace) -> int:
     table = summary_table(rows)
     text = f"# Evaluation of {source}\n\nMeans over frames; distances in metres.\n\n{table}\n"
     by_fill = fill_table(rows) if args.drives else ""
-    if by_fill:
-        text += (
-            "\n## By buffer fill\n\n2D CD / UCD over the frames with that many in the "
-            f"buffer.\n\n{by_fill}\n"
-        )
+    text += f"\n## By buffer fill (2D CD / UCD)\n\n{by_fill}\n" if by_fill else ""
     methods_run = list(dict.fromkeys(r["method"] for r in rows))
     pairs = comparison_pairs(methods_run, ["radar", *CLASSICAL])
     if pairs:
