@@ -16,8 +16,9 @@ $(STAMP): setup.py
 	$(PY) -m pip install -q --upgrade pip
 	# The CPU wheel of torch first: a plain `torch` requirement would pull a CUDA build.
 	$(PY) -m pip install -q torch==2.13.0
-	# fast: onnx, onnxruntime, openvino for radar_diffusion_ros.runtime.backends (optional at run time).
-	$(PY) -m pip install -q -e '.[ros,dev,fast]'
+	# fast: onnx, onnxruntime, openvino for radar_diffusion_ros.runtime.backends (optional at run time);
+	# lab: what training, simulation and evaluation add to the runtime's dependencies.
+	$(PY) -m pip install -q -e '.[ros,dev,fast,lab]'
 	touch $(STAMP)
 
 test: $(STAMP)

@@ -18,15 +18,16 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pytorch-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-pypatchworkpp-pip</exec_depend>
-  <exec_depend>python3-lion-pytorch-pip</exec_depend>
-  <exec_depend>python3-small-gicp-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <!-- the lab extra (setup.py): training, simulation, evaluation; the node does not need it -->
+  <test_depend>python3-matplotlib</test_depend>
+  <test_depend>python3-pypatchworkpp-pip</test_depend>
+  <test_depend>python3-lion-pytorch-pip</test_depend>
+  <test_depend>python3-small-gicp-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

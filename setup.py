@@ -28,6 +28,8 @@ setup(
     ],
     package_data={PACKAGE: ["py.typed"]},
     python_requires=">=3.10",
+    # What the node, `enhance` and the bag tools need; test/test_layers.py runs them with the
+    # lab extra's packages unimportable.
     install_requires=[
         "numpy>=1.26",
         "scipy>=1.11",
@@ -36,13 +38,12 @@ setup(
         "rosbags>=0.10",
         "mcap>=1.1",  # salvaging truncated MCAP bags (bags.salvage)
         "opencv-python-headless>=4.8",
-        "pypatchworkpp>=1.0",
-        "lion-pytorch>=0.2",
-        "small-gicp>=1.0",
         "tqdm>=4.60",
-        "matplotlib>=3.7",
     ],
     extras_require={
+        # Training, simulation, evaluation and the Astyx drives: ground removal of the LiDAR
+        # target, the Lion optimiser, LiDAR odometry and registration, plots.
+        "lab": ["pypatchworkpp>=1.0", "lion-pytorch>=0.2", "small-gicp>=1.0", "matplotlib>=3.7"],
         # ROS 2 Jazzy from PyPI, for machines without an apt ROS install.
         "ros": [
             "ros-jazzy-rclpy",

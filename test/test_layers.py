@@ -11,22 +11,37 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "radar_diffusion_ros"
 PRODUCT = ("runtime", "ros", "bags", "core", "datasets")  # what a user installs and runs
 
-# Runs a command with every ROS 2 Python package unimportable (as on a machine without ROS).
-NO_ROS = r"""
+ROS_PACKAGES = ("rclpy", "sensor_msgs", "std_msgs", "geometry_msgs", "nav_msgs",
+                "builtin_interfaces", "diagnostic_msgs", "rcl_interfaces", "tf2_msgs",
+                "ament_index_python")  # fmt: skip
+LAB_PACKAGES = ("pypatchworkpp", "lion_pytorch", "small_gicp", "matplotlib")  # setup.py's lab
+
+
+def blocking(names: tuple[str, ...]) -> str:
+    """Python source that makes the packages ``names`` unimportable for what follows it."""
+    return f"""
 import importlib.abc, sys
-BLOCK = ("rclpy", "sensor_msgs", "std_msgs", "geometry_msgs", "nav_msgs", "builtin_interfaces",
-         "diagnostic_msgs", "rcl_interfaces", "tf2_msgs", "ament_index_python")
+BLOCK = {names!r}
 class Block(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
         if name.split(".")[0] in BLOCK:
-            raise ImportError(f"blocked for the test: {name}")
+            raise ImportError(f"blocked for the test: {{name}}")
 sys.meta_path.insert(0, Block())
+"""
+
+
+# Runs a command with every ROS 2 Python package and the lab extra's packages unimportable (as
+# on a machine without ROS, and after `pip install .` without extras).
+NO_ROS = (
+    blocking(ROS_PACKAGES + LAB_PACKAGES)
+    + r"""
 from radar_diffusion_ros.cli import main
 code = main(sys.argv[1:])
 mods = sorted(m for m in sys.modules if m.startswith("radar_diffusion_ros."))
 print("MODULES " + " ".join(mods))
 sys.exit(code)
 """
+)
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +136,19 @@ def test_onnx_graph_is_cached_by_content(tmp_path, monkeypatch):
     monkeypatch.undo()
     monkeypatch.setenv("RADAR_DIFFUSION_CACHE", str(tmp_path / "cache"))
     assert ModelSource.open(path).onnx_model().data == first.data
+
+
+def test_the_node_imports_none_of_the_lab_extra():
+    """`pip install .` without the lab extra gives a working node: its modules (and the
+    whole runtime) import, and the default model loads, with the lab's packages unimportable."""
+    pytest.importorskip("rclpy")
+    script = blocking(LAB_PACKAGES) + (
+        "import radar_diffusion_ros.ros.node, radar_diffusion_ros.runtime.enhancer\n"
+        "import radar_diffusion_ros.runtime.backends, radar_diffusion_ros.bags.enhance_bag\n"
+        "from radar_diffusion_ros.runtime.enhancer import Enhancer\n"
+        "Enhancer.from_file(backend='torchscript')\n"
+        "print('ok')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import time
 from pathlib import Path
@@ -42,6 +43,12 @@ def enhance_dataset(
     n = len(dataset) if limit is None else min(limit, len(dataset))
     png_at = set(np.linspace(0, n - 1, min(pngs, n)).round().astype(int).tolist()) if n else set()
     done = skipped = 0
+    try:  # the LiDAR panel's ground removal is in the lab extra
+        with_lidar = importlib.util.find_spec("pypatchworkpp") is not None
+    except ImportError:
+        with_lidar = False
+    if not with_lidar:
+        log.info("preview PNGs without the LiDAR panel: its ground removal is in the lab extra")
     t0 = time.perf_counter()
     bar = tqdm(range(n), desc="enhance", unit="frame", disable=not progress)
     for i in bar:
@@ -57,7 +64,7 @@ def enhance_dataset(
         done += 1
         if i in png_at:
             panels = [("radar", res.radar_bev), (f"enhanced ({enhancer.steps} steps)", res.bev)]
-            if frame.lidar is not None:
+            if frame.lidar is not None and with_lidar:
                 bev = enhancer.bev_geometry(frame.radar_height)
                 ground = enhancer.config.ground
                 panels.append(("LiDAR", lidar_bev(frame.lidar, frame.T_radar_lidar, bev, ground)))
