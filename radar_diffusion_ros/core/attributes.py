@@ -23,7 +23,7 @@ Two more images come from the buffer itself, from which frame each point was mea
   again, while a multipath ghost or a clutter return seldom lands twice: on simulated
   5-frame drives (data/sim5/val_low) a radar pixel hit by all five frames lies within 0.25 m
   of the LiDAR 98 % of the time, one hit by a single frame 36 %
-  (``benchmarks/buffer_hits_probe.py``);
+  (``git show b5ffed3:benchmarks/buffer_hits_probe.py``);
 - ``recency``: ``1 - age / BUFFER_SCALE`` of a pixel's newest point, 0 blank: a mover's
   older frames land where it no longer is;
 - ``repeats`` and ``staleness``: the same two without a value for a snapshot: the frames

@@ -225,7 +225,7 @@ def near_radar(radar: Any, radius_px: float) -> Any:
     two axes the image: the dilation by a disc of that radius (``inference.evidence_radius``
     over the BEV resolution), computed with the exact Euclidean distance transform, whose
     cost does not grow with the radius as a disc dilation's does
-    (``benchmarks/near_radar_timing.py``)."""
+    (``git show b5ffed3:benchmarks/near_radar_timing.py``)."""
     import cv2
 
     arr = radar.detach().cpu().numpy() if isinstance(radar, Tensor) else np.asarray(radar)
