@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -144,9 +145,12 @@ def test_node_benchmark_times_the_node_process_and_its_stages(tmp_path, capsys):
     model = export_test_model(tmp_path / "tiny.ts")
     out = tmp_path / "bench"
     argv = ["benchmark", "--node", "--model", str(model), "--rates", "10", "--duration", "3"]
-    argv += ["--steps", "2", "--latency-budget", "0.0001"]
+    argv += ["--steps", "2", "--latency-budget", "0.0001", "--cores", "1"]
     assert main([*argv, "--backend", "torchscript", "--out", str(out), "--no-progress"]) == 0
     (r,) = json.loads((out / "node.json").read_text())["results"]
+    # pinned to one CPU, the node's CPU time per answered frame is measured
+    assert r["node_cpus"] == sorted(os.sched_getaffinity(0))[:1]
+    assert r["node_cpu_ms_per_frame"] > 0
     assert 29 <= r["frames_in"] <= 31 and 0 < r["frames_out"] <= r["frames_in"]
     assert r["dropped_fraction"] == pytest.approx(1 - r["frames_out"] / r["frames_in"], abs=1e-3)
     assert r["latency_ms_median"] <= r["latency_ms_p99"] <= r["latency_ms_max"]
@@ -160,3 +164,8 @@ def test_node_benchmark_times_the_node_process_and_its_stages(tmp_path, capsys):
     assert "| input Hz |" in printed and "lowered 1 times" in printed
     assert main(["benchmark", "--node", "--duration", "0", "--out", str(out)]) == 2
     assert main(["benchmark", "--node", "--latency-budget", "-1", "--out", str(out)]) == 2
+    assert main(["benchmark", "--node", "--cores", "-1", "--out", str(out)]) == 2
+    assert (
+        main(["benchmark", "--node", "--cores", "999", "--model", str(model), "--out", str(out)])
+        == 2
+    )

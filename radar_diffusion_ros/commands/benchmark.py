@@ -50,6 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "per-stage medians from /diagnostics, per --rates; writes OUT/node.json",
     )
     p.add_argument("--rates", type=float, nargs="+", default=[13.0], help="--node: input Hz")
+    pin = "--node: pin the node to N CPUs (and threads), the client to the rest; its CPU time"
+    p.add_argument("--cores", type=int, default=0, help=pin + " per frame is reported")
     p.add_argument("--duration", type=float, default=10.0, help="--node: seconds per rate")
     p.add_argument("--backend", default="auto", help="--node: the node's backend parameter")
     p.add_argument(
@@ -106,6 +108,8 @@ def run_node(args: argparse.Namespace) -> int:
 
     if args.duration <= 0 or any(r <= 0 for r in args.rates):
         raise InputError("benchmark --node: rates and duration must be positive")
+    if args.cores < 0:
+        raise InputError("benchmark --node: --cores must be >= 0 (0: not pinned)")
     if not args.latency_budget >= 0:
         raise InputError("benchmark --node: --latency-budget must be >= 0 s")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # before rclpy starts
@@ -127,6 +131,7 @@ def run_node(args: argparse.Namespace) -> int:
         backend=args.backend,
         latency_budget=args.latency_budget,
         progress=print if args.progress else None,
+        cores=args.cores,
     )
     out = write_node_report(results, Path(args.out) / "node.json")
     from radar_diffusion_ros.machine import cpu_capabilities

@@ -11,6 +11,7 @@ against the bag's LiDAR, frame by frame, as ``evaluate --bag`` does for ``enhanc
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -64,11 +65,13 @@ class EnhancerProcess:
         domain_id: int,
         log: str | Path,
         ready_timeout: float = 180.0,
+        cpus: Sequence[int] | None = None,
     ) -> None:
         self.params = dict(params)
         self.domain_id = int(domain_id)
         self.log = Path(log)
         self.ready_timeout = ready_timeout
+        self.cpus = None if cpus is None else sorted(set(cpus))  # pinned there from its start
         self.proc: subprocess.Popen | None = None
         self.returncode: int | None = None
 
@@ -78,6 +81,14 @@ class EnhancerProcess:
             args += ["-p", f"{name}:={_param(value)}"]
         return args
 
+    def cpu_seconds(self) -> float:
+        """User plus system CPU time the node process has used so far (NaN where unknown)."""
+        try:
+            fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (AttributeError, OSError, ValueError, IndexError):
+            return math.nan
+
     def log_text(self) -> str:
         return self.log.read_text(errors="replace") if self.log.is_file() else ""
 
@@ -86,12 +97,15 @@ class EnhancerProcess:
         reason if it exits first or takes longer than ``ready_timeout``."""
         self.log.parent.mkdir(parents=True, exist_ok=True)
         with self.log.open("w") as log:  # the child keeps its own copy of the descriptor
+            cpus = self.cpus
             self.proc = subprocess.Popen(
                 self.command(),
                 env=ros_env(self.domain_id),
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
+                # every thread the node (torch, OpenVINO, DDS) starts inherits the mask
+                preexec_fn=None if cpus is None else lambda: os.sched_setaffinity(0, cpus),
             )
         end = time.monotonic() + self.ready_timeout
         while READY_MARK not in self.log_text():

@@ -12,6 +12,7 @@ last /diagnostics report. DDS stays on loopback, on the caller's domain.
 from __future__ import annotations
 
 import collections
+import os
 import statistics
 import tempfile
 import threading
@@ -21,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from radar_diffusion_ros.errors import InputError
 
 __all__ = ["format_node_table", "run_node_benchmark", "write_node_report"]
 
@@ -151,11 +154,15 @@ def run_node_benchmark(
     backend: str = "auto",
     latency_budget: float = 0.0,
     progress: Callable[[str], None] | None = None,
+    cores: int = 0,
 ) -> list[dict[str, Any]]:
     """One result per rate (see the module docstring). ``model`` None: the shipped one, or
     an untrained export of its architecture where no model is installed (the weights do not
     change the cost). ``steps``/``threads`` 0: the node's defaults; ``latency_budget`` (s,
-    0: off): the node's, so its governor trades steps for time."""
+    0: off): the node's, so its governor trades steps for time. ``cores`` > 0: the node
+    process is pinned to that many of this process's CPUs (the first ones) with as many
+    torch threads unless ``threads`` says otherwise, and this process (the client) to the
+    others where there are any; each result then says the node's CPU time per frame."""
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -174,6 +181,15 @@ def run_node_benchmark(
     )
 
     results = []
+    cpus = node_cpus = None
+    if cores:
+        cpus = sorted(os.sched_getaffinity(0))
+        if not 1 <= cores <= len(cpus):
+            raise InputError(f"benchmark --node --cores {cores}: this process has {len(cpus)} CPUs")
+        node_cpus, rest = cpus[:cores], cpus[cores:]
+        threads = threads or cores
+        if rest:
+            os.sched_setaffinity(0, rest)  # the client's own work stays off the node's cores
     with tempfile.TemporaryDirectory(prefix="rd_node_bench_") as tmp:
         path = Path(model) if model is not None else default_model_path()
         untrained = not path.is_file()
@@ -186,7 +202,7 @@ def run_node_benchmark(
             "backend": backend,
             "latency_budget": float(latency_budget),
         }
-        node_proc = EnhancerProcess(params, domain, Path(tmp) / "node.log")
+        node_proc = EnhancerProcess(params, domain, Path(tmp) / "node.log", cpus=node_cpus)
         with node_proc, ros_node("bench_peer", domain) as peer:
             received: dict[tuple[int, int], float] = {}
             diags: dict[str, str] = {}
@@ -223,9 +239,14 @@ def run_node_benchmark(
                 for rate in rates:
                     if progress is not None:
                         progress(f"node at {rate:g} Hz for {duration:g} s")
+                    cpu0 = node_proc.cpu_seconds()
                     result = _run_rate(
                         float(rate), float(duration), pubs, received, diags, steps_seen
                     )
+                    used = node_proc.cpu_seconds() - cpu0
+                    answered = max(result["frames_out"], 1)
+                    result["node_cpu_ms_per_frame"] = round(1e3 * used / answered, 1)
+                    result["node_cpus"] = node_cpus or "all"
                     result["model"] = str(path) + (
                         " (untrained, same network)" if untrained else ""
                     )
@@ -234,6 +255,8 @@ def run_node_benchmark(
             finally:
                 executor.shutdown(timeout_sec=2.0)
                 spin.join(timeout=5.0)
+                if cpus is not None:
+                    os.sched_setaffinity(0, cpus)
     return results
 
 
@@ -257,14 +280,16 @@ def write_node_report(results: list[dict[str, Any]], path: str | Path) -> Path:
 def format_node_table(results: list[dict[str, Any]]) -> str:
     """Markdown table of the rates, plus the node's stage medians under each row."""
     lines = [
-        "| input Hz | output Hz | dropped | p50 ms | p90 ms | p99 ms | drift ms | backend |",
-        "|---|---|---|---|---|---|---|---|",
+        "| input Hz | output Hz | dropped | p50 ms | p90 ms | p99 ms | drift ms | backend "
+        "| node CPUs | node CPU ms / frame |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(
             f"| {r['input_hz']} | {r['output_hz']} | {100 * r['dropped_fraction']:.1f} % | "
             f"{r['latency_ms_median']} | {r['latency_ms_p90']} | {r['latency_ms_p99']} | "
-            f"{r['latency_drift_ms']} | {r['node_backend']} |"
+            f"{r['latency_drift_ms']} | {r['node_backend']} | {r.get('node_cpus', 'all')} | "
+            f"{r.get('node_cpu_ms_per_frame')} |"
         )
         stages = ", ".join(f"{k} {v:.1f}" for k, v in r["node_stage_ms_median"].items())
         lines.append(f"node stage medians (ms): {stages}")
