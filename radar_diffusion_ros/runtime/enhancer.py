@@ -14,6 +14,7 @@ runs.
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -67,7 +68,8 @@ BASELINE_MODEL_NAME = "radarhd_tiny.ts"  # the RadarHD-style one-pass baseline
 
 def default_model_path(name: str = DEFAULT_MODEL_NAME) -> Path:
     """A shipped model (default: ours): the installed share folder when ROS knows the
-    package, else the source tree's ``models/``."""
+    package, else the source tree's ``models/`` (a checkout, an editable install), else the
+    share folder a plain ``pip install .`` writes under the environment's prefix."""
     try:
         from ament_index_python.packages import get_package_share_directory
 
@@ -76,7 +78,9 @@ def default_model_path(name: str = DEFAULT_MODEL_NAME) -> Path:
             return share / name
     except Exception:  # not installed as a ROS package, or no ament_index: use the tree
         pass
-    return Path(__file__).resolve().parents[2] / "models" / name
+    tree = Path(__file__).resolve().parents[2] / "models" / name
+    pip = Path(sys.prefix) / "share" / "radar_diffusion_ros" / "models" / name
+    return pip if not tree.is_file() and pip.is_file() else tree
 
 
 def resolve_device(device: str) -> torch.device:
