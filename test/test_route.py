@@ -457,3 +457,28 @@ def test_training_may_start_from_one_network_of_a_model_file(pair, tmp_path):
     )
     with pytest.raises(TrainingError, match="another model section"):
         fit(cfg, mounted_pairs(4), progress=False)
+
+
+def test_a_newest_row_keeps_its_feed_through_a_route_and_must_match_one_frame(
+    pair, mount_routed, tmp_path, capsys
+):
+    base, full, _ = pair
+    low, _ = mount_routed
+    alone = tmp_path / "alone.ts"  # one network, every fill on the newest frame alone
+    assert main(["route", str(alone), "--network", f"{full}:1-5:0-:high:newest"]) == 0
+    out = route_models(low, alone, tmp_path / "carried.ts", 0, from_mount=1.0)
+    enh, plain = Enhancer.from_file(out), Enhancer.from_file(full)
+    row = next(r for r in enh.table if r.mount[0] == 1.0)
+    assert row.newest and row.name == "high" and row.network == 1
+    clouds, poses = _clouds(4, seed=90)
+    np.testing.assert_array_equal(
+        enh.enhance(clouds, poses, 1.55).points,
+        plain.enhance(clouds[-1:], poses[-1:], 1.55).points,
+    )
+    # a row feeding the newest frame alone must run what one frame runs there
+    rows = [f"{base}:1-4:0-", f"{full}:5:0-:full:newest"]
+    assert (
+        main(["route", str(tmp_path / "x.ts"), *[a for r in rows for a in ("--network", r)]]) == 2
+    )
+    assert "one frame there runs network 0" in capsys.readouterr().err
+    assert not (tmp_path / "x.ts").exists()

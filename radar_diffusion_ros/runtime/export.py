@@ -282,13 +282,14 @@ def route_models(
     if full_model.networks[1:] and not from_mount:
         raise ModelError("cannot route: only a mount route may carry a file of several networks")
 
-    def network(frames: int, mount: float) -> int:
+    def rule(frames: int, mount: float) -> tuple[int, str, bool]:
         if (0 < from_frames <= frames) or (0 < from_mount <= mount):
-            return 1 + select(inner_table, frames, mount).network
-        return 0
+            row = select(inner_table, frames, mount)  # FULL's own row, name and feed
+            return 1 + row.network, row.name, row.newest
+        return 0, "", False
 
     cuts = [from_mount, *(m for r in inner_table for m in r.mount if 0 < m < float("inf"))]
-    table = table_from_function(network, n, [c for c in cuts if c > 0])
+    table = table_from_function(rule, n, [c for c in cuts if c > 0])
     return write_networks([base_model, *inner], table, out)
 
 

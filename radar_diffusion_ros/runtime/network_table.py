@@ -68,8 +68,10 @@ class NetworkRoute:
 
 
 def check_table(table: Sequence[NetworkRoute], networks: int, num_frames: int) -> None:
-    """ModelError unless every fill 1..``num_frames`` at every mount has a row, and every row
-    names one of the ``networks`` networks."""
+    """ModelError unless every fill 1..``num_frames`` at every mount has a row, every row
+    names one of the ``networks`` networks, and a row that feeds the newest frame alone names
+    the network the table runs for one frame at its mounts (so "the newest frame alone" is
+    what a single frame gets, whichever fill it came from)."""
     for r in table:
         if not 0 <= r.network < networks:
             raise ModelError(f"network table: row {r} names network {r.network} of {networks}")
@@ -80,6 +82,13 @@ def check_table(table: Sequence[NetworkRoute], networks: int, num_frames: int) -
         for n in range(1, num_frames + 1):
             if not any(r.holds(n, mount) for r in table):
                 raise ModelError(f"network table: no network for {n} frames at {mount:g} m")
+            row = select(table, n, mount)
+            if row.newest and select(table, 1, mount).network != row.network:
+                raise ModelError(
+                    f"network table: {n} frames at {mount:g} m run network {row.network} on the "
+                    f"newest frame alone, but one frame there runs network "
+                    f"{select(table, 1, mount).network}"
+                )
 
 
 def select(table: Sequence[NetworkRoute], frames: int, mount: float) -> NetworkRoute:
@@ -91,41 +100,40 @@ def select(table: Sequence[NetworkRoute], frames: int, mount: float) -> NetworkR
 
 
 def table_from_nested(
-    routes: Sequence[tuple[int, float]], num_frames: int, names: Sequence[str] = ()
+    routes: Sequence[tuple[int, float]], num_frames: int
 ) -> tuple[NetworkRoute, ...]:
     """The table of a nested file whose network k routes away (to k + 1) from
     ``routes[k] = (route_from_frames, route_from_mount)`` on (0: never; the last network has
     none): evaluated at every fill and between the mount cuts, equal neighbours merged."""
 
-    def network(frames: int, mount: float) -> int:
+    def rule(frames: int, mount: float) -> tuple[int, str, bool]:
         k = 0
         while k < len(routes):
             by_frames, by_mount = routes[k]
             if not ((0 < by_frames <= frames) or (0 < by_mount <= mount)):
                 break
             k += 1
-        return k
+        return k, "", False
 
-    return table_from_function(network, num_frames, [m for _, m in routes if m > 0], names)
+    return table_from_function(rule, num_frames, [m for _, m in routes if m > 0])
 
 
 def table_from_function(
-    network: Callable[[int, float], int],
+    rule: Callable[[int, float], tuple[int, str, bool]],
     num_frames: int,
     cuts: Sequence[float],
-    names: Sequence[str] = (),
 ) -> tuple[NetworkRoute, ...]:
-    """The table of a routing rule ``network(frames, mount)`` that changes only at the mount
-    ``cuts``: evaluated at every fill between them, equal neighbours merged."""
+    """The table of a routing rule ``rule(frames, mount) -> (network, name, newest)`` that
+    changes only at the mount ``cuts``: evaluated at every fill between them, equal
+    neighbours merged."""
     edges = [*sorted({0.0, *cuts}), math.inf]
     rows: list[NetworkRoute] = []
     for m0, m1 in itertools.pairwise(edges):
         start = 1
         for n in range(1, num_frames + 1):
-            k = network(n, m0)
-            if n == num_frames or network(n + 1, m0) != k:
-                name = names[k] if k < len(names) else ""
-                rows.append(NetworkRoute(k, (start, n), (m0, m1), name))
+            what = rule(n, m0)
+            if n == num_frames or rule(n + 1, m0) != what:
+                rows.append(NetworkRoute(what[0], (start, n), (m0, m1), what[1], what[2]))
                 start = n + 1
     return tuple(rows)
 
